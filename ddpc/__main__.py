@@ -1,0 +1,5 @@
+import sys
+
+from ddpc.cli import main
+
+sys.exit(main())
