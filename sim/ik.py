@@ -1,0 +1,152 @@
+"""Whole-body Newton-Raphson inverse kinematics on the floating-base Pinocchio model.
+
+Tasks (18 rows for the 18 generalized velocities, a square system):
+
+* stance sole placement, 6D, LOCAL frame, error ``log6(M^-1 M_des)``;
+* swing sole placement, 6D, same;
+* CoM position, 3D, world frame;
+* pelvis orientation, 3D, LOCAL frame of the free-flyer, error ``log3(R^T R_des)``.
+
+The solver is warm-started from the previous solution and runs 1-2 iterations per control
+tick; near the solution ``Jlog ~ I``, so ``J dq = e`` is a Newton step. The same Jacobian maps
+the task velocities to ``qd_d``. Work arrays are allocated once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from core.errors import ConfigError, SolverError
+
+LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Settings of the Newton-Raphson IK."""
+
+    iterations: int = 2
+    """Newton iterations per call [-]."""
+    tolerance: float = 1e-9
+    """Stop early when the squared task error falls below this [m^2, rad^2]."""
+    max_residual: float = 1e-2
+    """Largest accepted task error norm after the iterations [m, rad]."""
+    max_step: float = 0.5
+    """Largest accepted Newton step norm [rad, m]."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1:
+            raise ConfigError(f"IKConfig.iterations must be >= 1, got {self.iterations}")
+        for name in ("tolerance", "max_residual", "max_step"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"IKConfig.{name} must be > 0")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one IK call."""
+
+    q: np.ndarray
+    """(nq,) configuration in Pinocchio convention (the solver's own buffer: copy to keep)."""
+    residual: float
+    """Norm of the 18-D task error after the last iteration [m, rad mixed]."""
+    iterations: int
+    """Newton iterations done [-]."""
+
+
+class WholeBodyIK:
+    """Newton-Raphson IK with stance sole, swing sole, CoM and pelvis orientation tasks.
+
+    Args:
+        model: Pinocchio model with a free-flyer root (nv = 18).
+        sole_frames: Frame names of the LEFT and RIGHT sole centres.
+        config: Solver settings.
+    """
+
+    def __init__(self, model: pin.Model, sole_frames: tuple[str, str], config: IKConfig) -> None:
+        if model.nv != 18:
+            raise ConfigError(f"WholeBodyIK expects nv = 18 (free flyer + 12), got {model.nv}")
+        self.model = model
+        self.data = model.createData()
+        self.cfg = config
+        self.sole_ids = tuple(model.getFrameId(name) for name in sole_frames)
+        for name, fid in zip(sole_frames, self.sole_ids, strict=True):
+            if fid >= model.nframes:
+                raise ConfigError(f"sole frame {name!r} is not in the Pinocchio model")
+        self.q = pin.neutral(model)
+        self.J = np.zeros((18, 18))
+        self.J[15:18, 3:6] = np.eye(3)  # free-flyer angular velocity is in the pelvis frame
+        self.err = np.zeros(18)
+        self.vel = np.zeros(18)
+
+    def reset(self, q: np.ndarray) -> None:
+        """Sets the warm start."""
+        self.q[:] = q
+
+    def _linearize(self, stance: int, M_st: pin.SE3, M_sw: pin.SE3, com, R_pelvis) -> float:
+        """Fills J and err at self.q; returns the squared error norm."""
+        model, data, q = self.model, self.data, self.q
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        f_st, f_sw = self.sole_ids[stance], self.sole_ids[1 - stance]
+        self.J[0:6] = pin.getFrameJacobian(model, data, f_st, LOCAL)
+        self.J[6:12] = pin.getFrameJacobian(model, data, f_sw, LOCAL)
+        self.J[12:15] = pin.jacobianCenterOfMass(model, data, False)
+        self.err[0:6] = pin.log6(data.oMf[f_st].actInv(M_st)).vector
+        self.err[6:12] = pin.log6(data.oMf[f_sw].actInv(M_sw)).vector
+        self.err[12:15] = com - data.com[0]
+        self.err[15:18] = pin.log3(data.oMi[1].rotation.T @ R_pelvis)
+        return float(self.err @ self.err)
+
+    def solve(
+        self,
+        stance: int,
+        M_stance: pin.SE3,
+        M_swing: pin.SE3,
+        com: np.ndarray,
+        R_pelvis: np.ndarray,
+    ) -> IKResult:
+        """Newton iterations from the warm start towards the targets (world frame).
+
+        Raises:
+            SolverError: the step or the final residual is too large or not finite (the
+                targets are out of reach or the Jacobian is singular).
+        """
+        it = 0
+        for it in range(1, self.cfg.iterations + 1):  # noqa: B007
+            e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
+            if e2 < self.cfg.tolerance:
+                it -= 1
+                break
+            try:
+                dq = np.linalg.solve(self.J, self.err)
+            except np.linalg.LinAlgError:
+                raise SolverError("IK Jacobian is singular (a leg is straight?)") from None
+            step = float(np.sqrt(dq @ dq))
+            if not np.isfinite(step) or step > self.cfg.max_step:
+                raise SolverError(
+                    f"IK Newton step {step:.3g} exceeds {self.cfg.max_step}: targets out of reach",
+                    step=step,
+                )
+            self.q[:] = pin.integrate(self.model, self.q, dq)
+        e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
+        residual = float(np.sqrt(e2))
+        if not residual <= self.cfg.max_residual:
+            raise SolverError(
+                f"IK residual {residual:.3g} exceeds {self.cfg.max_residual}: targets unreachable",
+                residual=residual,
+            )
+        return IKResult(q=self.q, residual=residual, iterations=it)
+
+    def velocities(self, v_tasks: np.ndarray) -> np.ndarray:
+        """Generalized velocity (18,) realising the task velocities at the last linearization.
+
+        Args:
+            v_tasks: (18,) stance sole twist (LOCAL), swing sole twist (LOCAL), CoM velocity
+                (world), pelvis angular velocity (pelvis frame).
+        """
+        self.vel[:] = np.linalg.solve(self.J, v_tasks)
+        return self.vel
