@@ -1,0 +1,353 @@
+"""The device node: runs an exoskeleton backend at its control rate and bridges it to Zenoh.
+
+The backend is anything with the SimulatedExoskeleton-like interface of :class:`ExoBackend`
+(the MuJoCo simulation, or a real device's adapter). The node paces it to the wall clock,
+publishes its state (every tick or decimated), a heartbeat every ~20 ms and a status with
+counters; it takes plans through :class:`bridge.staleness.PlanGate`, executes operator commands
+(acknowledging each), watches the planner's heartbeat and latches faults until a reset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import zenoh
+
+from bridge import schema as s
+from bridge.codec import DecodedPlan, MsgpackCodec
+from bridge.keys import NODE_DEVICE, NODE_PLANNER, DeviceKeys
+from bridge.liveness import (
+    HEARTBEAT_PERIOD,
+    HEARTBEAT_TIMEOUT,
+    Counters,
+    HeartbeatMonitor,
+    new_boot_id,
+)
+from bridge.node_io import NodeIO
+from bridge.staleness import BLOCKING_FAULTS, GateConfig, PlanGate
+from core.errors import BridgeError, ConfigError, DdpcError, FaultError
+from core.types import ExoState, Fault, PlanSegment
+
+log = logging.getLogger("bridge.exo_node")
+
+
+class ExoBackend(Protocol):
+    """What the device node drives (SimulatedExoskeleton or a real device's adapter)."""
+
+    dt: float
+    """Control period [s]."""
+
+    def tick(self) -> ExoState:
+        """Advances one control period and returns the measured state."""
+
+    def submit_plan(self, plan: PlanSegment) -> None:
+        """Hands an accepted plan segment to the low-level controller."""
+
+    def command(self, kind: str, **kwargs: Any) -> None:
+        """Executes start/stop/estop/reset/set_speed/set_step_length/push/profile.
+
+        Raises a :class:`core.errors.DdpcError` subclass when refused.
+        """
+
+
+@dataclass(frozen=True)
+class ExoNodeConfig:
+    """Settings of the device node."""
+
+    device_id: str
+    """Device id; namespaces every key [-]."""
+    require_planner: bool = True
+    """Planner mode: walk only on valid plans and supervise the planner heartbeat [-]."""
+    state_decimation: int = 1
+    """Publish every k-th state (1 = every tick, 1 kHz for the sim) [-]."""
+    speed: float = 1.0
+    """Wall-clock pacing factor; 2.0 runs twice as fast as real time, inf unpaced [-]."""
+    max_lag: float = 0.05
+    """Behind the wall clock by more than this, the pacing re-synchronises (counted) [s]."""
+    heartbeat_period: float = HEARTBEAT_PERIOD
+    """Period of the device heartbeat [s]."""
+    status_period: float = 0.2
+    """Period of the status (counters) message [s]."""
+    planner_timeout: float = HEARTBEAT_TIMEOUT
+    """Planner heartbeat age beyond which it is lost: controlled stand, PLANNER_LOST [s]."""
+    gate: GateConfig = field(default_factory=GateConfig)
+    """Plan acceptance limits."""
+    record_round_trips: bool = False
+    """Measure state-publish to plan-arrival wall time per plan (benchmark) [-]."""
+
+    def __post_init__(self) -> None:
+        if self.state_decimation < 1:
+            raise ConfigError(f"state_decimation must be >= 1, got {self.state_decimation}")
+        if not self.speed > 0:
+            raise ConfigError(f"speed factor must be > 0 (inf: unpaced), got {self.speed}")
+        for name in ("max_lag", "heartbeat_period", "status_period", "planner_timeout"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"ExoNodeConfig.{name} must be > 0 s")
+
+
+class ExoNode:
+    """Bridges one backend to Zenoh on an open session (the caller owns the session).
+
+    Args:
+        session: An open Zenoh session.
+        backend: The exoskeleton (simulated or real adapter).
+        config: Node settings.
+    """
+
+    def __init__(self, session: zenoh.Session, backend: ExoBackend, config: ExoNodeConfig):
+        self.config = config
+        self.backend = backend
+        self.keys = DeviceKeys(config.device_id)
+        self.counters = Counters()
+        self.boot = new_boot_id()
+        self.codec = MsgpackCodec()
+        self.gate = PlanGate(config.gate)
+        self.planner = HeartbeatMonitor(config.planner_timeout)
+        self.node_faults = 0
+        self.armed = False
+        self.state: ExoState | None = None
+        self.rung = "nominal"
+        self.round_trips_ms: deque[float] = deque(maxlen=200_000)
+        self._plans: deque[DecodedPlan] = deque(maxlen=64)
+        self._cmds: deque[s.CommandWire] = deque(maxlen=256)
+        self._pub_wall: dict[float, float] = {}
+        self._next_hb = 0.0
+        self._next_status = 0.0
+        self._hb_seq = 0
+        self.io = NodeIO(session, self.keys, NODE_DEVICE, self.boot, self.codec, self.counters)
+        self.io.publisher("state", self.keys.state, drop=True)
+        self.io.publisher("ack", self.keys.ack, drop=False)
+        self.io.subscribe(self.keys.plan, self._on_plan)
+        self.io.subscribe(self.keys.cmd, self._on_cmd)
+        self.io.subscribe(self.keys.heartbeat(NODE_PLANNER), self._on_planner_hb)
+
+    # -- Zenoh callbacks (Zenoh threads): decode, validate, queue ----------------------------
+    def _on_plan(self, sample: zenoh.Sample) -> None:
+        now = time.perf_counter()
+        plan = self.io.decode("plan", self.codec.decode_plan, sample)
+        if plan is None:
+            return
+        if self.config.record_round_trips:
+            sent = self._pub_wall.get(plan.segment.stamp)
+            if sent is not None:
+                self.round_trips_ms.append((now - sent) * 1e3)
+        self._plans.append(plan)
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        cmd = self.io.decode("cmd", self.codec.decode_command, sample)
+        if cmd is not None:
+            self._cmds.append(cmd)
+
+    def _on_planner_hb(self, sample: zenoh.Sample) -> None:
+        hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, sample)
+        if hb is None:
+            return
+        self.planner.beat(hb.boot, time.monotonic())
+        if hb.faults & Fault.QP_FAILURE:
+            self.node_faults |= Fault.QP_FAILURE
+
+    # -- one control tick (loop thread) ------------------------------------------------------
+    @property
+    def faults(self) -> int:
+        """Latched faults: the backend's and the node's own."""
+        backend = self.state.faults if self.state is not None else 0
+        return backend | self.node_faults
+
+    @property
+    def t_now(self) -> float:
+        """Device time of the last tick [s]."""
+        return self.state.t if self.state is not None else 0.0
+
+    def step(self) -> ExoState:
+        """Runs one control period: commands, plans, backend tick, supervision, publish."""
+        while self._cmds:
+            self._execute(self._cmds.popleft())
+        while self._plans:
+            self._take_plan(self._plans.popleft())
+        self._supervise()
+        st = self.backend.tick()
+        if self.node_faults & ~st.faults:
+            st = dataclasses.replace(st, faults=st.faults | self.node_faults)
+        self.state = st
+        self._start_if_armed()
+        self._update_rung()
+        if st.seq % self.config.state_decimation == 0:
+            self._publish_state(st)
+        self._periodic(time.monotonic())
+        return st
+
+    def _publish_state(self, st: ExoState) -> None:
+        if self.config.record_round_trips:
+            self._pub_wall[st.t] = time.perf_counter()
+            if len(self._pub_wall) > 4096:
+                del self._pub_wall[next(iter(self._pub_wall))]
+        self.io.put("state", self.codec.encode_state(st, self.config.device_id))
+        self.counters.inc("state_tx")
+
+    def _take_plan(self, plan: DecodedPlan) -> None:
+        seg = plan.segment
+        reason = self.gate.reason_to_reject(seg, plan.boot, self.t_now, self.faults)
+        if reason:
+            self.counters.inc(f"plan_rejected_{reason}")
+            return
+        self.gate.accept(seg, plan.boot)
+        self.counters.inc("plan_accepted")
+        if self.config.require_planner:
+            self.backend.submit_plan(seg)
+
+    def _start_if_armed(self) -> None:
+        last = self.gate.last
+        if self.armed and last is not None and last.t_end >= self.t_now:
+            self.armed = False
+            self._backend_command("start")
+
+    def _update_rung(self) -> None:
+        if not self.config.require_planner:
+            self.rung = "nominal"
+            return
+        lost = bool(self.node_faults & Fault.PLANNER_LOST)
+        rung = self.gate.rung(self.t_now, lost)
+        walking = self.state is not None and self.state.mode == "walking"
+        if rung == "nominal" and walking and self.rung in ("plan", "last"):
+            self.node_faults |= Fault.STALE_PLAN
+            self.counters.inc("ladder_to_nominal")
+        self.rung = rung
+
+    def _supervise(self) -> None:
+        if not self.config.require_planner or self.node_faults & Fault.PLANNER_LOST:
+            return
+        peer = self.planner.state(time.monotonic())
+        if (peer.seen and not peer.alive) or peer.restarted:
+            self.node_faults |= Fault.PLANNER_LOST
+            self.counters.inc("planner_lost")
+            log.warning("planner lost (age %.3f s, restarted %s): stand", peer.age, peer.restarted)
+            self.armed = False
+            if self.state is not None and self.state.mode in ("walking", "stopping"):
+                self._backend_command("stop")
+
+    def _backend_command(self, kind: str, **kwargs: Any) -> None:
+        try:
+            self.backend.command(kind, **kwargs)
+        except DdpcError as exc:
+            self.counters.inc("backend_refused")
+            log.warning("backend refused %s: %s", kind, exc.message)
+
+    # -- commands ------------------------------------------------------------------------------
+    def _execute(self, cmd: s.CommandWire) -> None:
+        self.counters.inc(f"cmd_{cmd.kind}")
+        try:
+            message = self._dispatch(cmd)
+            ok = True
+        except DdpcError as exc:
+            ok, message = False, exc.message
+        self.io.put(
+            "ack",
+            self.codec.dumps(
+                s.AckWire(
+                    v=s.SCHEMA_VERSION,
+                    device=self.config.device_id,
+                    id=cmd.id,
+                    ok=ok,
+                    message=message,
+                    node=NODE_DEVICE,
+                )
+            ),
+        )
+
+    def _dispatch(self, cmd: s.CommandWire) -> str:
+        kind, faults = cmd.kind, self.faults
+        if kind == "ping":
+            return "pong"
+        if kind == "start":
+            if faults & BLOCKING_FAULTS:
+                raise FaultError(f"faults 0x{faults:x} latched: send reset first", faults=faults)
+            if self.config.require_planner and not self.planner.state(time.monotonic()).alive:
+                raise BridgeError("no planner heartbeat: start the planner first")
+            if self.config.require_planner:
+                self.armed = True
+                return "armed: walking starts with the first valid plan"
+            self.backend.command("start")
+            return "walking"
+        if kind in ("stop", "estop"):
+            self.armed = False
+            if kind == "estop":
+                self.node_faults |= Fault.ESTOP
+                self.gate.forget()
+            self.backend.command(kind)
+            return kind
+        if kind == "reset":
+            self.backend.command("reset")
+            self.node_faults = 0
+            self.planner.clear()
+            self.gate.forget()
+            self.armed = False
+            return "faults cleared"
+        if kind == "push":
+            self.backend.command(
+                "push", force=cmd.value, duration=cmd.duration, direction=cmd.direction
+            )
+            return "push applied"
+        if kind == "profile":
+            self.backend.command("profile", name=cmd.profile)
+            return f"profile {cmd.profile}"
+        self.backend.command(kind, value=cmd.value)  # set_speed, set_step_length
+        return f"{kind} {cmd.value:g}"
+
+    # -- heartbeat/status ------------------------------------------------------------------------
+    def _periodic(self, now: float) -> None:
+        if now >= self._next_hb:
+            self._next_hb = now + self.config.heartbeat_period
+            self._hb_seq += 1
+            st = self.state
+            self.io.heartbeat(self._hb_seq, self.t_now, st.mode if st else "idle", self.faults)
+        if now >= self._next_status:
+            self._next_status = now + self.config.status_period
+            info = {"rung": self.rung, "armed": str(self.armed), "planner": self.planner_boot}
+            st = self.state
+            self.io.status(
+                self._hb_seq,
+                self.t_now,
+                st.mode if st else "idle",
+                self.faults,
+                self.counters.snapshot(),
+                info,
+            )
+
+    @property
+    def planner_boot(self) -> str:
+        """Boot id of the planner last heard ("" if none)."""
+        return self.planner.state(time.monotonic()).boot
+
+    # -- running -----------------------------------------------------------------------------------
+    def run(self, stop: threading.Event, duration: float | None = None) -> None:
+        """Ticks the backend paced to the wall clock until ``stop`` is set (or ``duration`` of
+        device time [s] has passed)."""
+        period = self.backend.dt / self.config.speed
+        t0 = time.perf_counter()
+        start_t = None
+        k = 0
+        while not stop.is_set():
+            st = self.step()
+            start_t = st.t if start_t is None else start_t
+            if duration is not None and st.t - start_t >= duration:
+                return
+            k += 1
+            if math.isinf(self.config.speed):
+                continue
+            ahead = t0 + k * period - time.perf_counter()
+            if ahead > 0:
+                time.sleep(ahead)
+            elif -ahead > self.config.max_lag:
+                t0 -= ahead
+                self.counters.inc("lag_resync")
+
+    def close(self) -> None:
+        """Undeclares the node's subscribers and publishers (the session stays open)."""
+        self.io.close()

@@ -1,0 +1,102 @@
+"""Counters, boot ids and the application heartbeat monitor shared by the nodes.
+
+Zenoh's own session lease is 10 s, far too slow for control; nodes therefore publish a small
+heartbeat every ``HEARTBEAT_PERIOD`` and peers declare them lost after a timeout measured on
+their own monotonic clock. Pure logic: no sockets here.
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections import defaultdict
+from dataclasses import dataclass
+
+HEARTBEAT_PERIOD = 0.02
+"""Default heartbeat period [s]."""
+
+HEARTBEAT_TIMEOUT = 0.1
+"""Default time without heartbeat after which a peer is lost [s]."""
+
+
+def new_boot_id() -> str:
+    """A random id for this process start (a restarted node gets a new one)."""
+    return uuid.uuid4().hex[:12]
+
+
+class Counters:
+    """Thread-safe named event counters (received, dropped by reason, rejected...)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._c: defaultdict[str, int] = defaultdict(int)
+
+    def inc(self, name: str, n: int = 1) -> None:
+        """Adds ``n`` to counter ``name``."""
+        with self._lock:
+            self._c[name] += n
+
+    def get(self, name: str) -> int:
+        """Current value of ``name`` (0 if never counted)."""
+        with self._lock:
+            return self._c.get(name, 0)
+
+    def snapshot(self) -> dict[str, int]:
+        """A copy of all counters."""
+        with self._lock:
+            return dict(self._c)
+
+
+@dataclass(frozen=True)
+class PeerState:
+    """What the monitor knows about a peer at one instant."""
+
+    seen: bool
+    """Whether any heartbeat was ever received [-]."""
+    alive: bool
+    """Seen and the last heartbeat is within the timeout [-]."""
+    age: float
+    """Time since the last heartbeat [s] (inf if never seen)."""
+    boot: str
+    """Boot id of the last heartbeat ("" if never seen)."""
+    restarted: bool
+    """The boot id changed since the previous heartbeat (latched until :meth:`clear`)."""
+
+
+class HeartbeatMonitor:
+    """Tracks the heartbeats of one peer node against a timeout.
+
+    Args:
+        timeout: Time without heartbeat after which the peer counts as lost [s].
+    """
+
+    def __init__(self, timeout: float = HEARTBEAT_TIMEOUT) -> None:
+        if not timeout > 0:
+            from core.errors import ConfigError
+
+            raise ConfigError(f"heartbeat timeout must be > 0 s, got {timeout}")
+        self.timeout = timeout
+        self._lock = threading.Lock()
+        self._last = -1.0
+        self._boot = ""
+        self._restarted = False
+
+    def beat(self, boot: str, now: float) -> None:
+        """Records a heartbeat from process ``boot`` at monotonic time ``now`` [s]."""
+        with self._lock:
+            if self._boot and boot != self._boot:
+                self._restarted = True
+            self._boot = boot
+            self._last = now
+
+    def state(self, now: float) -> PeerState:
+        """The peer's state at monotonic time ``now`` [s]."""
+        with self._lock:
+            seen = self._last >= 0.0
+            age = now - self._last if seen else float("inf")
+            return PeerState(seen, seen and age <= self.timeout, age, self._boot, self._restarted)
+
+    def clear(self) -> None:
+        """Forgets the restart flag (after an operator reset)."""
+        with self._lock:
+            self._restarted = False

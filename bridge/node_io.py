@@ -1,0 +1,141 @@
+"""Zenoh plumbing shared by the nodes: publishers, callback subscribers, counted decoding,
+heartbeats and status, and an explicit close that undeclares everything."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import TypeVar
+
+import zenoh
+
+from bridge import schema as s
+from bridge.codec import MsgpackCodec
+from bridge.keys import DeviceKeys
+from bridge.liveness import Counters
+from core.errors import BridgeError
+
+log = logging.getLogger("bridge.node_io")
+T = TypeVar("T")
+
+
+class NodeIO:
+    """Publishers and subscribers of one node on a session it does not own.
+
+    Args:
+        session: Open Zenoh session (closed by its owner, after :meth:`close`).
+        keys: The device's key expressions.
+        node: This node's name (heartbeat/status keys).
+        boot: This process start's boot id.
+        codec: Message codec.
+        counters: Where receive/drop counts go (``<stream>_rx``, ``<stream>_drop_<reason>``).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: DeviceKeys,
+        node: str,
+        boot: str,
+        codec: MsgpackCodec,
+        counters: Counters,
+    ) -> None:
+        self.session = session
+        self.keys = keys
+        self.node = node
+        self.boot = boot
+        self.codec = codec
+        self.counters = counters
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._subs: list[zenoh.Subscriber] = []
+        self.publisher("heartbeat", keys.heartbeat(node), drop=True)
+        self.publisher("status", keys.status(node), drop=True)
+
+    def publisher(self, name: str, key: str, drop: bool) -> None:
+        """Declares publisher ``name`` on ``key`` (``drop``: never block when congested)."""
+        cc = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
+        self._pubs[name] = self.session.declare_publisher(key, congestion_control=cc, express=True)
+
+    def subscribe(self, key: str, callback: Callable[[zenoh.Sample], None]) -> None:
+        """Declares a callback subscriber; exceptions in ``callback`` are counted, not raised."""
+
+        def guarded(sample: zenoh.Sample) -> None:
+            try:
+                callback(sample)
+            except Exception:  # a callback must never kill the Zenoh thread
+                self.counters.inc("callback_errors")
+                log.exception("callback on %s failed", key)
+
+        self._subs.append(self.session.declare_subscriber(key, guarded))
+
+    def decode(self, stream: str, fn: Callable[[bytes, str], T], sample: zenoh.Sample) -> T | None:
+        """Decodes a sample with ``fn``; a bad message is counted and dropped (None)."""
+        try:
+            msg = fn(sample.payload.to_bytes(), self.keys.device_id)
+        except BridgeError as exc:
+            self.counters.inc(f"{stream}_drop_{exc.diagnostics.get('reason', 'invalid')}")
+            return None
+        self.counters.inc(f"{stream}_rx")
+        return msg
+
+    def put(self, name: str, payload: bytes) -> None:
+        """Publishes ``payload`` on publisher ``name``."""
+        self._pubs[name].put(payload)
+
+    def heartbeat(self, seq: int, t: float, mode: str, faults: int) -> None:
+        """Publishes this node's heartbeat."""
+        self.put(
+            "heartbeat",
+            self.codec.dumps(
+                s.HeartbeatWire(
+                    v=s.SCHEMA_VERSION,
+                    device=self.keys.device_id,
+                    node=self.node,
+                    boot=self.boot,
+                    seq=seq,
+                    wall=time.time(),
+                    t=t,
+                    mode=mode,
+                    faults=faults,
+                )
+            ),
+        )
+
+    def status(
+        self,
+        seq: int,
+        t: float,
+        mode: str,
+        faults: int,
+        counters: dict[str, int],
+        info: dict[str, str],
+    ) -> None:
+        """Publishes this node's status with its counters."""
+        self.put(
+            "status",
+            self.codec.dumps(
+                s.StatusWire(
+                    v=s.SCHEMA_VERSION,
+                    device=self.keys.device_id,
+                    node=self.node,
+                    boot=self.boot,
+                    seq=seq,
+                    wall=time.time(),
+                    t=t,
+                    mode=mode,
+                    faults=faults,
+                    counters=counters,
+                    info=info,
+                )
+            ),
+        )
+
+    def close(self) -> None:
+        """Undeclares every subscriber and publisher (idempotent)."""
+        for sub in self._subs:
+            sub.undeclare()
+        for pub in self._pubs.values():
+            pub.undeclare()
+        self._subs.clear()
+        self._pubs.clear()

@@ -1,0 +1,214 @@
+"""The planner node: subscribes the device state, replans at 100 Hz of device time, publishes
+timestamped plan segments and a heartbeat.
+
+The planner itself is any :class:`PlannerBackend` (nominal, LIP-MPC or DDPC from ``core``);
+this node only moves data. States arrive on a Zenoh thread and are queued; a worker thread feeds
+every state to the planner and solves whenever device time enters a new replanning slot (10 ms
+by default). Fault injection (added delay, random drops) is built in for the fault tests.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+import random
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import zenoh
+
+from bridge.codec import MsgpackCodec, make_codec
+from bridge.keys import NODE_PLANNER, DeviceKeys
+from bridge.liveness import HEARTBEAT_PERIOD, Counters, new_boot_id
+from bridge.node_io import NodeIO
+from core.errors import ConfigError, DdpcError
+from core.types import ExoState, Fault, PlanSegment
+
+log = logging.getLogger("bridge.planner_node")
+
+
+class PlannerBackend(Protocol):
+    """What the planner node drives (see ``core``'s planners)."""
+
+    source: str
+    """"nominal", "lip" or "ddpc"."""
+
+    def observe(self, state: ExoState) -> None:
+        """Takes every received state (keeps what the planner needs, e.g. the T_ini window)."""
+
+    def plan(self, state: ExoState) -> PlanSegment:
+        """Solves from the latest state; raises SolverError (or another DdpcError) on failure."""
+
+
+@dataclass(frozen=True)
+class PlannerNodeConfig:
+    """Settings of the planner node."""
+
+    device_id: str
+    """Device id to plan for [-]."""
+    replan_period: float = 0.01
+    """Replanning slot on device time (100 Hz) [s]."""
+    heartbeat_period: float = HEARTBEAT_PERIOD
+    """Period of the planner heartbeat [s]."""
+    status_period: float = 0.2
+    """Period of the status (counters) message [s]."""
+    delay: float = 0.0
+    """Fault injection: wall-clock delay added before publishing each plan [s]."""
+    drop: float = 0.0
+    """Fault injection: fraction of plans silently not published [-]."""
+    seed: int = 0
+    """Seed of the drop draw [-]."""
+    codec: str = "msgpack"
+    """Wire codec: "msgpack" (default) or "json" (naive, benchmark only)."""
+
+    def __post_init__(self) -> None:
+        if not self.replan_period > 0 or not self.heartbeat_period > 0:
+            raise ConfigError("replan_period and heartbeat_period must be > 0 s")
+        if not 0.0 <= self.drop < 1.0 or not self.delay >= 0.0:
+            raise ConfigError(
+                f"drop must be in [0, 1) and delay >= 0 s, got {self.drop}, {self.delay}"
+            )
+
+
+class PlannerNode:
+    """Runs a planner backend against one device over an open session (caller owns it).
+
+    Args:
+        session: An open Zenoh session.
+        planner: The planner to drive.
+        config: Node settings.
+    """
+
+    def __init__(self, session: zenoh.Session, planner: PlannerBackend, config: PlannerNodeConfig):
+        self.config = config
+        self.planner = planner
+        self.keys = DeviceKeys(config.device_id)
+        self.counters = Counters()
+        self.boot = new_boot_id()
+        self.codec: MsgpackCodec = make_codec(config.codec)
+        self.last_state: ExoState | None = None
+        self.last_solve_ms = 0.0
+        self.max_solve_ms = 0.0
+        self.failing = False
+        self._rng = random.Random(config.seed)
+        self._states: deque[ExoState] = deque(maxlen=2000)
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._slot = -1
+        self._rx_seq = -1
+        self._seq = 0
+        self._delayed: list[tuple[float, int, bytes]] = []
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._hb_seq = 0
+        self.io = NodeIO(session, self.keys, NODE_PLANNER, self.boot, self.codec, self.counters)
+        self.io.publisher("plan", self.keys.plan, drop=True)
+        self.io.subscribe(self.keys.state, self._on_state)
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        st = self.io.decode("state", self.codec.decode_state, sample)
+        if st is None:
+            return
+        if self._rx_seq >= 0 and st.seq > self._rx_seq + 1:
+            self.counters.inc("state_gap", st.seq - self._rx_seq - 1)
+        self._rx_seq = st.seq
+        self._states.append(st)
+        slot = math.floor(st.t / self.config.replan_period + 1e-6)
+        if slot != self._slot:
+            self._slot = slot
+            self._wake.set()
+
+    # -- worker ------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Starts the worker thread."""
+        self._thread = threading.Thread(target=self._work, name="planner-node", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        next_hb = next_status = 0.0
+        while not self._stop.is_set():
+            timeout = self.config.heartbeat_period / 2
+            if self._delayed:
+                timeout = min(timeout, max(0.0, self._delayed[0][0] - time.perf_counter()))
+            if self._wake.wait(timeout):
+                self._wake.clear()
+                self._replan()
+            self._flush_delayed()
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb = now + self.config.heartbeat_period
+                self._heartbeat()
+            if now >= next_status:
+                next_status = now + self.config.status_period
+                self._status()
+
+    def _replan(self) -> None:
+        st = None
+        while self._states:
+            st = self._states.popleft()
+            self.planner.observe(st)
+        if st is None:
+            return
+        self.last_state = st
+        t0 = time.perf_counter()
+        try:
+            seg = self.planner.plan(st)
+        except DdpcError as exc:
+            self.failing = True
+            self.counters.inc("solve_failed")
+            log.warning("plan failed at t=%.3f: %s", st.t, exc.message)
+            return
+        self.failing = False
+        self.last_solve_ms = (time.perf_counter() - t0) * 1e3
+        self.max_solve_ms = max(self.max_solve_ms, self.last_solve_ms)
+        self._seq += 1
+        seg = replace(seg, seq=self._seq, stamp=st.t)
+        self.counters.inc("plan_solved")
+        if self.config.drop and self._rng.random() < self.config.drop:
+            self.counters.inc("plan_dropped_injected")
+            return
+        payload = self.codec.encode_plan(seg, self.config.device_id, self.boot, self.last_solve_ms)
+        if self.config.delay > 0:
+            heapq.heappush(
+                self._delayed, (time.perf_counter() + self.config.delay, self._seq, payload)
+            )
+            return
+        self._publish(payload)
+
+    def _flush_delayed(self) -> None:
+        now = time.perf_counter()
+        while self._delayed and self._delayed[0][0] <= now:
+            self._publish(heapq.heappop(self._delayed)[2])
+
+    def _publish(self, payload: bytes) -> None:
+        self.io.put("plan", payload)
+        self.counters.inc("plan_tx")
+
+    def _heartbeat(self) -> None:
+        self._hb_seq += 1
+        faults = Fault.QP_FAILURE if self.failing else 0
+        t = self.last_state.t if self.last_state is not None else -1.0
+        self.io.heartbeat(self._hb_seq, t, "planning", faults)
+
+    def _status(self) -> None:
+        info = {
+            "controller": self.planner.source,
+            "solve_ms": f"{self.last_solve_ms:.3f}",
+            "solve_ms_max": f"{self.max_solve_ms:.3f}",
+        }
+        t = self.last_state.t if self.last_state is not None else -1.0
+        faults = Fault.QP_FAILURE if self.failing else 0
+        self.io.status(self._hb_seq, t, "planning", faults, self.counters.snapshot(), info)
+
+    def stop(self) -> None:
+        """Stops the worker (joins it) and undeclares the node's Zenoh entities."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self.io.close()

@@ -1,0 +1,135 @@
+"""Zenoh session configuration: loopback-only peer by default, router/remote/file on request.
+
+The default is a peer that scouts nothing (multicast and gossip off) and listens only where it
+is told (``tcp/127.0.0.1:PORT``); the connecting side listens nowhere. A JSON5 config file
+(``SessionConfig.config_file``) is loaded first and the explicit options are applied on top, so
+TLS (``transport/link/tls/...``), user/password (``transport/auth/usrpwd``) and access control
+(``access_control``) come straight from that file. Anything that listens beyond loopback, or
+multicast scouting, is reported by :func:`exposure` and logged as a warning on open.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import logging
+import socket
+from dataclasses import dataclass
+from pathlib import Path
+
+import zenoh
+
+from core.errors import ConfigError
+
+log = logging.getLogger("bridge.session")
+
+DEFAULT_PORT = 7447
+"""Port the device node listens on by default [-]."""
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """How to open a Zenoh session."""
+
+    mode: str = "peer"
+    """Zenoh mode: "peer" or "client" (client needs a router in ``connect``)."""
+    listen: tuple[str, ...] = ()
+    """Endpoints to listen on, e.g. ("tcp/127.0.0.1:7447",); empty listens nowhere."""
+    connect: tuple[str, ...] = ()
+    """Endpoints to connect to (a peer or a router), e.g. ("tcp/10.0.0.2:7447",)."""
+    config_file: str | None = None
+    """Optional Zenoh JSON5 config loaded first (TLS, auth, access control) [path]."""
+    multicast: bool = False
+    """Enable multicast scouting (off by default: it reaches the whole LAN)."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("peer", "client"):
+            raise ConfigError(f"zenoh mode {self.mode!r} invalid; use 'peer' or 'client'")
+        if self.mode == "client" and not self.connect and self.config_file is None:
+            raise ConfigError("zenoh client mode needs a router endpoint in connect")
+        for ep in (*self.listen, *self.connect):
+            if "/" not in ep:
+                raise ConfigError(f"zenoh endpoint {ep!r} must look like 'tcp/HOST:PORT'")
+        if self.config_file is not None and not Path(self.config_file).is_file():
+            raise ConfigError(f"zenoh config file {self.config_file} does not exist")
+
+
+def listener(port: int = DEFAULT_PORT) -> SessionConfig:
+    """Loopback peer listening on ``tcp/127.0.0.1:port``."""
+    return SessionConfig(listen=(f"tcp/127.0.0.1:{port}",))
+
+
+def connector(port: int = DEFAULT_PORT) -> SessionConfig:
+    """Loopback peer connecting to ``tcp/127.0.0.1:port`` and listening nowhere."""
+    return SessionConfig(connect=(f"tcp/127.0.0.1:{port}",))
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 right now (zenoh endpoints do not support port 0)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def build_config(cfg: SessionConfig) -> zenoh.Config:
+    """The zenoh.Config for ``cfg`` (file first, explicit options on top)."""
+    zc = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
+    zc.insert_json5("mode", json.dumps(cfg.mode))
+    zc.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast))
+    if cfg.config_file is None or cfg.listen:
+        zc.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    if cfg.config_file is None or cfg.connect:
+        zc.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    if cfg.config_file is None:
+        zc.insert_json5("scouting/gossip/enabled", "false")
+    return zc
+
+
+def _host(endpoint: str) -> str:
+    addr = endpoint.split("/", 1)[1].split("#", 1)[0]
+    host = addr.rsplit(":", 1)[0] if ":" in addr else addr
+    return host.strip("[]")
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether a ``proto/host:port`` endpoint binds loopback only (unix sockets count)."""
+    if endpoint.startswith(("unixsock-stream/", "unixpipe/")):
+        return True
+    host = _host(endpoint)
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name may resolve anywhere
+
+
+def _listen_endpoints(zc: zenoh.Config, mode: str) -> list[str]:
+    raw = json.loads(zc.get_json("listen/endpoints"))
+    if isinstance(raw, dict):
+        raw = raw.get(mode, [])
+    return [str(e) for e in raw or []]
+
+
+def exposure(zc: zenoh.Config) -> tuple[str, ...]:
+    """Human-readable reasons why this config is reachable beyond loopback (empty if none)."""
+    mode = json.loads(zc.get_json("mode")) or "peer"
+    out = [f"listens on {ep}" for ep in _listen_endpoints(zc, mode) if not is_loopback(ep)]
+    multicast = json.loads(zc.get_json("scouting/multicast/enabled"))
+    if multicast is None or multicast:
+        out.append("multicast scouting is enabled")
+    return tuple(out)
+
+
+def open_session(cfg: SessionConfig) -> zenoh.Session:
+    """Opens a session for ``cfg``; warns when anything is exposed beyond loopback.
+
+    The caller closes it (``session.close()`` or ``with open_session(...) as s:``).
+    """
+    zc = build_config(cfg)
+    for reason in exposure(zc):
+        log.warning("zenoh session exposed beyond loopback: %s", reason)
+    try:
+        return zenoh.open(zc)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"cannot open zenoh session ({exc}); check endpoints/port") from exc

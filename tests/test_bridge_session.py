@@ -1,0 +1,107 @@
+"""Session configs: loopback by default, exposure warnings, file pass-through, key isolation."""
+
+import json
+import logging
+
+import pytest
+
+from bridge.keys import DeviceKeys
+from bridge.session import (
+    SessionConfig,
+    build_config,
+    connector,
+    exposure,
+    is_loopback,
+    listener,
+    open_session,
+)
+from core.errors import ConfigError
+
+
+def _get(zc, key):
+    return json.loads(zc.get_json(key))
+
+
+def test_default_listener_and_connector_stay_on_loopback():
+    lz = build_config(listener(7601))
+    assert _get(lz, "mode") == "peer"
+    assert _get(lz, "listen/endpoints") == ["tcp/127.0.0.1:7601"]
+    assert _get(lz, "scouting/multicast/enabled") is False
+    assert _get(lz, "scouting/gossip/enabled") is False
+    cz = build_config(connector(7601))
+    assert _get(cz, "listen/endpoints") == []
+    assert _get(cz, "connect/endpoints") == ["tcp/127.0.0.1:7601"]
+    assert exposure(lz) == () and exposure(cz) == ()
+
+
+@pytest.mark.parametrize(
+    "endpoint, loop",
+    [
+        ("tcp/127.0.0.1:7447", True),
+        ("tcp/[::1]:7447", True),
+        ("tcp/localhost:7447", True),
+        ("tcp/0.0.0.0:7447", False),
+        ("tcp/[::]:7447", False),
+        ("udp/10.1.2.3:7447", False),
+        ("tls/robot.lan:7447", False),
+        ("unixsock-stream//tmp/z.sock", True),
+    ],
+)
+def test_is_loopback(endpoint, loop):
+    assert is_loopback(endpoint) is loop
+
+
+def test_exposure_lists_every_reason():
+    zc = build_config(SessionConfig(listen=("tcp/0.0.0.0:7447",), multicast=True))
+    assert exposure(zc) == ("listens on tcp/0.0.0.0:7447", "multicast scouting is enabled")
+
+
+def test_config_file_is_loaded_and_zenoh_defaults_are_flagged(tmp_path):
+    path = tmp_path / "z.json5"
+    path.write_text(
+        '{ mode: "peer", listen: { endpoints: ["tcp/0.0.0.0:7999"] },'
+        " transport: { link: { tx: { lease: 3000 } } } }"
+    )
+    zc = build_config(SessionConfig(config_file=str(path)))
+    assert _get(zc, "transport/link/tx/lease") == 3000
+    assert exposure(zc) == ("listens on tcp/0.0.0.0:7999",)
+    # zenoh's own default listens on every interface: it must be reported too
+    assert "listens on tcp/[::]:0" in exposure(
+        build_config(SessionConfig(config_file=str(path), listen=("tcp/[::]:0",)))
+    )
+
+
+def test_bad_configs_name_the_problem(tmp_path):
+    with pytest.raises(ConfigError, match="mode"):
+        SessionConfig(mode="router")
+    with pytest.raises(ConfigError, match="router endpoint"):
+        SessionConfig(mode="client")
+    with pytest.raises(ConfigError, match="tcp/HOST:PORT"):
+        SessionConfig(connect=("127.0.0.1:7447",))
+    with pytest.raises(ConfigError, match="does not exist"):
+        SessionConfig(config_file=str(tmp_path / "missing.json5"))
+
+
+def test_open_warns_when_exposed(caplog):
+    from bridge.session import free_port
+
+    port = free_port()
+    with caplog.at_level(logging.WARNING, logger="bridge.session"):
+        sess = open_session(SessionConfig(listen=(f"tcp/0.0.0.0:{port}",)))
+        sess.close()
+    assert f"listens on tcp/0.0.0.0:{port}" in caplog.text
+
+
+def test_device_keys_are_namespaced_and_validated():
+    k = DeviceKeys("exo-01")
+    assert (k.state, k.plan, k.cmd, k.ack) == (
+        "exo/exo-01/state",
+        "exo/exo-01/plan",
+        "exo/exo-01/cmd",
+        "exo/exo-01/ack",
+    )
+    assert k.heartbeat("planner") == "exo/exo-01/heartbeat/planner"
+    assert k.status("device") == "exo/exo-01/status/device"
+    for bad in ("", "a/b", "a*", "$x", "a b", "x" * 65):
+        with pytest.raises(ConfigError, match="device id"):
+            DeviceKeys(bad)
