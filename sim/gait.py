@@ -57,6 +57,8 @@ class GaitConfig:
     """Stance foot of the first step (LEFT/RIGHT)."""
     preview_time: float = 1.6
     """Preview window of the ZMP servo [s]."""
+    zmp_offset_x: float = 0.0
+    """ZMP reference ahead (+) of the stance sole centre in single support [m]."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -69,6 +71,7 @@ class GaitConfig:
             "initial_double_support": 0.2 <= self.initial_double_support <= 10.0,
             "final_double_support": 0.2 <= self.final_double_support <= 10.0,
             "preview_time": 0.2 <= self.preview_time <= 5.0,
+            "zmp_offset_x": -0.1 <= self.zmp_offset_x <= 0.1,
         }
         for name, ok in checks.items():
             if not ok:
@@ -201,21 +204,27 @@ def stopping_schedule(cfg: GaitConfig, feet: np.ndarray, stance: int) -> list[Se
     ]
 
 
-def _zmp_reference(specs, feet, dt: float) -> tuple[np.ndarray, list[tuple]]:
-    """ZMP reference (K, 2) and per-segment (start index, n, stance xy, other xy, target)."""
+def _zmp_reference(
+    specs, feet, dt: float, offset: float, start: np.ndarray | None
+) -> tuple[np.ndarray, list[tuple]]:
+    """ZMP reference (K, 2) and per-segment (start index, n, stance xy, other xy, target).
+
+    ``start`` is where the ZMP begins (the standing CoM xy); default the feet midpoint.
+    """
     feet = np.asarray(feet, dtype=float).copy()
     parts, meta, i0 = [], [], 0
     for spec in specs:
         n = round(spec.duration / dt)
         st, other = feet[spec.stance].copy(), feet[1 - spec.stance].copy()
+        zmp_st = st + (offset, 0.0)
         if spec.kind == SINGLE:
-            parts.append(np.tile(st, (n, 1)))
+            parts.append(np.tile(zmp_st, (n, 1)))
         else:
             # Smooth shift from the midpoint (start) onto the stance sole, or back (end).
             s = np.linspace(0.0, 1.0, n, endpoint=False)
             w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.1) / 0.8, 0.0, 1.0))
-            mid = 0.5 * (st + other)
-            a, b = (mid, st) if i0 == 0 else (st, mid)
+            mid = 0.5 * (st + other) + (offset, 0.0)
+            a, b = (start if start is not None else mid, zmp_st) if i0 == 0 else (zmp_st, mid)
             parts.append(a + w[:, None] * (b - a))
         meta.append((i0, n, st, other, np.asarray(spec.swing_target, float)))
         feet[1 - spec.stance] = spec.swing_target
@@ -227,6 +236,7 @@ def plan_walk(
     cfg: GaitConfig,
     specs: list[SegmentSpec],
     feet: np.ndarray,
+    start_com: np.ndarray | None = None,
     com0: np.ndarray | None = None,
     t0: float = 0.0,
     dt: float = 1e-3,
@@ -234,17 +244,21 @@ def plan_walk(
     """Plans the CoM of a schedule with the ZMP preview servo.
 
     Args:
-        cfg: Gait settings (CoM height, preview).
+        cfg: Gait settings (CoM height, preview, ZMP offset).
         specs: The schedule (see :func:`walking_schedule`).
         feet: (2, 2) world xy of the LEFT and RIGHT sole centres at the start [m].
-        com0: (2, 3) initial CoM position, velocity, acceleration per axis; default at rest
-            on the first ZMP reference point.
+        start_com: (3,) standing CoM (world) when starting at rest: the ZMP starts under it and
+            the CoM height blends from its z to ``cfg.com_height`` over the first segment;
+            default at rest on the feet midpoint at ``cfg.com_height``.
+        com0: (2, 3) CoM position, velocity, acceleration per axis when continuing a walk
+            (overrides ``start_com``'s rest state).
         t0: Plan time of the first sample [s].
         dt: Sample time [s].
     """
     if not specs:
         raise DataError("plan_walk needs at least one segment")
-    zref, meta = _zmp_reference(specs, feet, dt)
+    start_xy = None if start_com is None else np.asarray(start_com, float)[:2]
+    zref, meta = _zmp_reference(specs, feet, dt, cfg.zmp_offset_x, start_xy)
     pcfg = PreviewConfig(dt=dt, com_height=cfg.com_height, preview_time=cfg.preview_time)
     if com0 is None:
         # Starting at rest: lead in with the first ZMP held for one preview window, so that
@@ -256,16 +270,20 @@ def plan_walk(
         axes = [plan_com(zref[:, a], pcfg, com0[a]) for a in range(2)]
     com = np.stack([ax.pos for ax in axes], axis=1)
     vel = np.stack([ax.vel for ax in axes], axis=1)
-    # End state: one more servo step is not needed; the last sample is held at rest.
     end_state = np.array([[ax.pos[-1], ax.vel[-1], ax.acc[-1]] for ax in axes])
     segments = []
-    for spec, (i0, n, st, other, target) in zip(specs, meta, strict=True):
+    for k, (spec, (i0, n, st, other, target)) in enumerate(zip(specs, meta, strict=True)):
         idx = np.minimum(np.arange(i0, i0 + n + 1), com.shape[0] - 1)
         rel = np.empty((n + 1, 3))
         rel[:, :2] = com[idx] - st
         rel[:, 2] = cfg.com_height
         v = np.zeros((n + 1, 3))
         v[:, :2] = vel[idx]
+        if k == 0 and start_com is not None and com0 is None:
+            b, db = zip(*(blend_weight(s) for s in np.linspace(0.0, 1.0, n + 1)), strict=True)
+            dz = cfg.com_height - float(start_com[2])
+            rel[:, 2] = float(start_com[2]) + np.asarray(b) * dz
+            v[:, 2] = np.asarray(db) * dz / spec.duration
         segments.append(
             Segment(spec.kind, spec.stance, spec.duration, t0 + i0 * dt, st, other, target, rel, v)
         )

@@ -116,7 +116,7 @@ class WholeBodyIK:
                 targets are out of reach or the Jacobian is singular).
         """
         it = 0
-        for it in range(1, self.cfg.iterations + 1):  # noqa: B007
+        for it in range(1, self.cfg.iterations + 1):
             e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
             if e2 < self.cfg.tolerance:
                 it -= 1

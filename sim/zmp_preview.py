@@ -111,9 +111,7 @@ def _gains(dt: float, zc: float, preview: float, qe: float, r: float) -> Preview
     return PreviewGains(A=A, B=B, C=C, Gi=Gi, Gx=Gx, Gd=Gd)
 
 
-def plan_com(
-    zmp_ref: np.ndarray, cfg: PreviewConfig, x0: np.ndarray | None = None
-) -> CoMPlan:
+def plan_com(zmp_ref: np.ndarray, cfg: PreviewConfig, x0: np.ndarray | None = None) -> CoMPlan:
     """CoM trajectory whose cart-table ZMP tracks ``zmp_ref`` on one axis.
 
     Args:

@@ -1,0 +1,316 @@
+"""The 1 kHz low-level controller (paper section IV-C): outputs -> IK -> passivity-based torques.
+
+Per tick:
+
+1. Stance logic: in single support the phase tau = (t - t0)/t_d runs and freezes at 1 until
+   the swing sole's normal force passes ``switch_force`` (of body weight) with tau past
+   ``switch_min_phase``; then the stance switches instantly and the new stance frame is
+   re-anchored at the landed sole (flattened, yaw kept). Double-support segments end on time.
+2. Task outputs (:mod:`sim.tasks`) from the walk plan segment, the CoM xy optionally from a
+   planner's :class:`core.types.PlanSegment` picked at the controller's own clock.
+3. Newton-Raphson IK (:mod:`sim.ik`) to ``q_d``; ``qd_d = J^-1 y_dot``; ``qdd_d`` a filtered
+   difference reset at each switch.
+4. Passivity-based law on the 18 generalized coordinates::
+
+       qd_r  = qd_d - Lambda (q - q_d),   qdd_r = qdd_d - Lambda (qd - qd_d)
+       F     = M qdd_r + C qd_r + g - K_D (qd - qd_r)
+
+   projected through the stance contact: ``f = J_cb^-T F_b``, ``tau = F_j - J_cj^T f`` (in
+   double support the base force is split between the soles by the CoM position, the static
+   LIP ratio). Joint-target, velocity and torque limits are applied last; a non-finite torque is
+   rejected (the last finite one is held and the fault reported).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from core.errors import ConfigError
+from core.types import LEFT, PlanSegment
+from sim.gait import DOUBLE, SINGLE, GaitConfig, Segment, WalkPlan
+from sim.ik import IKConfig, WholeBodyIK
+from sim.tasks import (
+    TaskTargets,
+    actual_outputs,
+    desired_outputs,
+    flatten,
+    task_velocities,
+    world_targets,
+)
+
+LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and thresholds of the low-level controller."""
+
+    Lambda: float = 50.0
+    """Passivity-based position-error rate Lambda [1/s]."""
+    K_D: float = 150.0
+    """Passivity-based damping K_D on every generalized coordinate [N m s/rad, N s/m]."""
+    torque_limit: float = 400.0
+    """Joint torque clip applied last [N m] (the plant may limit further)."""
+    switch_force: float = 0.15
+    """Swing-sole normal force that triggers the stance switch [fraction of body weight]."""
+    switch_min_phase: float = 0.6
+    """Phase before which touchdown is ignored [-]."""
+    qdd_filter: float = 0.01
+    """Time constant of the low-pass on the differenced qd_d [s]."""
+    dt: float = 1e-3
+    """Control period [s]."""
+    ik: IKConfig = field(default_factory=IKConfig)
+    """Inverse-kinematics settings."""
+
+    def __post_init__(self) -> None:
+        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "dt"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ConfigError(f"ControllerConfig.{name} must be finite and > 0", field=name)
+        if not 0.0 <= self.switch_min_phase < 1.0:
+            raise ConfigError("ControllerConfig.switch_min_phase must lie in [0, 1)")
+        if self.qdd_filter < 0:
+            raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """What the controller needs to know about the robot (from the nominal model)."""
+
+    pin_model: pin.Model
+    """Floating-base Pinocchio model (nq 19, nv 18)."""
+    sole_frames: tuple[str, str]
+    """Frame names of the LEFT and RIGHT sole centres."""
+    q_lower: np.ndarray
+    """(12,) joint position lower limits [rad]."""
+    q_upper: np.ndarray
+    """(12,) joint position upper limits [rad]."""
+    qd_limit: np.ndarray
+    """(12,) joint velocity limits [rad/s]."""
+    tau_limit: np.ndarray
+    """(12,) joint torque limits [N m]."""
+
+
+def standing_segment(stance: int, com_rel: np.ndarray) -> Segment:
+    """A double-support segment that holds the CoM at ``com_rel`` (stance frame) forever."""
+    com = np.tile(np.asarray(com_rel, dtype=float), (2, 1))
+    z2 = np.zeros(2)
+    return Segment(DOUBLE, stance, np.inf, 0.0, z2, z2, z2, com, np.zeros((2, 3)))
+
+
+class LowLevelController:
+    """Tracks a :class:`sim.gait.WalkPlan` (or a standing posture) with IK + passivity control.
+
+    Args:
+        robot: The nominal model the controller believes in.
+        gait: The gait settings (swing height, landing speed, CoM height).
+        config: Gains and thresholds.
+    """
+
+    def __init__(self, robot: RobotDescription, gait: GaitConfig, config: ControllerConfig):
+        self.robot, self.gait, self.cfg = robot, gait, config
+        m = robot.pin_model
+        self.model, self.data = m, m.createData()
+        self.ik = WholeBodyIK(m, robot.sole_frames, config.ik)
+        self.sole_ids = self.ik.sole_ids
+        self.weight = float(pin.computeTotalMass(m)) * 9.81
+        self.targets = TaskTargets.empty()
+        self.y_act = np.zeros(12)
+        self.v_tasks = np.zeros(18)
+        self.qd_d = np.zeros(18)
+        self.qd_d_prev = np.zeros(18)
+        self.qdd_d = np.zeros(18)
+        self.tau = np.zeros(12)
+        self.tau_last_good = np.zeros(12)
+        self.nonfinite = False
+        self.limited = False
+        self.plan: WalkPlan | None = None
+        self.seg_index = 0
+        self.segment: Segment = standing_segment(LEFT, np.zeros(3))
+        self.stance = LEFT
+        self.t_seg = 0.0
+        self.phase = 0.0
+        self.step_index = 0
+        self.anchor = pin.SE3.Identity()
+        self.swing_start = np.zeros(3)
+        self.ik_residual = 0.0
+        self.touchdown = False
+
+    # ----------------------------------------------------------------- state changes
+    def _anchor_feet(self, q: np.ndarray, stance: int) -> None:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        self.anchor = flatten(self.data.oMf[self.sole_ids[stance]])
+        other = self.data.oMf[self.sole_ids[1 - stance]].translation
+        self.swing_start = self.anchor.rotation.T @ (other - self.anchor.translation)
+        self.stance = stance
+
+    def hold(self, q: np.ndarray, t: float, stance: int = LEFT, com_rel=None) -> None:
+        """Stands still: anchors at the measured feet and holds the CoM (default: where it is).
+
+        Args:
+            q: (19,) measured configuration.
+            t: Device time [s].
+            stance: Reference foot of the standing frame.
+            com_rel: (3,) CoM target relative to the stance sole [m]; default the measured CoM.
+        """
+        self._anchor_feet(q, stance)
+        if com_rel is None:
+            com = pin.centerOfMass(self.model, self.data, q)
+            com_rel = self.anchor.rotation.T @ (com - self.anchor.translation)
+        self.plan, self.seg_index = None, 0
+        self.segment = standing_segment(stance, com_rel)
+        self.t_seg, self.phase = t, 0.0
+        self.ik.reset(q)
+        self._reset_filter()
+
+    def follow(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
+        """Starts executing ``plan`` from its first segment now."""
+        self.plan, self.seg_index = plan, 0
+        self.segment = plan.segments[0]
+        self._anchor_feet(q, self.segment.stance)
+        self.t_seg, self.phase = t, 0.0
+        self._reset_filter()
+
+    def replace_plan(self, plan: WalkPlan) -> None:
+        """Continues with ``plan`` from the next segment boundary (its first segment)."""
+        self.plan, self.seg_index = plan, -1
+
+    @property
+    def finished(self) -> bool:
+        """Whether the walk plan is done (holding the final posture)."""
+        return self.plan is None
+
+    def _reset_filter(self) -> None:
+        self.qd_d_prev[:] = self.qd_d
+        self.qdd_d[:] = 0.0
+
+    def _advance(self, t: float, q: np.ndarray, forces: np.ndarray) -> None:
+        seg = self.segment
+        self.phase = min((t - self.t_seg) / seg.duration, 1.0) if np.isfinite(seg.duration) else 0.0
+        self.touchdown = False
+        if self.plan is None:
+            return
+        if seg.kind == SINGLE:
+            f_sw = forces[1 - self.stance]
+            if not (
+                self.phase > self.cfg.switch_min_phase
+                and f_sw > self.cfg.switch_force * self.weight
+            ):
+                return
+            self.touchdown = True
+            self.step_index += 1
+        elif self.phase < 1.0:
+            return
+        self._next_segment(t, q)
+
+    def _next_segment(self, t: float, q: np.ndarray) -> None:
+        plan = self.plan
+        assert plan is not None
+        self.seg_index += 1
+        if self.seg_index >= len(plan.segments):
+            seg = self.segment
+            # Plan done: stand with the CoM where the final double support put it.
+            self.hold(q, t, seg.stance, seg.com_at(1.0)[0])
+            return
+        self.segment = plan.segments[self.seg_index]
+        self._anchor_feet(q, self.segment.stance)
+        self.t_seg, self.phase = t, 0.0
+        self._reset_filter()
+
+    # ----------------------------------------------------------------- control law
+    def _planner_com(self, plan: PlanSegment | None, t: float):
+        if plan is None or not plan.covers(t):
+            return None, None
+        eta, _ = plan.sample(t)
+        eta2, _ = plan.sample(t + plan.dt)
+        j = 0 if self.stance == LEFT else 3
+        Rt = self.anchor.rotation.T[:2, :2]
+        return Rt @ eta[j : j + 2], Rt @ (eta2[j : j + 2] - eta[j : j + 2]) / plan.dt
+
+    def update(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        forces: np.ndarray,
+        plan: PlanSegment | None = None,
+    ) -> np.ndarray:
+        """One control tick.
+
+        Args:
+            t: Device time [s].
+            q: (19,) measured configuration (Pinocchio convention).
+            v: (18,) measured generalized velocity (Pinocchio convention).
+            forces: (2,) LEFT and RIGHT sole normal forces [N].
+            plan: Optional planner segment; its CoM xy is tracked where it covers ``t``.
+
+        Returns:
+            (12,) joint torques [N m] (a reused buffer).
+
+        Raises:
+            SolverError: the IK cannot reach the targets.
+        """
+        self._advance(t, q, forces)
+        com_xy, com_xy_vel = self._planner_com(plan, t)
+        tgt = desired_outputs(
+            self.targets, self.segment, self.phase, self.gait, self.swing_start, com_xy, com_xy_vel
+        )
+        M_sw, com_w, R_pelvis = world_targets(self.anchor, tgt.y)
+        res = self.ik.solve(self.stance, self.anchor, M_sw, com_w, R_pelvis)
+        self.ik_residual = res.residual
+        task_velocities(self.v_tasks, self.anchor, M_sw, tgt.yd)
+        self.qd_d[:] = self.ik.velocities(self.v_tasks)
+        a = self.cfg.dt / (self.cfg.qdd_filter + self.cfg.dt)
+        self.qdd_d += a * ((self.qd_d - self.qd_d_prev) / self.cfg.dt - self.qdd_d)
+        self.qd_d_prev[:] = self.qd_d
+        return self._torques(q, v, res.q)
+
+    def _torques(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray) -> np.ndarray:
+        model, data, cfg, rb = self.model, self.data, self.cfg, self.robot
+        q_d[7:] = np.clip(q_d[7:], rb.q_lower, rb.q_upper)
+        self.qd_d[6:] = np.clip(self.qd_d[6:], -rb.qd_limit, rb.qd_limit)
+        e = pin.difference(model, q_d, q)
+        qd_r = self.qd_d - cfg.Lambda * e
+        qdd_r = self.qdd_d - cfg.Lambda * (v - self.qd_d)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        F = M @ qdd_r + C @ qd_r + g - cfg.K_D * (v - qd_r)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        st = self.stance
+        tau = self.tau
+        tau[:] = F[6:]
+        if self.segment.kind == SINGLE:
+            weights = ((st, 1.0),)
+        else:
+            com = pin.centerOfMass(model, data, q, False)
+            p_st = data.oMf[self.sole_ids[st]].translation[:2]
+            d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
+            w_o = float(np.clip((com[:2] - p_st) @ d / max(d @ d, 1e-9), 0.0, 1.0))
+            weights = ((st, 1.0 - w_o), (1 - st, w_o))
+        for foot, w in weights:
+            if w <= 0.0:
+                continue
+            J = pin.getFrameJacobian(model, data, self.sole_ids[foot], LOCAL)
+            f = np.linalg.solve(J[:, :6].T, w * F[:6])
+            tau -= J[:, 6:].T @ f
+        lim = np.minimum(rb.tau_limit, cfg.torque_limit)
+        self.limited = bool(np.any(np.abs(tau) > lim))
+        np.clip(tau, -lim, lim, out=tau)
+        self.nonfinite = not bool(np.isfinite(tau).all())
+        if self.nonfinite:
+            tau[:] = self.tau_last_good
+        else:
+            self.tau_last_good[:] = tau
+        return tau
+
+    def outputs(self, q: np.ndarray) -> np.ndarray:
+        """(12,) measured task outputs in the current stance frame (after :meth:`update`)."""
+        data = self.data  # frame placements at q were updated by _torques
+        com = pin.centerOfMass(self.model, data, q, False)
+        M_sw = data.oMf[self.sole_ids[1 - self.stance]]
+        return actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)
