@@ -1,0 +1,199 @@
+"""The console's operator actions and its poll loop, independent of the web page.
+
+Every GUI callback calls one :class:`ConsoleSession` method. Actions are serialised by one
+lock (concurrent clicks from several tabs are safe), never raise for a refused request (they
+return an :class:`ActionResult` saying why) and are logged to Rerun as events.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from console.backend import Backend, HyperValue, ModelReport
+from console.recorder import Recorder
+from core.errors import DdpcError
+from core.types import ExoState, Fault, PlanSegment
+
+FAULT_NAMES = {
+    Fault.FALL: "FALL",
+    Fault.ESTOP: "ESTOP",
+    Fault.PLANNER_LOST: "PLANNER_LOST",
+    Fault.STALE_PLAN: "STALE_PLAN",
+    Fault.NONFINITE: "NONFINITE",
+    Fault.LIMIT: "LIMIT",
+    Fault.QP_FAILURE: "QP_FAILURE",
+}
+"""Fault bit -> name shown in the status panel and the event log."""
+
+
+def fault_names(bits: int) -> list[str]:
+    """Names of the fault bits set in ``bits``."""
+    return [name for bit, name in FAULT_NAMES.items() if bits & bit]
+
+
+@dataclass(frozen=True)
+class ActionResult:
+    """Outcome of an operator action."""
+
+    ok: bool
+    """Whether the backend accepted it."""
+    message: str
+    """What happened, or why it was refused and what to do."""
+    value: Any = None
+    """What the action returned (a ModelReport, the new hyperparameters...)."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What one poll saw: the newest state and plan."""
+
+    state: ExoState | None
+    """Newest device state."""
+    plan: PlanSegment | None
+    """Newest plan."""
+    states: tuple[ExoState, ...]
+    """Every state drained by this poll (oldest first)."""
+
+
+class ConsoleSession:
+    """Operator actions on a backend, with Rerun logging of streams and events."""
+
+    def __init__(self, backend: Backend, recorder: Recorder | None = None) -> None:
+        self.backend = backend
+        self.recorder = recorder
+        self._lock = threading.Lock()
+        self._faults = 0
+        self.log: deque[str] = deque(maxlen=50)
+        """Recent action outcomes, newest last."""
+
+    # --- poll loop -----------------------------------------------------------------------
+    def poll(self) -> Snapshot:
+        """Drains the backend's streams into the recorder and notes fault changes."""
+        states = self.backend.drain_states()
+        plans = self.backend.drain_plans()
+        if self.recorder is not None:
+            self.recorder.submit(states, plans, self.backend.planner_status())
+        for st in states:
+            if st.faults != self._faults:
+                raised = fault_names(st.faults & ~self._faults)
+                cleared = fault_names(self._faults & ~st.faults)
+                self._faults = st.faults
+                if raised:
+                    self._event(f"fault raised: {', '.join(raised)} at t={st.t:.3f} s", "WARN")
+                if cleared:
+                    self._event(f"fault cleared: {', '.join(cleared)}", "INFO")
+        return Snapshot(self.backend.latest_state(), self.backend.latest_plan(), tuple(states))
+
+    # --- actions -------------------------------------------------------------------------
+    def _event(self, text: str, level: str = "INFO") -> None:
+        self.log.append(text)
+        if self.recorder is not None:
+            self.recorder.event(text, level)
+
+    def _do(self, what: str, fn: Callable[[], Any], done: Callable[[Any], str]) -> ActionResult:
+        with self._lock:
+            try:
+                value = fn()
+            except DdpcError as exc:
+                self._event(f"{what} refused: {exc.message}", "WARN")
+                return ActionResult(False, exc.message)
+            msg = done(value)
+            self._event(msg)
+            return ActionResult(True, msg, value)
+
+    def apply_profile(self, name: str, payload_kg: float) -> ActionResult:
+        """Switches the user profile and payload (the device must stand)."""
+        return self._do(
+            "profile change",
+            lambda: self.backend.apply_profile(name, payload_kg),
+            lambda p: f"profile {p.name} applied with payload {p.payload_kg:.1f} kg",
+        )
+
+    def start_collect(self, step_lengths: Sequence[float]) -> ActionResult:
+        """Starts the data-collection walks."""
+        lengths = [float(s) for s in step_lengths]
+        return self._do(
+            "collection",
+            lambda: self.backend.start_collect(lengths),
+            lambda _: f"collection started: {len(lengths)} walks at {lengths} m",
+        )
+
+    def fit_model(self, dataset_ids: Sequence[str]) -> ActionResult:
+        """Builds a candidate G from datasets (shown before it is accepted)."""
+        return self._do(
+            "G rebuild",
+            lambda: self.backend.fit_model(list(dataset_ids)),
+            lambda m: f"G rebuilt: {describe_model(m)}",
+        )
+
+    def accept_model(self, model_id: str) -> ActionResult:
+        """Swaps the planner to a G snapshot."""
+        return self._do(
+            "G accept",
+            lambda: self.backend.accept_model(model_id),
+            lambda m: f"G {m.id} accepted and swapped in",
+        )
+
+    def set_hyper(self, changes: Mapping[str, HyperValue]) -> ActionResult:
+        """Validates and applies hyperparameter changes atomically."""
+        return self._do(
+            "hyperparameter change",
+            lambda: self.backend.set_hyper(dict(changes)),
+            lambda _: (
+                "hyperparameters applied: "
+                + ", ".join(f"{k}={v}" for k, v in sorted(changes.items()))
+            ),
+        )
+
+    def set_controller(self, name: str) -> ActionResult:
+        """Selects the controller."""
+        return self._do(
+            "controller change",
+            lambda: self.backend.set_controller(name),
+            lambda _: f"controller set to {name}",
+        )
+
+    def start_walk(self, step_length: float, step_duration: float) -> ActionResult:
+        """Starts walking at ``step_length`` [m] per ``step_duration`` [s]."""
+        return self._do(
+            "walk",
+            lambda: self.backend.start_walk(step_length, step_duration),
+            lambda _: (
+                f"walking: step {step_length:.3f} m every {step_duration:.2f} s "
+                f"({step_length / step_duration:.3f} m/s)"
+            ),
+        )
+
+    def stop_walk(self) -> ActionResult:
+        """Stops at the end of the current step."""
+        return self._do("stop", self.backend.stop_walk, lambda _: "stop requested")
+
+    def push(self, force_n: float, duration_s: float) -> ActionResult:
+        """Pushes the torso along -x."""
+        return self._do(
+            "push",
+            lambda: self.backend.push(force_n, duration_s),
+            lambda _: f"push {force_n:.0f} N for {duration_s:.2f} s",
+        )
+
+    def estop(self) -> ActionResult:
+        """Emergency stop, latched until reset."""
+        return self._do("e-stop", self.backend.estop, lambda _: "E-STOP pressed (latched)")
+
+    def reset_faults(self) -> ActionResult:
+        """Clears latched faults."""
+        return self._do("reset", self.backend.reset_faults, lambda _: "faults reset")
+
+
+def describe_model(m: ModelReport) -> str:
+    """One line with the figures the operator judges a G by."""
+    pe = "persistently exciting" if m.exciting else "NOT persistently exciting"
+    return (
+        f"{m.id} from {len(m.datasets)} dataset(s), rank {m.rank}/{m.rank_required} ({pe}), "
+        f"cond {m.cond:.3g}, held-out RMSE {m.heldout_rmse * 1000:.2f} mm "
+        f"(T={m.T}, T_ini={m.T_ini}, N={m.N}, payload {m.payload_kg:.0f} kg)"
+    )

@@ -1,0 +1,179 @@
+"""Panels for the session's setup: user profile, data collection and the model G."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import viser
+
+from console.backend import DatasetInfo
+from console.session import ConsoleSession, describe_model
+from console.ui_common import on_click, parse_floats, report
+
+
+def _profile_md(info: Any) -> str:
+    rows = "\n".join(f"| {k} | {v} |" for k, v in info.params.items())
+    return f"| parameter | value |\n|---|---|\n{rows}"
+
+
+class ProfilePanel:
+    """Pick a profile, see its parameters, set a payload; applied after confirmation."""
+
+    def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
+        self._s = session
+        be = session.backend
+        active = be.active_profile()
+        self.dropdown = gui.add_dropdown("Profile", be.profiles(), initial_value=active.name)
+        self.params = gui.add_markdown(_profile_md(be.describe_profile(active.name)))
+        self.payload = gui.add_number("Payload [kg]", active.payload_kg, step=1.0)
+        self.apply = gui.add_button("Apply profile", icon=viser.Icon.USER_CHECK)
+        self.active = gui.add_markdown(f"Active: **{active.name}**, payload {active.payload_kg} kg")
+        self.msg = gui.add_markdown("")
+
+        @self.dropdown.on_update
+        def _(_: viser.GuiEvent) -> None:
+            try:
+                self.params.content = _profile_md(be.describe_profile(self.dropdown.value))
+            except Exception as exc:  # an unknown name from a stale tab: say so
+                self.params.content = f"cannot describe profile: {exc}"
+
+        on_click(self.apply, self._confirm)
+
+    def _confirm(self, client: Any) -> None:
+        name, payload = self.dropdown.value, float(self.payload.value)
+        if client is None:  # programmatic click (tests): no dialog to confirm in
+            self._apply(name, payload, None)
+            return
+        with client.gui.add_modal("Change the user profile?") as modal:
+            client.gui.add_markdown(
+                f"Apply **{name}** with a payload of **{payload:.1f} kg**? The device must be "
+                "standing; the controller switches to the new model."
+            )
+            yes = client.gui.add_button("Confirm profile change", color="green")
+            no = client.gui.add_button("Cancel")
+
+            @yes.on_click
+            def _(_: viser.GuiEvent) -> None:
+                modal.close()
+                self._apply(name, payload, client)
+
+            @no.on_click
+            def _(_: viser.GuiEvent) -> None:
+                modal.close()
+
+    def _apply(self, name: str, payload: float, client: Any) -> None:
+        result = self._s.apply_profile(name, payload)
+        report(self.msg, result, client)
+        p = self._s.backend.active_profile()
+        self.active.content = f"Active: **{p.name}**, payload {p.payload_kg} kg"
+
+
+def datasets_md(items: list[DatasetInfo]) -> str:
+    """The dataset table shown under the collection button."""
+    if not items:
+        return "_No datasets yet: run a collection._"
+    rows = "\n".join(
+        f"| {d.id} | {d.step_length:.2f} | {d.samples} | {d.dt:.3f} | {d.profile} | "
+        f"{d.payload_kg:.0f} |"
+        for d in items
+    )
+    return (
+        "| dataset | step [m] | samples | dt [s] | profile | payload [kg] |\n"
+        f"|---|---|---|---|---|---|\n{rows}"
+    )
+
+
+class DataPanel:
+    """Runs the collection walks with progress, then lists the datasets."""
+
+    def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
+        self._s = session
+        self.lengths = gui.add_text("Step lengths [m]", "0.10, 0.15")
+        self.run = gui.add_button("Run data collection", icon=viser.Icon.PLAYER_RECORD)
+        self.progress = gui.add_progress_bar(0.0)
+        self.status = gui.add_markdown("")
+        self.table = gui.add_markdown(datasets_md(session.backend.datasets()))
+        self.msg = gui.add_markdown("")
+        self._n_seen = -1
+        on_click(self.run, self._run)
+
+    def _run(self, client: Any) -> None:
+        try:
+            lengths = parse_floats(self.lengths.value, "step lengths")
+        except Exception as exc:
+            report(self.msg, self._s_fail(exc), client)
+            return
+        report(self.msg, self._s.start_collect(lengths), client)
+
+    @staticmethod
+    def _s_fail(exc: Exception) -> Any:
+        from console.session import ActionResult
+
+        return ActionResult(False, getattr(exc, "message", str(exc)))
+
+    def refresh(self) -> None:
+        """Updates progress and, when it changed, the dataset list."""
+        p = self._s.backend.collect_progress()
+        self.progress.value = 100.0 * p.done / p.total if p.total else 0.0
+        self.status.content = f"{'running' if p.running else 'idle'}: {p.message}"
+        items = self._s.backend.datasets()
+        if len(items) != self._n_seen:
+            self._n_seen = len(items)
+            self.table.content = datasets_md(items)
+
+
+class ModelPanel:
+    """Rebuild G from chosen datasets, inspect it, accept it; pick earlier snapshots."""
+
+    def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
+        self._s = session
+        self.choose = gui.add_text("Datasets (ids, 'all' or 'payload')", "all")
+        self.rebuild = gui.add_button("Rebuild G", icon=viser.Icon.REFRESH)
+        self.report = gui.add_markdown("_No candidate G yet._")
+        self.accept = gui.add_button("Accept G", icon=viser.Icon.CHECK, disabled=True)
+        self.snapshots = gui.add_dropdown("G snapshots", ["(none)"])
+        self.use = gui.add_button("Use selected snapshot")
+        self.msg = gui.add_markdown("")
+        self._candidate = ""
+        self._n_models = -1
+        on_click(self.rebuild, self._rebuild)
+        on_click(self.accept, lambda c: self._accept(self._candidate, c))
+        on_click(self.use, lambda c: self._accept(self.snapshots.value.split(" ")[0], c))
+
+    def _chosen(self) -> list[str]:
+        items = self._s.backend.datasets()
+        text = self.choose.value.strip()
+        if text in ("", "all"):
+            return [d.id for d in items]
+        if text == "payload":
+            payload = self._s.backend.active_profile().payload_kg
+            return [d.id for d in items if d.payload_kg == payload]
+        return [t.strip() for t in text.split(",") if t.strip()]
+
+    def _rebuild(self, client: Any) -> None:
+        result = self._s.fit_model(self._chosen())
+        report(self.msg, result, client)
+        if result.ok:
+            m = result.value
+            self._candidate = m.id
+            self.report.content = "Candidate: " + describe_model(m)
+            self.accept.disabled = not m.exciting
+        self.refresh()
+
+    def _accept(self, model_id: str, client: Any) -> None:
+        report(self.msg, self._s.accept_model(model_id), client)
+        self._n_models = -1
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Updates the snapshot list when it changed."""
+        models = self._s.backend.models()
+        key = (
+            len(models) * 1000
+            + sum(m.active for m in models)
+            + hash(tuple(m.id for m in models if m.active)) % 997
+        )
+        if key == self._n_models or not models:
+            return
+        self._n_models = key
+        self.snapshots.options = [f"{m.id}{' (active)' if m.active else ''}" for m in models]
