@@ -216,14 +216,14 @@ def _zmp_reference(
     for spec in specs:
         n = round(spec.duration / dt)
         st, other = feet[spec.stance].copy(), feet[1 - spec.stance].copy()
-        zmp_st = st + (offset, 0.0)
+        zmp_st = st + np.array([offset, 0.0])
         if spec.kind == SINGLE:
             parts.append(np.tile(zmp_st, (n, 1)))
         else:
             # Smooth shift from the midpoint (start) onto the stance sole, or back (end).
             s = np.linspace(0.0, 1.0, n, endpoint=False)
             w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.1) / 0.8, 0.0, 1.0))
-            mid = 0.5 * (st + other) + (offset, 0.0)
+            mid = 0.5 * (st + other) + np.array([offset, 0.0])
             a, b = (start if start is not None else mid, zmp_st) if i0 == 0 else (zmp_st, mid)
             parts.append(a + w[:, None] * (b - a))
         meta.append((i0, n, st, other, np.asarray(spec.swing_target, float)))
