@@ -1,0 +1,403 @@
+"""The data-driven model G of the paper (eq. 5): eta_N = G [mu_ini; eta_ini; mu_N].
+
+With ``Phi = [U_p; Y_p; U_f]`` built from Hankel matrices of depth L = T_ini + N,
+``G = Y_f Phi^+``. Two numerically different routes give the same G:
+
+* ``"cholesky"``: G = (Y_f Phi^T)(Phi Phi^T + lambda I)^-1 through a Cholesky factor of the Gram
+  matrix. Fast (one SYRK, one GEMM, one factorisation), exact when Phi has full row rank and the
+  Gram matrix is well conditioned.
+* ``"svd"``: the truncated pseudo-inverse from the SVD of Phi. Slower; exact also for
+  rank-deficient Phi, which is the normal case on noise-free data (Y_p is then linearly
+  dependent on the other rows).
+
+``method="auto"`` takes the Cholesky route when LAPACK's condition estimate of the Gram matrix
+is above ``chol_rcond`` and the SVD route otherwise; the route taken is reported in
+:attr:`DataDrivenModel.method`, never hidden.
+
+Ridge regularisation (``ridge`` > 0) replaces the pseudo-inverse by
+``Phi^T (Phi Phi^T + lambda I)^-1`` with ``lambda = ridge * trace(Phi Phi^T) / rows``: it
+damps directions poorly represented in the data (noise) at the price of a bias of relative size
+about ``lambda / sigma_i^2`` on each singular direction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import blas, lapack
+
+from core.errors import ConfigError, DataError, NotPersistentlyExciting
+from core.hankel import as_signal, numerical_rank
+
+__all__ = [
+    "DataDrivenModel",
+    "FitMethod",
+    "HankelBlocks",
+    "ModelDiagnostics",
+    "gram_upper",
+    "solve_gram",
+    "split_hankel",
+]
+
+FitMethod = Literal["auto", "cholesky", "svd"]
+
+
+@dataclass(frozen=True)
+class HankelBlocks:
+    """The partitioned Hankel data of a fit, stacked in one buffer W = [U_p; Y_p; U_f; Y_f]."""
+
+    W: np.ndarray
+    """((m+p)*(T_ini+N), cols) all rows, regressor rows first [m]."""
+    rows: int
+    """Number of regressor rows of Phi = [U_p; Y_p; U_f], (m+p)*T_ini + m*N [-]."""
+
+    @property
+    def phi(self) -> np.ndarray:
+        """Regressor Phi = [U_p; Y_p; U_f] (a view) [m]."""
+        return self.W[: self.rows]
+
+    @property
+    def yf(self) -> np.ndarray:
+        """Future outputs Y_f (a view) [m]."""
+        return self.W[self.rows :]
+
+
+def split_hankel(u: np.ndarray, y: np.ndarray, t_ini: int, horizon: int) -> HankelBlocks:
+    """Builds [U_p; Y_p; U_f; Y_f] from validated signals (paper section II-B).
+
+    Equal to slicing :func:`core.hankel.hankel_matrix` of u and y, written into one buffer
+    without intermediate copies.
+    """
+    (T, m), p = u.shape, y.shape[1]
+    depth = t_ini + horizon
+    cols = T - depth + 1
+    wu = np.lib.stride_tricks.sliding_window_view(u, (depth, m))[:, 0]  # (cols, L, m)
+    wy = np.lib.stride_tricks.sliding_window_view(y, (depth, p))[:, 0]
+    a, b = m * t_ini, (m + p) * t_ini
+    rows = b + m * horizon
+    W = np.empty((rows + p * horizon, cols))
+    W[:a] = wu[:, :t_ini].reshape(cols, a).T
+    W[a:b] = wy[:, :t_ini].reshape(cols, p * t_ini).T
+    W[b:rows] = wu[:, t_ini:].reshape(cols, m * horizon).T
+    W[rows:] = wy[:, t_ini:].reshape(cols, p * horizon).T
+    return HankelBlocks(W=W, rows=rows)
+
+
+@dataclass(frozen=True)
+class ModelDiagnostics:
+    """Rank and conditioning of the regressor Phi = [U_p; Y_p; U_f]."""
+
+    rank: int
+    """Numerical rank of Phi [-]."""
+    rows: int
+    """Rows of Phi, (m+p)*T_ini + m*N [-]."""
+    cond: float
+    """sigma_max / sigma_rank, conditioning of the retained part (inf if rank 0) [-]."""
+    singular_values: np.ndarray
+    """Singular values of Phi, descending [m]."""
+
+
+@dataclass(frozen=True, eq=False)
+class DataDrivenModel:
+    """A fitted data-driven N-step predictor eta_N = G [mu_ini; eta_ini; mu_N].
+
+    Stacking is time-major: ``mu_ini`` flattens (T_ini, m) row by row, and so on.
+    Build it with :meth:`fit`; the constructor is for already computed matrices.
+    """
+
+    G: np.ndarray
+    """(p*N, (m+p)*T_ini + m*N) prediction matrix [-]."""
+    t_ini: int
+    """Past window T_ini [samples]."""
+    horizon: int
+    """Prediction horizon N [samples]."""
+    m: int
+    """Input dimension (4 for the CoP representation) [-]."""
+    p: int
+    """Output dimension (6 for the CoM representation) [-]."""
+    method: str = "given"
+    """Route that produced G: "cholesky", "svd", "online" or "given"."""
+    ridge: float = 0.0
+    """Relative ridge used in the fit [-]."""
+    samples: int = 0
+    """Number of data samples T used [-]."""
+    gram_upper: np.ndarray | None = field(default=None, repr=False)
+    """Phi Phi^T without ridge, upper triangle only (the rest is undefined) [m^2]."""
+    _diag: list = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        G = np.asarray(self.G, dtype=float)
+        cols = (self.m + self.p) * self.t_ini + self.m * self.horizon
+        if G.shape != (self.p * self.horizon, cols):
+            raise DataError(
+                f"G must have shape ({self.p * self.horizon}, {cols}) for m={self.m}, "
+                f"p={self.p}, T_ini={self.t_ini}, N={self.horizon}; got {G.shape}",
+                shape=G.shape,
+            )
+        if not np.isfinite(G).all():
+            raise DataError("G contains NaN/inf; refit from finite, exciting data")
+        G.setflags(write=False)
+        object.__setattr__(self, "G", G)
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def fit(
+        cls,
+        u: object,
+        y: object,
+        t_ini: int,
+        horizon: int,
+        ridge: float = 0.0,
+        method: FitMethod = "auto",
+        chol_rcond: float = 1e-14,
+        rcond: float | None = None,
+        lam: float | None = None,
+    ) -> DataDrivenModel:
+        """Fits G = Y_f [U_p; Y_p; U_f]^+ from one input/output record.
+
+        Args:
+            u: Inputs, shape (T, m) (the CoP representation mu, m = 4) [m].
+            y: Outputs, shape (T, p) (the CoM representation eta, p = 6) [m].
+            t_ini: Past window T_ini [samples].
+            horizon: Prediction horizon N [samples].
+            ridge: Relative ridge (>= 0); lambda = ridge * trace(Phi Phi^T) / rows [-].
+            method: "auto", "cholesky" or "svd" (see the module docstring).
+            chol_rcond: Smallest LAPACK reciprocal condition estimate of the Gram matrix
+                accepted by the Cholesky route [-].
+            rcond: Relative singular-value cut-off of the SVD route (default rows*eps) [-].
+            lam: Absolute ridge lambda overriding ``ridge`` (as kept by
+                :class:`core.online.OnlineModel`) [m^2].
+
+        Returns:
+            The fitted model.
+
+        Raises:
+            DataError: Bad shapes, NaN/inf, mismatched lengths or too few samples.
+            NotPersistentlyExciting: The input part of Phi lacks full row rank.
+            ConfigError: Bad t_ini, horizon, ridge or method; or "cholesky" requested on a
+                Gram matrix too ill-conditioned for it.
+        """
+        ua, ya = _validate_record(u, y, t_ini, horizon, ridge, method)
+        m, p = ua.shape[1], ya.shape[1]
+        _require_columns(ua.shape[0], m, t_ini + horizon)
+        blocks = split_hankel(ua, ya, t_ini, horizon)
+        gram = gram_upper(blocks.phi)
+        if lam is None:
+            lam = ridge * float(np.trace(gram)) / blocks.rows
+        elif not (np.isfinite(lam) and lam >= 0.0):
+            raise ConfigError(f"lam must be finite and >= 0, got {lam}", field="lam")
+        G = None
+        if method in ("auto", "cholesky"):
+            cross_t = (blocks.yf @ blocks.phi.T).T  # Phi Y_f^T, F-contiguous
+            G = solve_gram(gram, cross_t, lam, chol_rcond)
+            if G is None and method == "cholesky":
+                raise ConfigError(
+                    "the Gram matrix is too ill-conditioned for the Cholesky route (the data "
+                    "are likely noise-free/rank-deficient); use method='svd' or ridge > 0",
+                    chol_rcond=chol_rcond,
+                )
+        used = "cholesky" if G is not None else "svd"
+        diag: list = []
+        if G is None:
+            G, d = _solve_svd(blocks, lam, rcond, m, t_ini, horizon)
+            diag.append(d)
+        return cls(
+            G=G,
+            t_ini=t_ini,
+            horizon=horizon,
+            m=m,
+            p=p,
+            method=used,
+            ridge=ridge,
+            samples=ua.shape[0],
+            gram_upper=gram,
+            _diag=diag,
+        )
+
+    # ----------------------------------------------------------------- use
+    @property
+    def n_past(self) -> int:
+        """Length of the stacked past [mu_ini; eta_ini], (m+p)*T_ini [-]."""
+        return (self.m + self.p) * self.t_ini
+
+    @property
+    def G_past(self) -> np.ndarray:
+        """(p*N, (m+p)*T_ini) block of G acting on [mu_ini; eta_ini]."""
+        return self.G[:, : self.n_past]
+
+    @property
+    def G_u(self) -> np.ndarray:
+        """(p*N, m*N) block of G acting on mu_N (eta_N is affine in mu_N through it)."""
+        return self.G[:, self.n_past :]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape of G."""
+        return self.G.shape  # type: ignore[return-value]
+
+    def past_vector(self, u_ini: object, y_ini: object) -> np.ndarray:
+        """Validated, stacked [mu_ini; eta_ini] of length (m+p)*T_ini."""
+        ui = _check_block(u_ini, (self.t_ini, self.m), "u_ini")
+        yi = _check_block(y_ini, (self.t_ini, self.p), "y_ini")
+        return np.concatenate([ui.ravel(), yi.ravel()])
+
+    def predict(self, u_ini: object, y_ini: object, u_future: object) -> np.ndarray:
+        """Predicted outputs eta_N for a past window and a future input sequence.
+
+        Args:
+            u_ini: Past inputs, shape (T_ini, m).
+            y_ini: Past outputs, shape (T_ini, p).
+            u_future: Future inputs, shape (N, m).
+
+        Returns:
+            Predicted outputs, shape (N, p).
+
+        Raises:
+            DataError: Wrong shapes or non-finite values.
+        """
+        z = self.past_vector(u_ini, y_ini)
+        uf = _check_block(u_future, (self.horizon, self.m), "u_future")
+        out = self.G_past @ z + self.G_u @ uf.ravel()
+        return out.reshape(self.horizon, self.p)
+
+    def diagnostics(self) -> ModelDiagnostics:
+        """Rank and condition number of Phi (from the SVD, or the Gram eigenvalues)."""
+        if not self._diag:
+            if self.gram_upper is None:
+                raise DataError("this model carries no Gram matrix; diagnostics need fit()")
+            ev = np.linalg.eigvalsh(self.gram_upper, UPLO="U")[::-1]
+            s = np.sqrt(np.clip(ev, 0.0, None))
+            self._diag.append(_diagnostics_from(s, (s.size, self.samples)))
+        return self._diag[0]
+
+    @property
+    def rank(self) -> int:
+        """Numerical rank of Phi [-]."""
+        return self.diagnostics().rank
+
+    @property
+    def cond(self) -> float:
+        """Condition number of Phi [-] (inf when rank-deficient)."""
+        return self.diagnostics().cond
+
+
+# --------------------------------------------------------------------- helpers
+def _validate_record(
+    u: object, y: object, t_ini: int, horizon: int, ridge: float, method: str
+) -> tuple[np.ndarray, np.ndarray]:
+    for name, val in (("t_ini", t_ini), ("horizon", horizon)):
+        if not isinstance(val, int | np.integer) or val < 1:
+            raise ConfigError(f"{name} must be a positive integer, got {val!r}", field=name)
+    if not (np.isfinite(ridge) and ridge >= 0.0):
+        raise ConfigError(f"ridge must be finite and >= 0, got {ridge}", field="ridge")
+    if method not in ("auto", "cholesky", "svd"):
+        raise ConfigError(
+            f"method must be 'auto', 'cholesky' or 'svd', got {method!r}", field="method"
+        )
+    ua = as_signal(u, "u")
+    ya = as_signal(y, "y")
+    if ua.shape[0] != ya.shape[0]:
+        raise DataError(
+            f"u and y must have the same number of samples, got {ua.shape[0]} and {ya.shape[0]}",
+            u_samples=ua.shape[0],
+            y_samples=ya.shape[0],
+        )
+    return ua, ya
+
+
+def _require_columns(T: int, m: int, depth: int) -> None:
+    cols = T - depth + 1
+    need = m * depth
+    if cols < need:
+        raise NotPersistentlyExciting(
+            f"{T} samples give {max(cols, 0)} Hankel columns, fewer than the {need} needed for "
+            f"an input of dimension {m} to be persistently exciting of order L={depth}; "
+            f"collect at least {(m + 1) * depth - 1} samples or shorten T_ini + N",
+            samples=T,
+            columns=max(cols, 0),
+            required=need,
+        )
+
+
+def _check_block(x: object, shape: tuple[int, int], name: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != shape:
+        raise DataError(f"{name} must have shape {shape}, got {arr.shape}", shape=arr.shape)
+    if not np.isfinite(arr).all():
+        raise DataError(f"{name} contains NaN/inf; the prediction is undefined")
+    return arr
+
+
+def gram_upper(phi: np.ndarray) -> np.ndarray:
+    """Phi Phi^T through one symmetric rank-k update; only the upper triangle is valid."""
+    return blas.dsyrk(1.0, phi.T, trans=1)  # phi.T is F-contiguous: no copy
+
+
+def solve_gram(
+    gram: np.ndarray, cross_t: np.ndarray, lam: float, chol_rcond: float
+) -> np.ndarray | None:
+    """G = cross_t^T (gram + lam I)^-1 via Cholesky; None when too ill-conditioned.
+
+    Args:
+        gram: Phi Phi^T (upper triangle used) [m^2].
+        cross_t: Phi Y_f^T, shape (rows, p*N) [m^2].
+        lam: Absolute ridge lambda [m^2].
+        chol_rcond: Smallest accepted reciprocal condition estimate [-].
+    """
+    M = np.array(gram, order="F")
+    if lam > 0:
+        M.flat[:: M.shape[0] + 1] += lam
+    up = np.abs(np.triu(M))  # 1-norm of the symmetric matrix from its upper triangle
+    anorm = float((up.sum(axis=0) + up.sum(axis=1) - np.diag(up)).max())
+    c, info = lapack.dpotrf(M, lower=0, clean=1, overwrite_a=1)
+    if info != 0:
+        return None
+    rc, info = lapack.dpocon(c, anorm)
+    if info != 0 or rc < chol_rcond:
+        return None
+    X, info = lapack.dpotrs(c, cross_t, lower=0)
+    if info != 0:
+        return None
+    return np.ascontiguousarray(X.T)
+
+
+def _solve_svd(
+    blocks: HankelBlocks, lam: float, rcond: float | None, m: int, t_ini: int, horizon: int
+) -> tuple[np.ndarray, ModelDiagnostics]:
+    """G via the truncated SVD pseudo-inverse (optionally ridge-damped)."""
+    phi = blocks.phi
+    U, s, Vt = np.linalg.svd(phi, full_matrices=False)
+    diag = _diagnostics_from(s, phi.shape, rcond)
+    _require_input_rank(phi, m, t_ini, horizon, rcond)
+    r = diag.rank
+    inv = s[:r] / (s[:r] ** 2 + lam)
+    G = (blocks.yf @ Vt[:r].T) * inv @ U[:, :r].T
+    return np.ascontiguousarray(G), diag
+
+
+def _require_input_rank(
+    phi: np.ndarray, m: int, t_ini: int, horizon: int, rcond: float | None
+) -> None:
+    """Raises NotPersistentlyExciting when the input rows [U_p; U_f] are rank-deficient."""
+    p_rows = phi.shape[0] - m * (t_ini + horizon)
+    rows_u = np.vstack([phi[: m * t_ini], phi[m * t_ini + p_rows :]])
+    s = np.linalg.svd(rows_u, compute_uv=False)
+    rank = numerical_rank(s, rows_u.shape, rcond)
+    if rank < rows_u.shape[0]:
+        raise NotPersistentlyExciting(
+            f"the input Hankel rows [U_p; U_f] have rank {rank} < {rows_u.shape[0]} = m*L: the "
+            "input is not persistently exciting; collect more data, excite the gait more "
+            "(vary step length/width and timing) or shorten T_ini + N",
+            rank=rank,
+            required=rows_u.shape[0],
+        )
+
+
+def _diagnostics_from(
+    s: np.ndarray, shape: tuple[int, int], rcond: float | None = None
+) -> ModelDiagnostics:
+    rank = numerical_rank(s, shape, rcond)
+    cond = float(s[0] / s[rank - 1]) if rank > 0 else float("inf")
+    return ModelDiagnostics(rank=rank, rows=shape[0], cond=cond, singular_values=s)
