@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import zenoh
 
 from bridge import schema as s
-from bridge.codec import DecodedPlan, MsgpackCodec
+from bridge.codec import DecodedPlan, MsgpackCodec, make_codec
 from bridge.keys import NODE_DEVICE, NODE_PLANNER, DeviceKeys
 from bridge.liveness import (
     HEARTBEAT_PERIOD,
@@ -79,6 +79,8 @@ class ExoNodeConfig:
     """Planner heartbeat age beyond which it is lost: controlled stand, PLANNER_LOST [s]."""
     gate: GateConfig = field(default_factory=GateConfig)
     """Plan acceptance limits."""
+    codec: str = "msgpack"
+    """Wire codec: "msgpack" (default) or "json" (naive, benchmark only)."""
     record_round_trips: bool = False
     """Measure state-publish to plan-arrival wall time per plan (benchmark) [-]."""
 
@@ -107,17 +109,20 @@ class ExoNode:
         self.keys = DeviceKeys(config.device_id)
         self.counters = Counters()
         self.boot = new_boot_id()
-        self.codec = MsgpackCodec()
+        self.codec: MsgpackCodec = make_codec(config.codec)
         self.gate = PlanGate(config.gate)
         self.planner = HeartbeatMonitor(config.planner_timeout)
         self.node_faults = 0
+        self._backend_faults = 0
         self.armed = False
         self.state: ExoState | None = None
         self.rung = "nominal"
+        self.modes_seen: set[str] = set()
         self.round_trips_ms: deque[float] = deque(maxlen=200_000)
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
         self._cmds: deque[s.CommandWire] = deque(maxlen=256)
         self._pub_wall: dict[float, float] = {}
+        self._rx_plan: dict[str, int] = {}
         self._next_hb = 0.0
         self._next_status = 0.0
         self._hb_seq = 0
@@ -131,9 +136,13 @@ class ExoNode:
     # -- Zenoh callbacks (Zenoh threads): decode, validate, queue ----------------------------
     def _on_plan(self, sample: zenoh.Sample) -> None:
         now = time.perf_counter()
-        plan = self.io.decode("plan", self.codec.decode_plan, sample)
+        plan = self.io.decode("plan", self.codec.decode_plan, sample, self._on_reject)
         if plan is None:
             return
+        seq, last = plan.segment.seq, self._rx_plan.get(plan.boot, -1)
+        if last >= 0 and seq > last + 1:
+            self.counters.inc("plan_seq_gap", seq - last - 1)
+        self._rx_plan[plan.boot] = max(seq, last)
         if self.config.record_round_trips:
             sent = self._pub_wall.get(plan.segment.stamp)
             if sent is not None:
@@ -141,9 +150,27 @@ class ExoNode:
         self._plans.append(plan)
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        cmd = self.io.decode("cmd", self.codec.decode_command, sample)
+        cmd = self.io.decode("cmd", self.codec.decode_command, sample, self._on_reject)
         if cmd is not None:
             self._cmds.append(cmd)
+
+    def submit_command(self, kind: str, value: float = 0.0, profile: str = "") -> None:
+        """Queues a local command (same path as a received one; acked with id 0)."""
+        self._cmds.append(
+            s.CommandWire(
+                v=s.SCHEMA_VERSION,
+                device=self.config.device_id,
+                id=0,
+                kind=kind,
+                sender="local",
+                value=value,
+                profile=profile,
+            )
+        )
+
+    def _on_reject(self, reason: str) -> None:
+        if reason == "nonfinite":
+            self.node_faults |= Fault.NONFINITE
 
     def _on_planner_hb(self, sample: zenoh.Sample) -> None:
         hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, sample)
@@ -157,8 +184,7 @@ class ExoNode:
     @property
     def faults(self) -> int:
         """Latched faults: the backend's and the node's own."""
-        backend = self.state.faults if self.state is not None else 0
-        return backend | self.node_faults
+        return self._backend_faults | self.node_faults
 
     @property
     def t_now(self) -> float:
@@ -173,9 +199,12 @@ class ExoNode:
             self._take_plan(self._plans.popleft())
         self._supervise()
         st = self.backend.tick()
+        self._backend_faults = st.faults
         if self.node_faults & ~st.faults:
             st = dataclasses.replace(st, faults=st.faults | self.node_faults)
         self.state = st
+        if st.mode not in self.modes_seen:
+            self.modes_seen.add(st.mode)
         self._start_if_armed()
         self._update_rung()
         if st.seq % self.config.state_decimation == 0:

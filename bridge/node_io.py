@@ -69,12 +69,24 @@ class NodeIO:
 
         self._subs.append(self.session.declare_subscriber(key, guarded))
 
-    def decode(self, stream: str, fn: Callable[[bytes, str], T], sample: zenoh.Sample) -> T | None:
-        """Decodes a sample with ``fn``; a bad message is counted and dropped (None)."""
+    def decode(
+        self,
+        stream: str,
+        fn: Callable[[bytes, str], T],
+        sample: zenoh.Sample,
+        on_reject: Callable[[str], None] | None = None,
+    ) -> T | None:
+        """Decodes a sample with ``fn``; a bad message is counted and dropped (None).
+
+        ``on_reject`` gets the drop reason (e.g. to latch a NONFINITE fault).
+        """
         try:
             msg = fn(sample.payload.to_bytes(), self.keys.device_id)
         except BridgeError as exc:
-            self.counters.inc(f"{stream}_drop_{exc.diagnostics.get('reason', 'invalid')}")
+            reason = exc.diagnostics.get("reason", "invalid")
+            self.counters.inc(f"{stream}_drop_{reason}")
+            if on_reject is not None:
+                on_reject(reason)
             return None
         self.counters.inc(f"{stream}_rx")
         return msg

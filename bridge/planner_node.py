@@ -100,6 +100,7 @@ class PlannerNode:
         self._stop = threading.Event()
         self._slot = -1
         self._rx_seq = -1
+        self._planned_slot = -1
         self._seq = 0
         self._delayed: list[tuple[float, int, bytes]] = []
         self._lock = threading.Lock()
@@ -153,6 +154,10 @@ class PlannerNode:
             self.planner.observe(st)
         if st is None:
             return
+        slot = math.floor(st.t / self.config.replan_period + 1e-6)
+        if self._planned_slot >= 0 and slot > self._planned_slot + 1:
+            self.counters.inc("replan_skipped", slot - self._planned_slot - 1)
+        self._planned_slot = slot
         self.last_state = st
         t0 = time.perf_counter()
         try:

@@ -1,0 +1,86 @@
+"""Command-line plumbing shared by ``ddpc sim`` and ``ddpc planner``: Zenoh session flags and
+a stop event set by SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+
+from bridge.session import DEFAULT_PORT, SessionConfig
+
+
+def add_session_arguments(p: argparse.ArgumentParser, listens: bool) -> None:
+    """Adds --listen/--connect/--mode/--zenoh-config/--multicast.
+
+    Args:
+        p: The subcommand's parser.
+        listens: True for the node that listens by default (the device), False for the one
+            that connects (the planner).
+    """
+    loop = f"tcp/127.0.0.1:{DEFAULT_PORT}"
+    g = p.add_argument_group("zenoh")
+    g.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on (repeatable); default {loop if listens else 'none'}",
+    )
+    g.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"peer or router endpoint to connect to; default {'none' if listens else loop}",
+    )
+    g.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help="loopback port of the default endpoint"
+    )
+    g.add_argument(
+        "--mode",
+        choices=("peer", "client"),
+        default="peer",
+        help="zenoh mode (client: through a router given in --connect)",
+    )
+    g.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help="zenoh JSON5 config (TLS, auth, access control); flags apply on top",
+    )
+    g.add_argument(
+        "--multicast",
+        action="store_true",
+        help="enable multicast scouting (reaches the LAN; off by default)",
+    )
+    p.set_defaults(_listens=listens)
+
+
+def session_config(args: argparse.Namespace) -> SessionConfig:
+    """The SessionConfig the flags describe."""
+    loop = (f"tcp/127.0.0.1:{args.port}",)
+    listen, connect = args.listen, args.connect
+    if listen is None:
+        listen = loop if args._listens and not args.zenoh_config and not connect else ()
+    if connect is None:
+        connect = () if args._listens or args.zenoh_config or listen else loop
+    return SessionConfig(
+        mode=args.mode,
+        listen=tuple(listen),
+        connect=tuple(connect),
+        config_file=args.zenoh_config,
+        multicast=args.multicast,
+    )
+
+
+def stop_on_signals() -> threading.Event:
+    """An event set by SIGINT or SIGTERM (call from the main thread)."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
