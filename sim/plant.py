@@ -1,0 +1,302 @@
+"""The MuJoCo plant: the exoskeleton with its user at 1 ms, measured every tick.
+
+:class:`Plant` steps MuJoCo with joint torques and reports a :class:`Measurement` in the
+controller's (Pinocchio) conventions. Sources of real-world mismatch are options of
+:class:`PlantOptions`, all off by default:
+
+* ``torque_limit``: actuator saturation, the commanded torques are clipped to it.
+* ``noise``: Gaussian noise per channel on what the controller sees (:meth:`Plant.measure`).
+* ``delay``: the controller sees the state of ``delay`` seconds ago (whole ticks).
+* ``user_motion_*``: the user moves inside the device; the HAT's CoM (on the torso body)
+  follows ``amplitude * sin(2 pi f t)``, done by moving the torso body's CoM (``body_ipos``)
+  by ``m_hat / m_torso`` of that, so the whole-body CoM shifts by ``m_hat * shift / M``.
+
+Noise, delay and user motion never touch :meth:`Plant.ground_truth`, which metrics use.
+
+One step is ``mj_step2`` (actuation, constraint solve, implicitfast integration) followed by
+``mj_step1`` (kinematics and collision of the new state): the measurement's kinematics (CoM,
+sole poses) belong to the new state, its contact forces to the solve that produced it.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from core.errors import ConfigError, DataError
+from sim import anthropometry as anth
+from sim.contact import SoleContacts
+from sim.convert import mj_to_pin_q, pin_to_mj_q, pin_to_mj_v
+from sim.measurement import Measurement
+from sim.model import ExoModel
+from sim.push import Push, PushSchedule, Staircase
+
+__all__ = ["Measurement", "Plant", "PlantOptions", "Push", "PushSchedule", "SensorNoise",
+           "Staircase"]
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of zero-mean Gaussian noise per measured channel (0 = off)."""
+
+    joint_pos: float = 0.0
+    """Joint encoders [rad]."""
+    joint_vel: float = 0.0
+    """Joint velocities [rad/s]."""
+    base_orientation: float = 0.0
+    """Pelvis orientation, per axis of a small rotation (IMU) [rad]."""
+    base_angular_velocity: float = 0.0
+    """Pelvis angular velocity (gyro) [rad/s]."""
+    base_linear_velocity: float = 0.0
+    """Pelvis linear velocity estimate [m/s]."""
+    force: float = 0.0
+    """Sole vertical forces [N]."""
+    cop: float = 0.0
+    """Centres of pressure, per axis [m]."""
+    com: float = 0.0
+    """Whole-body CoM estimate, per axis [m]."""
+
+    @property
+    def any(self) -> bool:
+        """Whether any channel is noisy."""
+        return any(getattr(self, f) > 0.0 for f in self.__dataclass_fields__)
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """Plant settings; every mismatch source is off by default."""
+
+    timestep: float = 0.001
+    """Physics time step [s]."""
+    torque_limit: float | tuple[float, ...] | None = None
+    """Clip |tau| to this, one value or 12 [N m]; None: no clipping in the plant."""
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    """Measurement noise on what the controller sees."""
+    delay: float = 0.0
+    """Measurement delay, rounded to whole time steps [s]."""
+    user_motion_amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Amplitude of the user's HAT CoM motion inside the device, world-aligned xyz [m]."""
+    user_motion_frequency: float = 0.5
+    """Frequency of the user's motion [Hz]."""
+    seed: int = 0
+    """Seed of the noise generator [-]."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.timestep) and 1e-4 <= self.timestep <= 0.01):
+            raise ConfigError(f"plant timestep {self.timestep} s is outside 0.0001-0.01 s",
+                              field="timestep")
+        if not (math.isfinite(self.delay) and 0.0 <= self.delay <= 1.0):
+            raise ConfigError(f"plant delay {self.delay} s is outside 0-1 s", field="delay")
+        if self.torque_limit is not None:
+            lim = np.atleast_1d(np.asarray(self.torque_limit, float))
+            if lim.shape not in ((1,), (12,)) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+                raise ConfigError(f"plant torque_limit must be one or 12 positive numbers [N m],"
+                                  f" got {self.torque_limit!r}", field="torque_limit")
+        amp = self.user_motion_amplitude
+        if len(amp) != 3 or not all(math.isfinite(a) and abs(a) <= 0.1 for a in amp):
+            raise ConfigError(f"user_motion_amplitude must be 3 values within 0.1 m, got {amp!r}",
+                              field="user_motion_amplitude")
+        if not (math.isfinite(self.user_motion_frequency) and self.user_motion_frequency >= 0):
+            raise ConfigError("user_motion_frequency must be >= 0 Hz",
+                              field="user_motion_frequency")
+        for name in SensorNoise.__dataclass_fields__:
+            if not getattr(self.noise, name) >= 0.0:
+                raise ConfigError(f"noise.{name} must be >= 0", field=f"noise.{name}")
+
+    @property
+    def delay_steps(self) -> int:
+        """The delay in whole time steps [-]."""
+        return round(self.delay / self.timestep)
+
+    @property
+    def user_moves(self) -> bool:
+        """Whether the user-motion option is on."""
+        return any(a != 0.0 for a in self.user_motion_amplitude)
+
+
+class Plant:
+    """MuJoCo simulation of the exoskeleton with its user.
+
+    Args:
+        model: The model (its ``mj_model`` is copied when an option must modify it).
+        options: Plant settings.
+        pushes: External pushes on the torso, or None.
+    """
+
+    def __init__(self, model: ExoModel, options: PlantOptions | None = None,
+                 pushes: PushSchedule | None = None) -> None:
+        self.model = model
+        self.options = options or PlantOptions()
+        self.pushes = pushes
+        m = model.mj_model
+        if self.options.user_moves or m.opt.timestep != self.options.timestep:
+            m = copy.deepcopy(m)
+            m.opt.timestep = self.options.timestep
+        self.mj_model = m
+        self.data = mujoco.MjData(m)
+        self._pelvis = m.body(model.pelvis_body).id
+        self._torso = m.body(model.torso_body).id
+        self._sites = np.array([m.site(s).id for s in model.sole_sites])
+        self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"))
+        self._tau = np.zeros(12)
+        self._push = np.zeros(3)
+        self._limit = (None if self.options.torque_limit is None
+                       else np.broadcast_to(np.asarray(self.options.torque_limit, float), (12,)))
+        self._ipos0 = m.body_ipos[self._torso].copy()
+        hat = anth.MASS_HAT * model.profile.mass
+        self._motion = np.asarray(self.options.user_motion_amplitude) * (
+            hat / m.body_mass[self._torso])
+        self._truth = Measurement()
+        self._stale = True
+        n = self.options.delay_steps
+        self._ring = [Measurement() for _ in range(n + 1)] if n > 0 else []
+        self._k = 0
+        self._seen = Measurement()
+        self._rng = np.random.default_rng(self.options.seed)
+        self.reset_standing()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        """Device time [s]."""
+        return float(self.data.time)
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Puts the plant at Pinocchio state (q (19,), v (18,)) at time 0, no torque."""
+        q = np.asarray(q, float)
+        if q.shape != (19,) or not np.all(np.isfinite(q)):
+            raise DataError(f"reset q must be 19 finite values, got shape {q.shape}")
+        d = self.data
+        mujoco.mj_resetData(self.mj_model, d)
+        pin_to_mj_q(q, d.qpos)
+        d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+        if v is not None:
+            pin_to_mj_v(q, np.asarray(v, float), d.qvel)
+        self._tau[:] = 0.0
+        self._push[:] = 0.0
+        self.mj_model.body_ipos[self._torso] = self._ipos0
+        mujoco.mj_forward(self.mj_model, d)
+        self._read_contacts()
+        self._stale = True
+        for slot in self._ring:
+            self._fill(slot)
+
+    def reset_standing(self) -> None:
+        """Puts the plant in the model's nominal standing pose, at rest."""
+        self.reset(self.model.q_stand)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, tau: np.ndarray) -> None:
+        """Advances one time step with joint torques ``tau`` (12,) [N m].
+
+        Raises:
+            DataError: ``tau`` has the wrong shape or non-finite entries (nothing is applied).
+        """
+        tau_in = np.asarray(tau, float)
+        if tau_in.shape != (12,) or not np.all(np.isfinite(tau_in)):
+            raise DataError(f"plant torques must be 12 finite values, got {tau_in!r}")
+        np.copyto(self._tau, tau_in)
+        if self._limit is not None:
+            np.clip(self._tau, -self._limit, self._limit, out=self._tau)
+        m, d = self.mj_model, self.data
+        d.ctrl[:] = self._tau
+        if self.pushes is not None:
+            self.pushes.force(d.time, out=self._push)
+            d.xfrc_applied[self._torso, :3] = self._push
+        mujoco.mj_step2(m, d)
+        self._read_contacts()
+        if self._motion.any():
+            s = math.sin(2.0 * math.pi * self.options.user_motion_frequency * d.time)
+            m.body_ipos[self._torso] = self._ipos0 + s * self._motion
+        mujoco.mj_step1(m, d)
+        self._stale = True
+        if self._ring:
+            self._k = (self._k + 1) % len(self._ring)
+            self._fill(self._ring[self._k])
+
+    def _read_contacts(self) -> None:
+        self._contacts.read(self.data, self.data.site_xpos[self._sites, :2])
+
+    # ------------------------------------------------------------------ measuring
+    def _fill(self, out: Measurement) -> None:
+        d = self.data
+        c = self._contacts
+        out.t = float(d.time)
+        mj_to_pin_q(d.qpos, out.q)
+        R = d.xmat[self._pelvis].reshape(3, 3)
+        out.v[:3] = R.T @ d.qvel[:3]
+        out.v[3:] = d.qvel[3:]
+        np.copyto(out.joint_tau, self._tau)
+        out.sole_pos[:] = d.site_xpos[self._sites]
+        out.sole_rot[:] = d.site_xmat[self._sites].reshape(2, 3, 3)
+        out.com[:] = d.subtree_com[self._pelvis]
+        np.copyto(out.sole_normal, c.normal)
+        np.copyto(out.sole_force, c.force)
+        np.copyto(out.sole_cop, c.cop)
+        c.total_cop(out.com[:2], out.cop)
+        np.copyto(out.push, self._push)
+        out.refresh_relative()
+
+    def ground_truth(self) -> Measurement:
+        """The true current state (no noise, no delay); refreshed in place, do not modify."""
+        if self._stale:
+            self._fill(self._truth)
+            self._stale = False
+        return self._truth
+
+    def measure(self) -> Measurement:
+        """What the controller sees: the state ``delay`` ago with sensor noise.
+
+        Without delay and noise this is :meth:`ground_truth` itself (no copy).
+        """
+        noise = self.options.noise
+        if not self._ring and not noise.any:
+            return self.ground_truth()
+        # with a delay, the oldest slot of the ring; otherwise the current state
+        src = self._ring[(self._k + 1) % len(self._ring)] if self._ring else self.ground_truth()
+        src.copy_into(self._seen)
+        if noise.any:
+            self._add_noise(self._seen, noise)
+        return self._seen
+
+    def _add_noise(self, s: Measurement, n: SensorNoise) -> None:
+        rng = self._rng
+        if n.joint_pos:
+            s.q[7:] += rng.normal(0.0, n.joint_pos, 12)
+        if n.joint_vel:
+            s.v[6:] += rng.normal(0.0, n.joint_vel, 12)
+        if n.base_linear_velocity:
+            s.v[:3] += rng.normal(0.0, n.base_linear_velocity, 3)
+        if n.base_angular_velocity:
+            s.v[3:6] += rng.normal(0.0, n.base_angular_velocity, 3)
+        if n.base_orientation:
+            _rotate_xyzw(s.q[3:7], rng.normal(0.0, n.base_orientation, 3))
+        if n.force:
+            s.sole_normal += rng.normal(0.0, n.force, 2)
+        if n.cop:
+            s.sole_cop += rng.normal(0.0, n.cop, (2, 2))
+            s.cop += rng.normal(0.0, n.cop, 2)
+        if n.com:
+            s.com += rng.normal(0.0, n.com, 3)
+        s.refresh_relative()
+
+
+def _rotate_xyzw(quat: np.ndarray, rotvec: np.ndarray) -> None:
+    """Right-multiplies the (x, y, z, w) quaternion by a small body-frame rotation, in place."""
+    angle = float(np.linalg.norm(rotvec))
+    if angle == 0.0:
+        return
+    ax = rotvec / angle
+    bx, by, bz = ax * math.sin(angle / 2)
+    bw = math.cos(angle / 2)
+    x, y, z, w = quat
+    quat[:] = (
+        w * bx + x * bw + y * bz - z * by,
+        w * by - x * bz + y * bw + z * bx,
+        w * bz + x * by - y * bx + z * bw,
+        w * bw - x * bx - y * by - z * bz,
+    )
