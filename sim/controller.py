@@ -127,6 +127,8 @@ class LowLevelController:
         self.nonfinite = False
         self.limited = False
         self.plan: WalkPlan | None = None
+        self.next_plan: WalkPlan | None = None
+        self.last_step: Segment | None = None
         self.seg_index = 0
         self.segment: Segment = standing_segment(LEFT, np.zeros(3))
         self.stance = LEFT
@@ -159,7 +161,7 @@ class LowLevelController:
         if com_rel is None:
             com = pin.centerOfMass(self.model, self.data, q)
             com_rel = self.anchor.rotation.T @ (com - self.anchor.translation)
-        self.plan, self.seg_index = None, 0
+        self.plan, self.next_plan, self.seg_index = None, None, 0
         self.segment = standing_segment(stance, com_rel)
         self.t_seg, self.phase = t, 0.0
         self.ik.reset(q)
@@ -167,15 +169,20 @@ class LowLevelController:
 
     def follow(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
         """Starts executing ``plan`` from its first segment now."""
-        self.plan, self.seg_index = plan, 0
+        self.plan, self.next_plan, self.seg_index = plan, None, 0
         self.segment = plan.segments[0]
         self._anchor_feet(q, self.segment.stance)
         self.t_seg, self.phase = t, 0.0
         self._reset_filter()
 
     def replace_plan(self, plan: WalkPlan) -> None:
-        """Continues with ``plan`` from the next segment boundary (its first segment)."""
-        self.plan, self.seg_index = plan, -1
+        """Continues with ``plan`` (from its first segment) at the next segment boundary."""
+        self.next_plan = plan
+
+    @property
+    def remaining_segments(self) -> int:
+        """Segments of the current plan after the current one (0 when standing)."""
+        return 0 if self.plan is None else len(self.plan.segments) - 1 - self.seg_index
 
     @property
     def finished(self) -> bool:
@@ -200,12 +207,15 @@ class LowLevelController:
             ):
                 return
             self.touchdown = True
+            self.last_step = seg
             self.step_index += 1
         elif self.phase < 1.0:
             return
         self._next_segment(t, q)
 
     def _next_segment(self, t: float, q: np.ndarray) -> None:
+        if self.next_plan is not None:
+            self.plan, self.next_plan, self.seg_index = self.next_plan, None, -1
         plan = self.plan
         assert plan is not None
         self.seg_index += 1

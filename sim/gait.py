@@ -153,8 +153,17 @@ class WalkPlan:
     """(K, 2) cart-table ZMP xy [m]."""
     zmp_ref: np.ndarray
     """(K, 2) ZMP reference xy [m]."""
-    end_state: np.ndarray = field(repr=False)
-    """(2, 3) CoM position, velocity, acceleration per axis at the end [m, m/s, m/s^2]."""
+    com_vel: np.ndarray = field(repr=False)
+    """(K, 2) world CoM velocity [m/s]."""
+    com_acc: np.ndarray = field(repr=False)
+    """(K, 2) world CoM acceleration [m/s^2]."""
+
+    def com_state(self, t: float) -> np.ndarray:
+        """(2, 3) CoM position, velocity, acceleration per axis at plan time ``t`` (nearest
+        sample, clamped) [m, m/s, m/s^2]: the initial state of a continuation plan."""
+        dt = self.t[1] - self.t[0]
+        k = int(min(max(round((t - self.t[0]) / dt), 0), self.t.size - 1))
+        return np.stack([self.com[k], self.com_vel[k], self.com_acc[k]], axis=1)
 
     @property
     def n_steps(self) -> int:
@@ -270,7 +279,6 @@ def plan_walk(
         axes = [plan_com(zref[:, a], pcfg, com0[a]) for a in range(2)]
     com = np.stack([ax.pos for ax in axes], axis=1)
     vel = np.stack([ax.vel for ax in axes], axis=1)
-    end_state = np.array([[ax.pos[-1], ax.vel[-1], ax.acc[-1]] for ax in axes])
     segments = []
     for k, (spec, (i0, n, st, other, target)) in enumerate(zip(specs, meta, strict=True)):
         idx = np.minimum(np.arange(i0, i0 + n + 1), com.shape[0] - 1)
@@ -289,7 +297,8 @@ def plan_walk(
         )
     t = t0 + dt * np.arange(com.shape[0])
     zmp = np.stack([ax.zmp for ax in axes], axis=1)
-    return WalkPlan(cfg, tuple(segments), t, com, zmp, zref, end_state)
+    acc = np.stack([ax.acc for ax in axes], axis=1)
+    return WalkPlan(cfg, tuple(segments), t, com, zmp, zref, vel, acc)
 
 
 def _tail(plan: CoMPlan, n: int) -> CoMPlan:

@@ -1,0 +1,303 @@
+"""The simulated exoskeleton: MuJoCo plant + 1 kHz low-level controller + operating modes.
+
+Modes (``ExoState.mode``):
+
+* ``idle``: after construction or a reset, holding the posture it stands in;
+* ``walking``: following the nominal walk plan (extended step by step while walking), with the
+  CoM xy from a submitted :class:`core.types.PlanSegment` where one covers the current time;
+* ``stopping``: finishing the current step, a closing step, then double support;
+* ``standing``: the walk is over, holding the final posture;
+* ``estop``: like stopping (a controlled stop to stand) with :attr:`Fault.ESTOP` latched;
+* ``fallen``: the fall detector fired (CoM too low or trunk tilted too far); torques are zero
+  and :attr:`Fault.FALL` is latched until ``reset`` (which also puts the device back up).
+
+Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
+``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
+``push`` (force [N], duration [s], direction), ``profile`` (name; only while not walking).
+A refused command raises :class:`core.errors.FaultError` or :class:`core.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from core.errors import ConfigError, FaultError, SolverError
+from core.types import ExoState, Fault, PlanSegment
+from sim.controller import ControllerConfig, LowLevelController, RobotDescription
+from sim.gait import SINGLE, GaitConfig, WalkPlan, plan_walk, stopping_schedule, walking_schedule
+from sim.gait_library import gait_config_for
+from sim.model import ExoModel, build_model
+from sim.plant import Plant, PlantOptions
+from sim.profile import UserProfile, load_profile
+from sim.push import Push, PushSchedule
+
+WALKING_MODES = ("walking", "stopping", "estop")
+CHUNK_STEPS = 6
+"""Steps planned at a time while walking; the plan is extended before it runs out [-]."""
+
+
+@dataclass(frozen=True)
+class FallConfig:
+    """Fall detection thresholds (latching)."""
+
+    com_fraction: float = 0.75
+    """Fall when the CoM height drops below this fraction of the standing CoM height [-]."""
+    max_tilt: float = 0.5
+    """Fall when the pelvis z axis tilts more than this from vertical [rad]."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.com_fraction < 1.0:
+            raise ConfigError("FallConfig.com_fraction must lie in (0, 1)")
+        if not 0.0 < self.max_tilt < math.pi / 2:
+            raise ConfigError("FallConfig.max_tilt must lie in (0, pi/2) rad")
+
+
+@dataclass(frozen=True)
+class ExoConfig:
+    """Settings of the simulated exoskeleton beyond the plant and controller."""
+
+    step_length: float = 0.12
+    """Initial step length [m]."""
+    duration: float = 1.0
+    """Step duration [s]."""
+    fall: FallConfig = field(default_factory=FallConfig)
+    """Fall detection."""
+
+
+def _model(profile_or_model: ExoModel | UserProfile | str) -> ExoModel:
+    if isinstance(profile_or_model, ExoModel):
+        return profile_or_model
+    if isinstance(profile_or_model, str):
+        profile_or_model = load_profile(profile_or_model)
+    return build_model(profile_or_model)
+
+
+class SimulatedExoskeleton:
+    """Plant + controller + modes, advanced one 1 ms tick at a time.
+
+    Args:
+        profile_or_model: A profile name, a :class:`UserProfile` or a built :class:`ExoModel`
+            (the plant's physics; e.g. a randomized model).
+        controller_model: The model the controller believes in (default: the plant's; pass
+            the nominal model when the plant is randomized).
+        config: Step length, duration and fall thresholds.
+        plant_options: Plant options (noise, delay, torque limits...).
+        controller_config: Gains of the low-level controller.
+        pushes: External pushes on the torso.
+    """
+
+    def __init__(
+        self,
+        profile_or_model: ExoModel | UserProfile | str = "default",
+        controller_model: ExoModel | None = None,
+        config: ExoConfig | None = None,
+        plant_options: PlantOptions | None = None,
+        controller_config: ControllerConfig | None = None,
+        pushes: PushSchedule | None = None,
+    ) -> None:
+        self.config = config or ExoConfig()
+        self.plant_options = plant_options or PlantOptions()
+        self.controller_config = controller_config or ControllerConfig()
+        self._build(_model(profile_or_model), controller_model, pushes)
+
+    def _build(self, model: ExoModel, controller_model: ExoModel | None, pushes) -> None:
+        self.model = model
+        self.controller_model = cm = controller_model or model
+        self.plant = Plant(model, self.plant_options, pushes)
+        self.dt = self.plant_options.timestep
+        robot = RobotDescription(
+            cm.pin_model, cm.sole_sites, cm.lower_limits, cm.upper_limits,
+            cm.velocity_limits, cm.torque_limits,
+        )
+        self.gait = gait_config_for(cm, self.config.step_length, self.config.duration)
+        self.ctl = LowLevelController(robot, self.gait, replace(self.controller_config))
+        self.com_stand = float(self.plant.ground_truth().com[2])
+        self.mode = "idle"
+        self.faults = 0
+        self.seq = 0
+        self.plan_segment: PlanSegment | None = None
+        self._pending: str | None = None
+        self._last_seg: Any = None
+        self.touchdowns: list[tuple[float, bool]] = []
+        m = self.plant.measure()
+        self.ctl.hold(m.q, m.t)
+
+    # ------------------------------------------------------------------ commands
+    def command(self, kind: str, **kwargs: Any) -> None:
+        """Executes an operator command (see the module docstring)."""
+        if kind == "start":
+            self._start()
+        elif kind in ("stop", "estop"):
+            if kind == "estop":
+                self.faults |= Fault.ESTOP
+            if self.mode in ("walking", "stopping", "estop"):
+                self._pending = "stop"
+                self.mode = "estop" if kind == "estop" else "stopping"
+            elif kind == "estop" and self.mode != "fallen":
+                self.mode = "estop"
+        elif kind == "reset":
+            self._reset()
+        elif kind in ("set_step_length", "set_speed"):
+            value = float(kwargs["value"])
+            length = value * self.gait.duration if kind == "set_speed" else value
+            if not 0.0 <= length <= 0.25:
+                raise ConfigError(f"step length must lie in [0, 0.25] m, got {length:g}")
+            self.gait = replace(self.gait, step_length=length)
+            if self.mode == "walking":
+                self._pending = "replan"
+        elif kind == "push":
+            direction = np.asarray(kwargs.get("direction", (-1.0, 0.0, 0.0)), float)
+            norm = float(np.linalg.norm(direction))
+            if not norm > 0:
+                raise ConfigError("push direction must be a non-zero 3-vector")
+            force = float(kwargs["force"]) * direction / norm
+            self.apply_push(force, float(kwargs.get("duration", 0.1)))
+        elif kind == "profile":
+            if self.mode in WALKING_MODES:
+                raise FaultError("stop walking before changing the profile")
+            self.__init__(kwargs["name"], None, self.config, self.plant_options,
+                          self.controller_config)
+        else:
+            raise ConfigError(f"unknown command {kind!r}")
+
+    def apply_push(self, force: np.ndarray, duration: float = 0.1, start: float | None = None):
+        """Pushes the torso with ``force`` (3,) [N, world] for ``duration`` [s] from ``start``
+        (default now)."""
+        old = self.plant.pushes or PushSchedule()
+        t0 = self.plant.time if start is None else start
+        push = Push(t0, duration, tuple(float(x) for x in force))
+        self.plant.pushes = PushSchedule((*old.pushes, push), old.staircase)
+
+    def submit_plan(self, plan: PlanSegment) -> None:
+        """Hands a planner segment to the controller (its CoM xy is tracked where it covers
+        the device time; outside it the nominal reference serves)."""
+        self.plan_segment = plan
+
+    def _start(self) -> None:
+        if self.faults & (Fault.FALL | Fault.ESTOP):
+            raise FaultError(f"faults 0x{self.faults:x} latched: send reset first",
+                             faults=self.faults)
+        if self.mode not in ("idle", "standing"):
+            return
+        m = self.plant.measure()
+        feet = m.sole_pos[:, :2].copy()
+        stance = self.gait.first_stance
+        specs = walking_schedule(self.gait, feet, CHUNK_STEPS, stance)
+        plan = plan_walk(self.gait, specs, feet, start_com=m.com, t0=m.t)
+        self.ctl.follow(plan, m.t, m.q)
+        self.mode = "walking"
+
+    def _reset(self) -> None:
+        if self.mode == "fallen":
+            self.plant.reset_standing()
+        self.faults = 0
+        self.plan_segment = None
+        self._pending = None
+        m = self.plant.measure()
+        self.ctl.hold(m.q, m.t)
+        self.mode = "idle"
+
+    # ------------------------------------------------------------------ planning
+    def _continuation(self) -> WalkPlan | None:
+        """The plan that follows the current single-support step, if one is due: a stop, a
+        new step length, or more steps when the current plan is about to close."""
+        ctl, plan, seg = self.ctl, self.ctl.plan, self.ctl.segment
+        if plan is None or seg.kind != SINGLE or ctl.next_plan is not None:
+            return None
+        remaining = ctl.remaining_segments
+        if self._pending == "stop" and remaining <= 2:
+            self._pending = None  # already closing: the plan ends standing anyway
+            return None
+        if self._pending is None and (self.mode != "walking" or remaining > 3):
+            return None
+        feet = np.empty((2, 2))
+        feet[seg.stance] = seg.stance_foot
+        feet[1 - seg.stance] = seg.swing_target
+        nxt = 1 - seg.stance
+        if self._pending == "stop":
+            specs = stopping_schedule(self.gait, feet, nxt)
+        else:
+            specs = walking_schedule(self.gait, feet, CHUNK_STEPS, nxt, start=False)
+        t_end = seg.t0 + seg.duration
+        self._pending = None
+        return plan_walk(self.gait, specs, feet, com0=plan.com_state(t_end), t0=t_end)
+
+    # ------------------------------------------------------------------ the tick
+    def tick(self) -> ExoState:
+        """Advances 1 ms: measure, control, step. Returns the new :class:`ExoState`."""
+        m = self.plant.measure()
+        if self.mode == "fallen":
+            tau = np.zeros(12)
+        else:
+            if self.ctl.segment is not self._last_seg or self._pending is not None:
+                self._on_new_segment()
+            plan = self.plan_segment if self.mode == "walking" else None
+            try:
+                tau = self.ctl.update(m.t, m.q, m.v, m.sole_normal, plan)
+            except SolverError:
+                self._fall()
+                tau = np.zeros(12)
+            else:
+                self.ctl.outputs(m.q)  # y_act for the tracking error
+            if self.ctl.touchdown:
+                self._on_touchdown(m)
+            if self.ctl.nonfinite:
+                self.faults |= Fault.NONFINITE
+            if self.mode in WALKING_MODES and self.ctl.finished:
+                self.mode = "estop" if self.faults & Fault.ESTOP else "standing"
+        self.plant.step(tau)
+        self.seq += 1
+        self._check_fall()
+        return self._state(m, tau)
+
+    def _on_new_segment(self) -> None:
+        self._last_seg = self.ctl.segment
+        nxt = self._continuation()
+        if nxt is not None:
+            self.ctl.replace_plan(nxt)
+
+    def _on_touchdown(self, m) -> None:
+        seg = self.ctl.last_step
+        st = self.ctl.stance  # the foot that just landed
+        length = float(m.sole_pos[st, 0] - m.sole_pos[1 - st, 0])
+        # A full step moved the swing foot from behind the stance foot to ahead of it.
+        full = seg is not None and seg.swing_start[0] < seg.stance_foot[0] - 1e-6 < (
+            seg.swing_target[0] - 2e-6)
+        self.touchdowns.append((length, full))
+
+    def _check_fall(self) -> None:
+        if self.mode == "fallen":
+            return
+        truth = self.plant.ground_truth()
+        q = truth.q
+        x, y = q[3], q[4]
+        cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # pelvis z axis . world z
+        low = truth.com[2] < self.config.fall.com_fraction * self.com_stand
+        if low or cos_tilt < math.cos(self.config.fall.max_tilt):
+            self._fall()
+
+    def _fall(self) -> None:
+        self.mode = "fallen"
+        self.faults |= Fault.FALL
+
+    def _state(self, m, tau: np.ndarray) -> ExoState:
+        q = m.q
+        return ExoState(
+            t=m.t, seq=self.seq, stance=self.ctl.stance, phase=self.ctl.phase,
+            step_index=self.ctl.step_index, eta=m.eta.copy(), mu=m.mu.copy(),
+            com=m.com.copy(), cop=m.cop.copy(), foot_l=m.sole_pos[0].copy(),
+            foot_r=m.sole_pos[1].copy(), force_l=float(m.sole_normal[0]),
+            force_r=float(m.sole_normal[1]),
+            base=np.array([q[0], q[1], q[2], q[6], q[3], q[4], q[5]]),
+            q=q[7:].copy(), qd=m.v[6:].copy(), tau=np.array(tau, dtype=float),
+            faults=self.faults, mode=self.mode,
+        )
+
+    @property
+    def gait_config(self) -> GaitConfig:
+        """The current gait settings (step length may have been changed by command)."""
+        return self.gait

@@ -1,0 +1,132 @@
+"""Per-run walking metrics, accumulated tick by tick without storing the run.
+
+* ``fell``: the fall detector latched.
+* ``time_walked``: device time from the start command until the end of the run or the fall [s].
+* ``steps``: stance switches (touchdowns) while walking.
+* ``step_length_mean``: mean forward distance between consecutive footholds of the full steps
+  (the first, half step and the closing step excluded) [m].
+* ``cop_offset_mean``: mean distance of the total CoP from the stance sole centre over the
+  single-support ticks [m].
+* ``tracking_error``: the paper's V-B error, the integral of ``||y_act - y_des||^2`` over the
+  non-CoM, non-yaw task outputs (pelvis roll/pitch, swing sole xyz, swing roll/pitch) [m^2 s].
+* ``real_time_factor``: simulated time over wall-clock time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from sim.tasks import TRACKED
+
+
+@dataclass(frozen=True)
+class WalkMetrics:
+    """Summary of one closed-loop run."""
+
+    fell: bool
+    """Whether the fall detector latched [-]."""
+    time_walked: float
+    """Device time spent walking before the end or the fall [s]."""
+    steps: int
+    """Touchdowns while walking [-]."""
+    step_length_mean: float
+    """Mean achieved step length of the full steps (NaN if none) [m]."""
+    cop_offset_mean: float
+    """Mean CoP distance from the stance sole centre in single support [m]."""
+    tracking_error: float
+    """Integral of the squared non-CoM, non-yaw output error [m^2 s, rad^2 s mixed]."""
+    real_time_factor: float
+    """Simulated seconds per wall-clock second [-]."""
+    duration: float
+    """Simulated time of the whole run [s]."""
+    max_torque: float
+    """Largest commanded joint torque magnitude [N m]."""
+
+    def as_dict(self) -> dict:
+        """Plain JSON-ready dict (NaN becomes None)."""
+        d = asdict(self)
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                for k, v in d.items()}
+
+
+class MetricsRecorder:
+    """Accumulates :class:`WalkMetrics` from the per-tick values of a run.
+
+    Args:
+        dt: Control period [s].
+    """
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.fell = False
+        self.time_walked = 0.0
+        self.duration = 0.0
+        self.steps = 0
+        self._lengths: list[float] = []
+        self._cop_sum = 0.0
+        self._cop_n = 0
+        self._err = 0.0
+        self._max_tau = 0.0
+
+    def tick(
+        self,
+        walking: bool,
+        single_support: bool,
+        cop_rel_stance: np.ndarray,
+        y_act: np.ndarray,
+        y_des: np.ndarray,
+        tau: np.ndarray,
+    ) -> None:
+        """Adds one tick.
+
+        Args:
+            walking: The device is in a walking mode (walking or stopping).
+            single_support: The controller is in a single-support step.
+            cop_rel_stance: (2,) total CoP relative to the stance sole centre [m].
+            y_act: (12,) measured task outputs.
+            y_des: (12,) desired task outputs.
+            tau: (12,) commanded torques [N m].
+        """
+        self.duration += self.dt
+        self._max_tau = max(self._max_tau, float(np.abs(tau).max()))
+        if not walking or self.fell:
+            return
+        self.time_walked += self.dt
+        if single_support:
+            self._cop_sum += float(np.hypot(cop_rel_stance[0], cop_rel_stance[1]))
+            self._cop_n += 1
+            e = y_act[TRACKED] - y_des[TRACKED]
+            self._err += float(e @ e) * self.dt
+
+    def touchdown(self, step_length: float, full_step: bool) -> None:
+        """Records a touchdown.
+
+        Args:
+            step_length: Forward distance of the landed sole ahead of the stance sole [m].
+            full_step: The plan meant a full step (not the first half step or the closing one).
+        """
+        if not self.fell:
+            self.steps += 1
+            if full_step:
+                self._lengths.append(step_length)
+
+    def fall(self) -> None:
+        """Latches the fall."""
+        self.fell = True
+
+    def result(self, wall_time: float) -> WalkMetrics:
+        """The metrics so far, with the run's wall-clock time [s]."""
+        lengths = np.asarray(self._lengths)
+        return WalkMetrics(
+            fell=self.fell,
+            time_walked=round(self.time_walked, 6),
+            steps=self.steps,
+            step_length_mean=float(lengths.mean()) if lengths.size else float("nan"),
+            cop_offset_mean=self._cop_sum / self._cop_n if self._cop_n else float("nan"),
+            tracking_error=self._err,
+            real_time_factor=self.duration / wall_time if wall_time > 0 else float("inf"),
+            duration=round(self.duration, 6),
+            max_torque=self._max_tau,
+        )
