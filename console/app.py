@@ -110,6 +110,7 @@ class ConsoleApp:
             self.model = ModelPanel(gui, s)
         with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS):
             self.hyper = HyperPanel(gui, s)
+        self.follow = gui.add_checkbox("Camera follows the device", True)
         with gui.add_folder("Live plots"):
             self.plots = LivePlots(gui)
         self.view = DeviceView(self.server, s.backend.mjcf_path())
@@ -144,6 +145,9 @@ class ConsoleApp:
         be = self.session.backend
         rec = self.session.recorder
         metrics = rec.metrics() if rec is not None else None
+        if self.follow.value and snap.state is not None:
+            for client in self.server.get_clients().values():
+                self.view.follow(client, snap.state)
         self.status.content = status_md(snap.state, be.planner_status(), metrics)
         self.guide.content = guide_md(self.session)
         self.plots.flush()

@@ -157,9 +157,10 @@ class FakeBackend:
         a = np.array([[0.9, 0.05], [0.0, 0.8]])
         x = np.zeros(2)
         y = np.zeros((T, 6))
+        c = np.array([[1.0, 0.0], [0.0, 1.0], [0.2, 0.1], [1.0, 0.3], [0.0, 0.8], [0.1, 0.2]])
         for k in range(T):
             x = a @ x + np.array([u[k, 0] + u[k, 2], u[k, 1] + u[k, 3]])
-            y[k] = np.r_[x, 0.84, x + length, 0.84]
+            y[k] = c @ x  # a 2nd-order LTI toy: exactly what the fundamental lemma needs
         info = DatasetInfo(
             f"ds{len(self._datasets) + 1:03d}-{length:.2f}m",
             length,

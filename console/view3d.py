@@ -101,7 +101,7 @@ class DeviceView:
             sole = int(self._model.geom_contype[g]) != 0 and mesh is not None
             h = scene.add_mesh_simple(
                 f"/device/geom{g}", mesh[0], mesh[1],
-                color=COLORS["sole" if sole else "device"], flat_shading=True,
+                color=COLORS["sole" if sole else "device"], flat_shading=True, opacity=0.6,
             )  # fmt: skip
             self._geoms.append((g, h))
         self._com = scene.add_icosphere("/markers/com", radius=0.035, color=(230, 70, 50))
@@ -137,6 +137,12 @@ class DeviceView:
             self._feet[1].position = state.foot_r.copy()
             if plan is not None:
                 self._plan.points = plan_segments(plan, state)
+
+    def follow(self, client: viser.ClientHandle, state: ExoState) -> None:
+        """Points ``client``'s camera at the device from the front-left side."""
+        target = np.array([state.com[0], state.com[1], 0.6])
+        client.camera.look_at = target
+        client.camera.position = target + np.array([1.6, 2.4, 0.9])
 
     def geom_pose(self, g: int) -> tuple[np.ndarray, np.ndarray]:
         """World position and quaternion (w,x,y,z) of geom ``g`` after the last update."""

@@ -1,0 +1,64 @@
+"""``ddpc console``: the operator console (Viser) on the simulated stack, recorded to Rerun."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+HELP = "start the simulated exoskeleton, the planner and the web console (127.0.0.1)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="interface of the web console")
+    p.add_argument("--port", type=int, default=8080, help="web console port (next free if busy)")
+    p.add_argument("--data", type=Path, default=Path("data"), help="data folder")
+    p.add_argument("--speed", type=float, default=1.0, help="sim speed factor x real time")
+    p.add_argument("--profile", default=None, help="initial user profile")
+    p.add_argument("--rerun-port", type=int, default=None, help="also serve Rerun gRPC here")
+    p.add_argument("--fake", action="store_true", help="toy backend (no MuJoCo/planner)")
+    p.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
+
+
+def _backend(args: argparse.Namespace):
+    if args.fake:
+        from console.fake_backend import FakeBackend
+
+        return FakeBackend(speed=args.speed, data_dir=args.data / "fake")
+    from console.stack_backend import StackBackend, StackConfig
+
+    return StackBackend(StackConfig(data_dir=args.data, speed=args.speed, profile=args.profile))
+
+
+def run(args: argparse.Namespace) -> int:
+    from console.app import ConsoleApp, ConsoleConfig
+    from console.recorder import Recorder, RecorderConfig
+    from console.session import ConsoleSession
+
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"warning: the console is exposed on {args.host}; anyone there can drive it",
+              file=sys.stderr)  # fmt: skip
+    session_id = time.strftime("session-%Y%m%d-%H%M%S")
+    rrd = args.data / "sessions" / f"{session_id}.rrd"
+    backend = _backend(args)
+    recorder = Recorder(RecorderConfig(rrd, session_id, args.rerun_port))
+    app = ConsoleApp(ConsoleSession(backend, recorder), ConsoleConfig(args.host, args.port))
+    print(f"console: {app.url}", flush=True)
+    print(f"recording: {rrd}", flush=True)
+    if args.rerun_port is not None:
+        print(f"rerun: rerun+http://127.0.0.1:{args.rerun_port}/proxy", flush=True)
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    try:
+        done.wait(args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.close()
+        backend.close()
+        metrics = recorder.close()
+        print(f"session metrics: {metrics.as_dict()}", flush=True)
+    return 0

@@ -1,0 +1,87 @@
+"""The Viser app on the fake backend, driven through its panels (no browser)."""
+
+import time
+
+import mujoco
+import numpy as np
+import pytest
+
+from console.app import ConsoleApp, ConsoleConfig, guide_md
+from console.fake_backend import FakeBackend
+from console.fake_walker import ANKLE_H
+from console.recorder import Recorder, RecorderConfig
+from console.session import ConsoleSession
+from console.view3d import geom_mesh, plan_segments
+from core.errors import ConfigError, ModelError
+from core.types import ExoState, PlanSegment
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    d = tmp_path_factory.mktemp("console")
+    be = FakeBackend(speed=5.0, data_dir=d)
+    rec = Recorder(RecorderConfig(d / "s.rrd", "app-test"))
+    a = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18480))
+    yield a
+    a.close()
+    be.close()
+    rec.close()
+
+
+def test_binds_loopback(app):
+    assert app.url.startswith("http://127.0.0.1:")
+    assert app.port >= 18480
+
+
+def test_typed_invalid_hyperparameter_is_refused_and_shown(app):
+    be = app.session.backend
+    before = be.hyper()
+    app.hyper.fields["N"].value = "-3"
+    app.hyper._apply(None)
+    assert be.hyper() == before
+    assert "REFUSED" in app.hyper.msg.content and "N must be a positive integer" in (
+        app.hyper.msg.content
+    )
+    assert app.hyper.fields["N"].value == "-3"  # the rejected edit stays visible
+    app.hyper.fields["Q"].value = "1, 1, x"
+    app.hyper._apply(None)
+    assert "Q: '1, 1, x' is not a list of numbers" in app.hyper.msg.content
+    app.hyper.fields["Q"].value = "1, 1, 1, 1, 1, 1"
+    app.hyper.fields["N"].value = "30"
+    app.hyper._apply(None)
+    assert be.hyper()["N"] == 30 and "OK" in app.hyper.msg.content
+
+
+def test_guide_walks_the_operator_through_the_steps(app):
+    assert guide_md(app.session).startswith("Step 1/4")
+
+
+def test_view_poses_feet_from_joint_state(app):
+    time.sleep(0.3)
+    st = app.session.backend.latest_state()
+    app.view.update(st, app.session.backend.latest_plan())
+    m = app.view._model
+    soles = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX][1:]
+    for g, foot in zip(soles, (st.foot_l, st.foot_r), strict=True):
+        pos, _ = app.view.geom_pose(g)
+        # toy sole box centre: 5 cm ahead of the ankle, half its height above the ground
+        np.testing.assert_allclose(pos, foot + np.array([0.05, 0.0, ANKLE_H / 2]), atol=1e-9)
+    assert len(app.view.nodes.geoms) == 7
+
+
+def test_plan_path_is_placed_on_the_stance_foot():
+    st = ExoState(foot_l=np.array([1.0, 0.1, 0.0]), foot_r=np.array([1.2, -0.1, 0.0]))
+    eta = np.tile([0.0, -0.1, 0.8, -0.2, 0.1, 0.8], (3, 1))
+    seg = plan_segments(PlanSegment(0.0, 0.02, eta, np.zeros((3, 4)), stance=1), st)
+    assert seg.shape == (2, 2, 3)
+    np.testing.assert_allclose(seg[0, 0], [1.0, 0.0, 0.8], atol=1e-6)
+
+
+def test_geom_mesh_and_config_errors():
+    with pytest.raises(ModelError, match="not drawable"):
+        geom_mesh(int(mujoco.mjtGeom.mjGEOM_HFIELD), np.ones(3))
+    v, f = geom_mesh(int(mujoco.mjtGeom.mjGEOM_CAPSULE), np.array([0.05, 0.2, 0]))
+    assert v[:, 2].min() == pytest.approx(-0.25) and v[:, 2].max() == pytest.approx(0.25)
+    assert f.max() < len(v)
+    with pytest.raises(ConfigError, match="view_hz"):
+        ConsoleConfig(view_hz=10.0)
