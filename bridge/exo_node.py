@@ -118,6 +118,7 @@ class ExoNode:
         self.state: ExoState | None = None
         self.rung = "nominal"
         self.modes_seen: set[str] = set()
+        self.plan_age = float("nan")
         self.round_trips_ms: deque[float] = deque(maxlen=200_000)
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
         self._cmds: deque[s.CommandWire] = deque(maxlen=256)
@@ -227,6 +228,7 @@ class ExoNode:
             self.counters.inc(f"plan_rejected_{reason}")
             return
         self.gate.accept(seg, plan.boot)
+        self.plan_age = self.t_now - seg.stamp
         self.counters.inc("plan_accepted")
         if self.config.require_planner:
             self.backend.submit_plan(seg)
@@ -338,7 +340,12 @@ class ExoNode:
             self.io.heartbeat(self._hb_seq, self.t_now, st.mode if st else "idle", self.faults)
         if now >= self._next_status:
             self._next_status = now + self.config.status_period
-            info = {"rung": self.rung, "armed": str(self.armed), "planner": self.planner_boot}
+            info = {
+                "rung": self.rung,
+                "armed": str(self.armed),
+                "planner": self.planner_boot,
+                "plan_age_ms": f"{self.plan_age * 1e3:.1f}",
+            }
             st = self.state
             self.io.status(
                 self._hb_seq,

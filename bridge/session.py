@@ -14,6 +14,7 @@ import ipaddress
 import json
 import logging
 import socket
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,15 +122,28 @@ def exposure(zc: zenoh.Config) -> tuple[str, ...]:
     return tuple(out)
 
 
-def open_session(cfg: SessionConfig) -> zenoh.Session:
+def open_session(cfg: SessionConfig, wait: float = 0.0) -> zenoh.Session:
     """Opens a session for ``cfg``; warns when anything is exposed beyond loopback.
+
+    Args:
+        cfg: What to open.
+        wait: Keep retrying this long when the endpoint is not up yet (client mode fails at
+            once without a reachable router/peer; peer mode retries by itself) [s].
 
     The caller closes it (``session.close()`` or ``with open_session(...) as s:``).
     """
     zc = build_config(cfg)
     for reason in exposure(zc):
         log.warning("zenoh session exposed beyond loopback: %s", reason)
-    try:
-        return zenoh.open(zc)
-    except zenoh.ZError as exc:
-        raise ConfigError(f"cannot open zenoh session ({exc}); check endpoints/port") from exc
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            return zenoh.open(zc)
+        except zenoh.ZError as exc:
+            if time.monotonic() >= deadline:
+                raise ConfigError(
+                    f"cannot open zenoh session ({exc}); check endpoints/port or start the "
+                    "node that listens first"
+                ) from exc
+            time.sleep(0.1)
+            zc = build_config(cfg)  # a Config is consumed by zenoh.open

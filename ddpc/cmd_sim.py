@@ -64,8 +64,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="record state-to-plan round trips into the report (benchmark)",
     )
-    p.add_argument("--codec", choices=("msgpack", "json"), default="msgpack",
-                   help="wire codec (json: naive baseline for the benchmark)")
+    p.add_argument(
+        "--codec",
+        choices=("msgpack", "json"),
+        default="msgpack",
+        help="wire codec (json: naive baseline for the benchmark)",
+    )
     add_session_arguments(p, listens=True)
 
 

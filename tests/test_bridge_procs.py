@@ -1,0 +1,165 @@
+"""The two nodes as separate processes (stand-in backends): shutdown, planner loss and restart,
+fault injection. The physics versions live in test_bridge_sim.py (slow)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bridge.client import BridgeClient
+from bridge.session import SessionConfig, free_port, open_session
+from core.types import Fault
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def wait_until(pred, timeout=10.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()
+
+
+class Procs:
+    """Spawns ddpc nodes on one loopback port and kills whatever is left at the end."""
+
+    def __init__(self, port: int, device_id: str):
+        self.port, self.device_id, self.procs = port, device_id, []
+
+    def spawn(self, node: str, *extra: str) -> subprocess.Popen:
+        cmd = [
+            sys.executable,
+            "-m",
+            "ddpc",
+            node,
+            "--port",
+            str(self.port),
+            "--device-id",
+            self.device_id,
+            *extra,
+        ]
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        p = subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        self.procs.append(p)
+        return p
+
+    def close(self):
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=5)
+            if p.stderr:
+                p.stderr.close()
+
+
+class Net:
+    """The processes plus an observing client (opened once the device listens)."""
+
+    def __init__(self):
+        self.port = free_port()
+        self.procs = Procs(self.port, f"t{self.port}")
+        self.sess = self.client = None
+
+    def spawn(self, node, *extra):
+        p = self.procs.spawn(node, *extra)
+        if node == "sim" and self.client is None:
+            # an observer connects as a client: the device's peer brokers the planner to it
+            cfg = SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{self.port}",))
+            self.sess = open_session(cfg, wait=20.0)
+            self.client = BridgeClient(self.sess, self.procs.device_id)
+        return p
+
+    def close(self):
+        if self.client is not None:
+            self.client.close()
+            self.sess.close()
+        self.procs.close()
+
+
+@pytest.fixture
+def net():
+    n = Net()
+    yield n
+    n.close()
+
+
+def stop_within(p: subprocess.Popen, sig: int, limit: float = 2.0) -> float:
+    t0 = time.monotonic()
+    p.send_signal(sig)
+    p.wait(timeout=10)
+    took = time.monotonic() - t0
+    assert p.returncode == 0, p.stderr.read()
+    assert took < limit, f"shutdown took {took:.2f} s"
+    return took
+
+
+def alive(client, node):
+    return client.peer(node).alive
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_nodes_exit_cleanly_within_2_s(net, sig):
+    procs = net
+    sim = procs.spawn("sim", "--fake")
+    client = net.client
+    pl = procs.spawn("planner", "--fake")
+    assert wait_until(lambda: alive(client, "device") and alive(client, "planner"))
+    assert client.send("start").ok
+    assert wait_until(lambda: client.latest_state() and client.latest_state().mode == "walking")
+    stop_within(pl, sig)
+    stop_within(sim, sig)
+
+
+def test_killed_planner_stands_the_device_and_a_restart_needs_reset(net):
+    procs = net
+    procs.spawn("sim", "--fake")
+    client = net.client
+    pl = procs.spawn("planner", "--fake")
+    assert wait_until(lambda: alive(client, "planner"))
+    assert client.send("start").ok
+    assert wait_until(lambda: client.latest_state().mode == "walking")
+    pl.kill()  # no clean shutdown: heartbeats just stop
+    assert wait_until(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 2.0)
+    assert wait_until(lambda: client.latest_state().mode == "standing", 2.0)
+    procs.spawn("planner", "--fake")
+    assert wait_until(lambda: alive(client, "planner"))
+    assert wait_until(lambda: client.status("device").counters.get("plan_rejected_latched", 0) > 10)
+    assert client.latest_state().mode == "standing"
+    assert not client.send("start").ok
+    assert client.send("reset").ok and client.send("start").ok
+    assert wait_until(lambda: client.latest_state().mode == "walking")
+    assert client.latest_state().faults == 0
+
+
+@pytest.mark.parametrize(
+    "extra, counter", [(("--delay", "0.03"), None), (("--drop", "0.2"), "plan_dropped_injected")]
+)
+def test_fault_injection_options(net, extra, counter):
+    procs = net
+    procs.spawn("sim", "--fake")
+    client = net.client
+    procs.spawn("planner", "--fake", *extra)
+    assert wait_until(lambda: alive(client, "planner"))
+    assert client.send("start").ok
+    assert wait_until(lambda: client.latest_state().mode == "walking")
+    time.sleep(1.0)
+    st = client.latest_state()
+    assert st.mode == "walking" and st.faults == 0
+    dev = client.status("device")
+    age_ms = float(dev.info["plan_age_ms"])  # device time from the state to the plan's use
+    assert dev.info["rung"] in ("plan", "last")
+    if counter:
+        pc = client.status("planner").counters
+        assert 0.1 < pc[counter] / pc["plan_solved"] < 0.3
+        assert dev.counters.get("plan_seq_gap", 0) > 0
+        assert age_ms < 25.0
+    else:
+        assert 30.0 <= age_ms < 60.0
