@@ -1,13 +1,14 @@
-"""Sole contact forces and centres of pressure read from MuJoCo without a Python loop.
+"""Sole contact forces and centres of pressure read from MuJoCo in one C call.
 
-With elliptic cones the constraint force of a contact in its own frame is stored at
-``efc_force[efc_address : efc_address + dim]``, normal first (what ``mj_contactForce`` would
-return); the contact frame's rows are the normal and the two tangents in world coordinates.
-All contacts are processed at once with numpy: the cost no longer grows with a Python loop
-over contacts (NOTES: such a loop was 15 % of a 1 kHz tick).
-
-The CoP of a sole is the force-weighted mean of its contact points,
-``p_cop = sum_i f_i^z p_i / sum_i f_i^z`` (paper, eq. 2), on the ground plane.
+``mj_rnePostConstraint`` sums every contact force acting on a body into ``cfrc_ext`` (a
+world-aligned wrench [torque, force] about the subtree CoM of the body's root), in C. For a
+foot body that carries no applied perturbation (pushes act on the torso only), this is the
+net ground reaction on its sole. The CoP of the sole is the point on the ground plane
+z = ``ground_z`` where that wrench has no horizontal moment, which equals the paper's
+force-weighted mean of the contact points, ``p_cop = sum_i f_i^z p_i / sum_i f_i^z``
+(eq. 2), for contacts on the plane. This replaced a numpy pass over ``d.contact``, itself
+written to avoid a Python loop over ``mj_contactForce`` (NOTES: 15 % of a 1 kHz tick); the
+benchmark ``ddpc bench sim`` times all three against each other.
 """
 
 from __future__ import annotations
@@ -20,23 +21,27 @@ MIN_FORCE = 1.0
 
 
 class SoleContacts:
-    """Reads per-sole contact wrench summaries from an ``MjData`` in place.
+    """Reads per-sole ground reactions and CoPs from an ``MjData`` in place.
 
     Args:
         mj_model: The model.
         sole_geoms: Names of the left and right sole geoms.
+        ground_z: Height of the floor plane [m].
     """
 
-    def __init__(self, mj_model: mujoco.MjModel, sole_geoms: tuple[str, str]) -> None:
-        self._ids = np.array([mj_model.geom(g).id for g in sole_geoms])
+    def __init__(self, mj_model: mujoco.MjModel, sole_geoms: tuple[str, str],
+                 ground_z: float = 0.0) -> None:
+        self._m = mj_model
+        self._bodies = np.array([mj_model.geom_bodyid[mj_model.geom(g).id] for g in sole_geoms])
+        self._root = int(mj_model.body_rootid[self._bodies[0]])
+        self._ground_z = float(ground_z)
+        self._r = np.zeros((2, 2))
         self.force = np.zeros((2, 3))
         """(2, 3) total contact force on each sole, world frame [N]."""
         self.normal = np.zeros(2)
         """(2,) vertical (world z) force on each sole [N]."""
         self.cop = np.zeros((2, 2))
         """(2, 2) each sole's CoP in the world xy plane [m] (sole centre when unloaded)."""
-        self.ncontacts = np.zeros(2, dtype=int)
-        """(2,) number of contact points per sole [-]."""
 
     def read(self, d: mujoco.MjData, sole_xy: np.ndarray) -> None:
         """Refreshes the arrays from the current constraint solution.
@@ -48,44 +53,22 @@ class SoleContacts:
             d: The data.
             sole_xy: (2, 2) sole centres in the world xy plane [m], used when unloaded.
         """
-        self.force[:] = 0.0
-        self.normal[:] = 0.0
-        self.ncontacts[:] = 0
-        self.cop[:] = sole_xy
-        n = d.ncon
-        if n == 0:
-            return
-        con = d.contact
-        geom = con.geom
-        adr = con.efc_address
-        which = np.full(n, -1)
-        sign = np.zeros(n)
-        for s in (0, 1):  # two soles: which contacts touch sole s, and as which geom
-            g1 = geom[:, 0] == self._ids[s]
-            g2 = geom[:, 1] == self._ids[s]
-            which[g1 | g2] = s
-            sign[g2] = 1.0  # force acts on geom2 along +normal
-            sign[g1] = -1.0
-        ok = (which >= 0) & (adr >= 0)
-        if not ok.any():
-            return
-        efc = d.efc_force
-        fc = np.stack([efc[adr[ok]], efc[adr[ok] + 1], efc[adr[ok] + 2]], axis=1)  # (k, 3)
-        frame = con.frame[ok].reshape(-1, 3, 3)  # rows: normal, tangent1, tangent2
-        fw = np.einsum("kij,ki->kj", frame, fc) * sign[ok, None]  # world force on the sole
-        pos = con.pos[ok]
-        side = which[ok]
+        mujoco.mj_rnePostConstraint(self._m, d)
+        w = d.cfrc_ext[self._bodies]  # (2, 6): torque about c, force; world axes
+        c = d.subtree_com[self._root]
+        f = w[:, 3:]
+        self.force[:] = f
+        self.normal[:] = f[:, 2]
+        rz = self._ground_z - c[2]
+        # zero horizontal moment at p = c + r, r = (rx, ry, rz)
+        self._r[:, 0] = rz * f[:, 0] - w[:, 1]
+        self._r[:, 1] = w[:, 0] + rz * f[:, 1]
+        loaded = self.normal > MIN_FORCE
         for s in (0, 1):
-            mask = side == s
-            if not mask.any():
-                continue
-            f = fw[mask]
-            self.force[s] = f.sum(axis=0)
-            fz = f[:, 2]
-            self.normal[s] = fz.sum()
-            self.ncontacts[s] = int(mask.sum())
-            if self.normal[s] > MIN_FORCE:
-                self.cop[s] = fz @ pos[mask, :2] / self.normal[s]
+            if loaded[s]:
+                self.cop[s] = c[:2] + self._r[s] / self.normal[s]
+            else:
+                self.cop[s] = sole_xy[s]
 
     def total_cop(self, fallback_xy: np.ndarray, out: np.ndarray) -> None:
         """Fills ``out`` (2,) with the CoP of both soles together [m] (``fallback_xy`` when

@@ -90,7 +90,7 @@ def test_measurement_conventions(model):
     assert meas.joint_q.base is meas.q or np.shares_memory(meas.joint_q, meas.q)
 
 
-def test_vectorised_contacts_match_mj_contact_force(model):
+def test_sole_wrenches_match_mj_contact_force(model):
     plant = Plant(model, pushes=PushSchedule.impulse(0.0, (20.0, 15.0, 0.0), duration=10.0))
     run(plant, StandPD(model), 0.5)
     m, d = plant.mj_model, plant.data
@@ -109,8 +109,9 @@ def test_vectorised_contacts_match_mj_contact_force(model):
         ref_f[s] += fw
         ref_m[s] += fw[2] * c.pos[:2]
     np.testing.assert_allclose(contacts.force, ref_f, atol=1e-9)
-    np.testing.assert_allclose(contacts.cop, ref_m / ref_f[:, 2:3], atol=1e-12)
-    assert contacts.ncontacts.tolist() == [4, 4]
+    # the reference averages contact points at mid-penetration (< 1 mm below the floor)
+    np.testing.assert_allclose(contacts.cop, ref_m / ref_f[:, 2:3], atol=2e-5)
+    assert d.ncon == 8 and np.all(contacts.normal > 100.0)
 
 
 def test_push_moves_the_cop_as_statics_predict(model):
