@@ -314,6 +314,9 @@ class ExoNode:
             self.backend.command(kind)
             return kind
         if kind == "reset":
+            mode = self.state.mode if self.state is not None else "idle"
+            if mode in ("walking", "stopping"):
+                raise FaultError(f"reset refused while {mode}: stop, wait for standing, reset")
             self.backend.command("reset")
             self.node_faults = 0
             self.planner.clear()

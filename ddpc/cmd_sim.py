@@ -84,7 +84,8 @@ def _backend(args: argparse.Namespace):
 
 
 def _autostart(node, stop: threading.Event) -> None:
-    while not stop.is_set() and not node.planner.state(time.monotonic()).alive:
+    needs_planner = node.config.require_planner
+    while not stop.is_set() and needs_planner and not node.planner.state(time.monotonic()).alive:
         stop.wait(0.01)
     if not stop.is_set():
         node.submit_command("start")
@@ -106,6 +107,9 @@ def _report(path: str, node, wall_s: float) -> None:
         "counters": node.counters.snapshot(),
         "modes_seen": sorted(node.modes_seen),
     }
+    metrics = getattr(node.backend, "metrics", None)
+    if metrics is not None:
+        out["metrics"] = metrics().as_dict()
     rt = np.asarray(node.round_trips_ms)
     if rt.size:
         out["round_trip_ms"] = {
