@@ -1,0 +1,86 @@
+"""The operator flow the browser tests drive, checked on the controller side at each step."""
+
+from __future__ import annotations
+
+from console.backend import Backend
+from core.types import Fault
+from tests.browser.harness import shot, wait_for
+
+
+def open_tab(page, name: str) -> None:
+    page.get_by_role("tab", name=name).click()
+
+
+def field(page, label: str):
+    """The input next to a GUI label (Viser's text inputs lack a label association)."""
+    return page.locator(
+        f"xpath=//label[normalize-space()='{label}']/ancestor::div[.//input][1]//input"
+    )
+
+
+def set_text(page, label: str, value: str) -> None:
+    box = field(page, label).first
+    box.fill(value)
+    box.press("Enter")
+
+
+def operator_flow(page, be: Backend, profile: str, prefix: str, timeout: float = 60.0) -> None:
+    """Profile -> collect -> rebuild G -> accept -> bad/good N -> DDPC walk -> e-stop."""
+    page.get_by_role("button", name="E-STOP").wait_for(timeout=30000)
+    shot(page, f"{prefix}-0-start")
+
+    open_tab(page, "Profile")
+    page.get_by_label("Profile", exact=True).click()
+    page.get_by_role("option", name=profile).click()
+    page.get_by_role("button", name="Apply profile").click()
+    page.get_by_role("button", name="Confirm profile change").click()
+    wait_for(lambda: be.active_profile().name == profile, f"profile {profile} applied")
+
+    open_tab(page, "Data")
+    set_text(page, "Step lengths [m]", "0.10, 0.15")
+    page.get_by_role("button", name="Run data collection").click()
+    wait_for(lambda: len(be.datasets()) >= 2 and not be.collect_progress().running,
+             "two collection walks recorded", timeout)  # fmt: skip
+    assert not be.collect_progress().failed, be.collect_progress().message
+    page.get_by_text(be.datasets()[-1].id).first.wait_for(timeout=10000)
+    shot(page, f"{prefix}-1-collected")
+
+    open_tab(page, "Model")
+    page.get_by_role("button", name="Rebuild G").click()
+    wait_for(lambda: len(be.models()) >= 1, "a candidate G")
+    page.get_by_text("Candidate:").wait_for(timeout=10000)
+    page.get_by_role("button", name="Accept G").click()
+    wait_for(lambda: any(m.active for m in be.models()), "G accepted")
+    wait_for(lambda: be.planner_status().model_id == be.models()[-1].id, "planner uses new G")
+    shot(page, f"{prefix}-2-model")
+
+    open_tab(page, "Tuning")
+    before = be.hyper()
+    set_text(page, "N", "-3")
+    page.get_by_role("button", name="Apply hyperparameters").click()
+    page.get_by_text("N must be").first.wait_for(timeout=10000)
+    assert be.hyper() == before, "an invalid N changed the planner"
+    shot(page, f"{prefix}-3-invalid-N")
+    n_new = int(before["N"]) + 5
+    set_text(page, "N", str(n_new))
+    page.get_by_role("button", name="Apply hyperparameters").click()
+    wait_for(lambda: be.hyper()["N"] == n_new, f"N={n_new} applied")
+    page.get_by_label("Controller", exact=True).click()
+    page.get_by_role("option", name="ddpc").click()
+    wait_for(lambda: be.planner_status().controller == "ddpc", "DDPC selected")
+
+    open_tab(page, "Walk")
+    page.get_by_role("button", name="Start walking").click()
+    wait_for(lambda: be.latest_state().mode == "walking", "walking")
+    wait_for(lambda: be.latest_state().step_index >= 2, "two steps", timeout)
+    assert be.planner_status().controller == "ddpc"
+    shot(page, f"{prefix}-4-ddpc-walking")
+
+    page.get_by_role("button", name="E-STOP").click()
+    wait_for(lambda: be.latest_state().faults & Fault.ESTOP, "e-stop latched")
+    wait_for(lambda: be.latest_state().mode in ("standing", "estop"), "stopped to a stand",
+             timeout)  # fmt: skip
+    page.get_by_role("button", name="Start walking").click()
+    page.get_by_text("reset faults").first.wait_for(timeout=10000)
+    assert be.latest_state().faults & Fault.ESTOP, "the e-stop did not stay latched"
+    shot(page, f"{prefix}-5-estop")

@@ -1,0 +1,54 @@
+"""Playwright driving of the console page (Debian chromium, never ``playwright install``)."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+"""Debian's chromium (scripts/install.sh installs it)."""
+ARGS = [
+    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
+"""Where screenshots go (git-ignored; CI keeps them as artifacts)."""
+
+
+@contextmanager
+def browser_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
+    """A headless chromium page on ``url`` with the console's GUI loaded."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
+        ctx = p.chromium.launch_persistent_context(
+            profile, headless=True, executable_path=CHROMIUM, args=ARGS,
+            viewport={"width": width, "height": height},
+        )  # fmt: skip
+        try:
+            page = ctx.new_page()
+            page.goto(url)
+            yield page
+        finally:
+            ctx.close()
+
+
+def wait_for(cond: Callable[[], bool], what: str, timeout: float = 20.0) -> None:
+    """Polls ``cond`` until true; fails the test naming ``what`` after ``timeout`` [s]."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for: {what}")
+
+
+def shot(page, name: str) -> Path:
+    """Saves a screenshot under artifacts/ and returns its path."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return path
