@@ -148,6 +148,9 @@ class Plant:
                        else np.broadcast_to(np.asarray(self.options.torque_limit, float), (12,)))
         self._ipos0 = m.body_ipos[self._torso].copy()
         hat = anth.MASS_HAT * model.profile.mass
+        if self.options.user_moves and hat <= 0.0:
+            raise ConfigError(f"profile '{model.profile.name}' has no user inside the device: "
+                              "user_motion_amplitude must be zero", field="user_motion_amplitude")
         self._motion = np.asarray(self.options.user_motion_amplitude) * (
             hat / m.body_mass[self._torso])
         self._truth = Measurement()

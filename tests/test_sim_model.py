@@ -177,3 +177,12 @@ def test_same_content_reuses_one_file(tmp_path):
     a = build_model(load_profile("default"), cache_dir=tmp_path)
     b = build_model(load_profile("default"), cache_dir=tmp_path)
     assert a.mjcf_path == b.mjcf_path and len(list(tmp_path.glob("*.xml"))) == 1
+
+
+def test_unusable_cache_dir_is_a_model_error(tmp_path):
+    from core.errors import ModelError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(ModelError, match="cannot build the model for profile 'default'"):
+        build_model(load_profile("default"), cache_dir=blocker / "models")

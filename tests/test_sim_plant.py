@@ -221,3 +221,31 @@ def test_bad_options_name_the_field(kwargs, field):
     with pytest.raises(ConfigError) as err:
         PlantOptions(**kwargs)
     assert err.value.field == field
+
+
+def test_user_motion_needs_a_user(tmp_path):
+    empty = build_model(load_profile("subject174_payload20"), cache_dir=tmp_path)
+    with pytest.raises(ConfigError, match="no user inside"):
+        Plant(empty, PlantOptions(user_motion_amplitude=(0.01, 0.0, 0.0)))
+
+
+def test_timestep_option_copies_the_model(model):
+    plant = Plant(model, PlantOptions(timestep=0.002))
+    assert plant.mj_model.opt.timestep == 0.002 and model.mj_model.opt.timestep == 0.001
+    plant.step(np.zeros(12))
+    assert plant.time == pytest.approx(0.002)
+    assert Plant(model).mj_model is model.mj_model  # no copy when nothing changes
+
+
+def test_bad_pushes():
+    from sim.push import Push, Staircase
+
+    with pytest.raises(ConfigError, match="duration > 0"):
+        Push(0.0, 0.0, (1.0, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="3 finite numbers"):
+        Push(0.0, 1.0, (1.0, float("nan"), 0.0))
+    with pytest.raises(ConfigError, match="period must be > 0"):
+        Staircase(0.0, 5.0, 3.0, 0.0)
+    with pytest.raises(ConfigError, match="must not be zero"):
+        Staircase(0.0, 5.0, 3.0, 3.0, (0.0, 0.0, 0.0))
+    assert Staircase(0.0, 5.0, 3.0, 3.0, (0.0, -2.0, 0.0)).direction == (0.0, -1.0, 0.0)
