@@ -35,12 +35,12 @@ class SoleContacts:
         self._bodies = np.array([mj_model.geom_bodyid[mj_model.geom(g).id] for g in sole_geoms])
         self._root = int(mj_model.body_rootid[self._bodies[0]])
         self._ground_z = float(ground_z)
-        self._r = np.zeros((2, 2))
-        self.force = np.zeros((2, 3))
-        """(2, 3) total contact force on each sole, world frame [N]."""
-        self.normal = np.zeros(2)
-        """(2,) vertical (world z) force on each sole [N]."""
-        self.cop = np.zeros((2, 2))
+        self._buf = np.zeros(12)  # one buffer, refreshed by one assignment per read
+        self.force = self._buf[0:6].reshape(2, 3)
+        """(2, 3) total contact force on each sole, world frame [N] (a view)."""
+        self.normal = self._buf[6:8]
+        """(2,) vertical (world z) force on each sole [N] (a view)."""
+        self.cop = self._buf[8:12].reshape(2, 2)
         """(2, 2) each sole's CoP in the world xy plane [m] (sole centre when unloaded)."""
 
     def read(self, d: mujoco.MjData, sole_xy: np.ndarray) -> None:
@@ -54,21 +54,17 @@ class SoleContacts:
             sole_xy: (2, 2) sole centres in the world xy plane [m], used when unloaded.
         """
         mujoco.mj_rnePostConstraint(self._m, d)
-        w = d.cfrc_ext[self._bodies]  # (2, 6): torque about c, force; world axes
-        c = d.subtree_com[self._root]
-        f = w[:, 3:]
-        self.force[:] = f
-        self.normal[:] = f[:, 2]
-        rz = self._ground_z - c[2]
-        # zero horizontal moment at p = c + r, r = (rx, ry, rz)
-        self._r[:, 0] = rz * f[:, 0] - w[:, 1]
-        self._r[:, 1] = w[:, 0] + rz * f[:, 1]
-        loaded = self.normal > MIN_FORCE
-        for s in (0, 1):
-            if loaded[s]:
-                self.cop[s] = c[:2] + self._r[s] / self.normal[s]
+        # Two soles: plain floats are cheaper than a dozen tiny numpy operations.
+        (tl, fl), (tr, fr) = ((w[:3], w[3:]) for w in d.cfrc_ext[self._bodies].tolist())
+        cx, cy, cz = d.subtree_com[self._root].tolist()
+        rz = self._ground_z - cz
+        cops = []
+        for (tx, ty, _), (fx, fy, fz), centre in ((tl, fl, sole_xy[0]), (tr, fr, sole_xy[1])):
+            if fz > MIN_FORCE:  # zero horizontal moment at p = c + (rx, ry, rz)
+                cops += (cx + (rz * fx - ty) / fz, cy + (tx + rz * fy) / fz)
             else:
-                self.cop[s] = sole_xy[s]
+                cops += (float(centre[0]), float(centre[1]))
+        self._buf[:] = [*fl, *fr, fl[2], fr[2], *cops]
 
     def total_cop(self, fallback_xy: np.ndarray, out: np.ndarray) -> None:
         """Fills ``out`` (2,) with the CoP of both soles together [m] (``fallback_xy`` when
