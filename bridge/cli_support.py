@@ -40,8 +40,9 @@ def add_session_arguments(p: argparse.ArgumentParser, listens: bool) -> None:
     g.add_argument(
         "--mode",
         choices=("peer", "client"),
-        default="peer",
-        help="zenoh mode (client: through a router given in --connect)",
+        default=None,
+        help="zenoh mode (client: through a router given in --connect); default peer, or "
+        "the config file's",
     )
     g.add_argument(
         "--zenoh-config",

@@ -32,8 +32,9 @@ DEFAULT_PORT = 7447
 class SessionConfig:
     """How to open a Zenoh session."""
 
-    mode: str = "peer"
-    """Zenoh mode: "peer" or "client" (client needs a router in ``connect``)."""
+    mode: str | None = None
+    """Zenoh mode: "peer" or "client" (client needs a router in ``connect``); None: the
+    config file's, else "peer"."""
     listen: tuple[str, ...] = ()
     """Endpoints to listen on, e.g. ("tcp/127.0.0.1:7447",); empty listens nowhere."""
     connect: tuple[str, ...] = ()
@@ -41,10 +42,11 @@ class SessionConfig:
     config_file: str | None = None
     """Optional Zenoh JSON5 config loaded first (TLS, auth, access control) [path]."""
     multicast: bool = False
-    """Enable multicast scouting (off by default: it reaches the whole LAN)."""
+    """Enable multicast scouting (off by default: it reaches the whole LAN); with a config
+    file, False leaves the file's setting."""
 
     def __post_init__(self) -> None:
-        if self.mode not in ("peer", "client"):
+        if self.mode not in (None, "peer", "client"):
             raise ConfigError(f"zenoh mode {self.mode!r} invalid; use 'peer' or 'client'")
         if self.mode == "client" and not self.connect and self.config_file is None:
             raise ConfigError("zenoh client mode needs a router endpoint in connect")
@@ -75,8 +77,10 @@ def free_port() -> int:
 def build_config(cfg: SessionConfig) -> zenoh.Config:
     """The zenoh.Config for ``cfg`` (file first, explicit options on top)."""
     zc = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
-    zc.insert_json5("mode", json.dumps(cfg.mode))
-    zc.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast))
+    if cfg.mode is not None or cfg.config_file is None:
+        zc.insert_json5("mode", json.dumps(cfg.mode or "peer"))
+    if cfg.multicast or cfg.config_file is None:
+        zc.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast))
     if cfg.config_file is None or cfg.listen:
         zc.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
     if cfg.config_file is None or cfg.connect:

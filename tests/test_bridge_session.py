@@ -64,7 +64,8 @@ def test_config_file_is_loaded_and_zenoh_defaults_are_flagged(tmp_path):
     )
     zc = build_config(SessionConfig(config_file=str(path)))
     assert _get(zc, "transport/link/tx/lease") == 3000
-    assert exposure(zc) == ("listens on tcp/0.0.0.0:7999",)
+    # the file does not turn zenoh's multicast default off: that is reported too
+    assert exposure(zc) == ("listens on tcp/0.0.0.0:7999", "multicast scouting is enabled")
     # zenoh's own default listens on every interface: it must be reported too
     assert "listens on tcp/[::]:0" in exposure(
         build_config(SessionConfig(config_file=str(path), listen=("tcp/[::]:0",)))
@@ -105,3 +106,38 @@ def test_device_keys_are_namespaced_and_validated():
     for bad in ("", "a/b", "a*", "$x", "a b", "x" * 65):
         with pytest.raises(ConfigError, match="device id"):
             DeviceKeys(bad)
+
+
+def test_shipped_config_files_load_and_keep_their_mode():
+    from pathlib import Path
+
+    files = sorted(Path(__file__).resolve().parents[1].glob("bridge/configs/*.json5"))
+    assert len(files) == 4
+    got = {}
+    for f in files:
+        zc = build_config(SessionConfig(config_file=str(f)))
+        got[f.stem] = (_get(zc, "mode"), exposure(zc))
+    assert got["router-client"] == ("client", ())
+    assert got["loopback-peer"] == ("peer", ())
+    assert got["device-lan-tls"] == ("peer", ("listens on tls/0.0.0.0:7447",))
+    assert got["planner-lan-tls"] == ("peer", ())
+    zc = build_config(SessionConfig(config_file=str(files[0])))
+    assert _get(zc, "access_control/enabled") is True
+    assert _get(zc, "transport/link/tls/enable_mtls") is True
+
+
+def test_cli_flags_pick_loopback_roles():
+    import argparse
+
+    from bridge.cli_support import add_session_arguments, session_config
+
+    def parse(listens, *argv):
+        p = argparse.ArgumentParser()
+        add_session_arguments(p, listens)
+        return session_config(p.parse_args(list(argv)))
+
+    assert parse(True).listen == ("tcp/127.0.0.1:7447",) and parse(True).connect == ()
+    assert parse(False, "--port", "9000").connect == ("tcp/127.0.0.1:9000",)
+    assert parse(False).listen == ()
+    routed = parse(True, "--mode", "client", "--connect", "tcp/10.0.0.1:7447")
+    assert (routed.mode, routed.listen, routed.connect) == ("client", (), ("tcp/10.0.0.1:7447",))
