@@ -55,3 +55,20 @@ def test_zero_randomization_is_nominal(tmp_path):
 def test_bad_randomization(kwargs, needle):
     with pytest.raises(ConfigError, match=needle):
         ModelRandomization(**kwargs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 17, 42])
+def test_randomized_plant_walks_with_the_nominal_controller(seed, tmp_path):
+    from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
+    from sim.walk_session import SessionConfig, walk_session
+
+    p = load_profile("default")
+    nominal = build_model(p, cache_dir=tmp_path)
+    plant_model = build_model(p, ModelRandomization(seed), cache_dir=tmp_path)
+    exo = SimulatedExoskeleton(plant_model, controller_model=nominal,
+                               config=ExoConfig(step_length=0.12))
+    assert exo.ctl is not None and exo.model is plant_model
+    metrics = walk_session(exo, SessionConfig(duration=5.0))
+    assert not metrics.fell and metrics.time_walked == pytest.approx(5.0)
+    assert metrics.steps >= 3
