@@ -123,7 +123,7 @@ class SimulatedExoskeleton:
         self._pending: str | None = None
         self._last_seg: Any = None
         self.touchdowns: list[tuple[float, bool]] = []
-        m = self.plant.measure()
+        self._meas = m = self.plant.measure()
         self.ctl.hold(m.q, m.t)
 
     # ------------------------------------------------------------------ commands
@@ -183,7 +183,7 @@ class SimulatedExoskeleton:
                              faults=self.faults)
         if self.mode not in ("idle", "standing"):
             return
-        m = self.plant.measure()
+        m = self._meas
         feet = m.sole_pos[:, :2].copy()
         stance = self.gait.first_stance
         specs = walking_schedule(self.gait, feet, CHUNK_STEPS, stance)
@@ -197,7 +197,7 @@ class SimulatedExoskeleton:
         self.faults = 0
         self.plan_segment = None
         self._pending = None
-        m = self.plant.measure()
+        self._meas = m = self.plant.measure()
         self.ctl.hold(m.q, m.t)
         self.mode = "idle"
 
@@ -228,8 +228,13 @@ class SimulatedExoskeleton:
 
     # ------------------------------------------------------------------ the tick
     def tick(self) -> ExoState:
-        """Advances 1 ms: measure, control, step. Returns the new :class:`ExoState`."""
-        m = self.plant.measure()
+        """Advances 1 ms: control on the last measurement, step, measure.
+
+        Returns:
+            The :class:`ExoState` measured after the step (time ``t`` is the new device
+            time; ``tau`` the torques applied during the step). A fresh object every tick.
+        """
+        m = self._meas
         if self.mode == "fallen":
             tau = np.zeros(12)
         else:
@@ -252,7 +257,8 @@ class SimulatedExoskeleton:
         self.plant.step(tau)
         self.seq += 1
         self._check_fall()
-        return self._state(m, tau)
+        self._meas = self.plant.measure()
+        return self._state(self._meas, tau)
 
     def _on_new_segment(self) -> None:
         self._last_seg = self.ctl.segment

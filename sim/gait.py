@@ -231,7 +231,7 @@ def _zmp_reference(
         else:
             # Smooth shift from the midpoint (start) onto the stance sole, or back (end).
             s = np.linspace(0.0, 1.0, n, endpoint=False)
-            w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.1) / 0.8, 0.0, 1.0))
+            w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.05) / 0.6, 0.0, 1.0))
             mid = 0.5 * (st + other) + np.array([offset, 0.0])
             a, b = (start if start is not None else mid, zmp_st) if i0 == 0 else (zmp_st, mid)
             parts.append(a + w[:, None] * (b - a))

@@ -113,7 +113,13 @@ def generate(model, step_length: float, duration: float = 1.0) -> NominalGait:
     outputs = np.empty((N_SAMPLES, 12))
     joints = np.empty((N_SAMPLES, 12))
     data = pm.createData()
-    _approach(ik, model, anchor, seg, cfg, swing0, data)
+    try:
+        _approach(ik, model, anchor, seg, cfg, swing0, data)
+    except SolverError as exc:
+        raise ModelError(
+            f"step length {step_length} m is kinematically infeasible for profile "
+            f"'{model.profile.name}': the IK cannot reach its first pose ({exc.message})"
+        ) from exc
     for i, tau in enumerate(taus):
         desired_outputs(tgt, seg, float(tau), cfg, swing0)
         M_sw, com_w, R_pelvis = world_targets(anchor, tgt.y)

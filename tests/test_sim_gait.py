@@ -1,0 +1,151 @@
+"""Walk plans, the ZMP preview servo and the Bezier gait library."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from core.bezier import bezier_eval
+from core.errors import ConfigError, DataError, ModelError
+from core.types import LEFT, RIGHT
+from sim.gait import (
+    DOUBLE,
+    SINGLE,
+    GaitConfig,
+    blend_weight,
+    plan_walk,
+    stopping_schedule,
+    swing_height,
+    walking_schedule,
+)
+from sim.gait_library import COM_DROP, clear_cache, generate, nominal_gait
+from sim.model import build_model, standing_com
+from sim.profile import load_profile
+from sim.zmp_preview import PreviewConfig, plan_com, preview_gains
+
+FEET = np.array([[0.0, 0.11], [0.0, -0.11]])
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_model(load_profile("default"))
+
+
+def test_preview_tracks_a_zmp_step_and_settles_on_it():
+    cfg = PreviewConfig(com_height=0.8)
+    p = np.zeros(6000)
+    p[2000:] = 0.1
+    plan = plan_com(p, cfg)
+    # The cart-table ZMP follows the reference and the CoM comes to rest over it.
+    assert abs(plan.zmp[-1] - 0.1) < 1e-6
+    assert abs(plan.pos[-1] - 0.1) < 1e-6
+    assert abs(plan.vel[-1]) < 1e-6
+    # Preview: the CoM starts moving before the ZMP step (anticipation), never overshoots much.
+    assert plan.pos[1999] > 0.01
+    assert plan.pos.max() < 0.1 + 0.005
+    # Output equation holds sample by sample: p = c - z/g c_ddot.
+    assert np.allclose(plan.zmp, plan.pos - 0.8 / 9.81 * plan.acc, atol=1e-12)
+
+
+def test_preview_gains_are_cached_and_validated():
+    assert preview_gains(PreviewConfig()) is preview_gains(PreviewConfig())
+    with pytest.raises(ConfigError, match="com_height"):
+        PreviewConfig(com_height=-1.0)
+    with pytest.raises(DataError):
+        plan_com(np.array([np.nan, 0.0]), PreviewConfig())
+
+
+def test_walking_schedule_footholds():
+    cfg = GaitConfig(step_length=0.12, step_width=0.22)
+    specs = walking_schedule(cfg, FEET, 4, LEFT)
+    kinds = [s.kind for s in specs]
+    assert kinds == [DOUBLE, SINGLE, SINGLE, SINGLE, SINGLE, SINGLE, DOUBLE]
+    assert [s.stance for s in specs[1:6]] == [LEFT, RIGHT, LEFT, RIGHT, LEFT]
+    # Half first step, then full steps of 0.12 ahead of the stance foot, closing beside.
+    xs = [float(s.swing_target[0]) for s in specs[1:6]]
+    assert xs == pytest.approx([0.06, 0.18, 0.30, 0.42, 0.42])
+    assert specs[5].swing_target[1] == pytest.approx(-0.11)
+    with pytest.raises(DataError):
+        walking_schedule(cfg, FEET, 0, LEFT)
+
+
+def test_plan_is_continuous_and_relative_to_each_stance_foot():
+    cfg = GaitConfig(step_length=0.15, step_width=0.22, com_height=0.8)
+    plan = plan_walk(cfg, walking_schedule(cfg, FEET, 6, LEFT), FEET)
+    segs = plan.segments
+    for a, b in itertools.pairwise(segs):
+        # World CoM continuous at each boundary (rel. CoM + its foothold).
+        end = a.com[-1, :2] + a.stance_foot
+        start = b.com[0, :2] + b.stance_foot
+        assert np.allclose(end, start, atol=2e-4)
+        assert b.t0 == pytest.approx(a.t0 + a.duration)
+    # Steady steps: the CoM crosses the stance foot mid-step, from -L/2 to +L/2 roughly.
+    mid = segs[4]
+    assert mid.kind == SINGLE
+    assert mid.com[0, 0] < -0.05 and mid.com[-1, 0] > 0.05
+    assert np.all(mid.com[:, 2] == 0.8)
+    # It ends at rest between the feet.
+    assert np.linalg.norm(plan.com_vel[-1]) < 0.01
+    assert abs(plan.com[-1, 1]) < 0.01
+
+
+def test_stopping_schedule_closes_beside_the_stance_foot():
+    cfg = GaitConfig()
+    feet = np.array([[0.3, 0.11], [0.18, -0.11]])
+    close, ds = stopping_schedule(cfg, feet, LEFT)
+    assert close.kind == SINGLE and ds.kind == DOUBLE
+    assert close.swing_target == pytest.approx([0.3, -0.11])
+    assert ds.stance == RIGHT
+
+
+def test_swing_height_lifts_and_lands_with_the_landing_speed():
+    cfg = GaitConfig(swing_height=0.045, landing_speed=0.1, duration=1.0)
+    assert swing_height(cfg, 0.0) == (0.0, 0.0)
+    z1, zd1 = swing_height(cfg, 1.0)
+    assert z1 == pytest.approx(0.0) and zd1 == pytest.approx(-0.1)
+    assert swing_height(cfg, 0.5)[0] == pytest.approx(0.045 + 0.1 * 0.125)
+    assert blend_weight(0.0) == (0.0, 0.0) and blend_weight(1.0)[0] == pytest.approx(1.0)
+    assert blend_weight(0.5)[0] == pytest.approx(0.5)
+
+
+def test_gait_config_rejects_bad_values():
+    with pytest.raises(ConfigError, match="step_length"):
+        GaitConfig(step_length=0.5)
+    with pytest.raises(ConfigError, match="first_stance"):
+        GaitConfig(first_stance=3)
+
+
+def test_generated_gait_is_a_feasible_periodic_bezier_step(model):
+    gait = generate(model, 0.15)
+    ref = gait.reference
+    assert ref.alpha_com.shape == (3, 8) and ref.alpha_swing.shape == (3, 8)
+    assert ref.step_length == 0.15 and ref.step_width == pytest.approx(0.22)
+    assert ref.com_height == pytest.approx(standing_com(model)[2] - COM_DROP)
+    assert gait.fit_error < 1e-4
+    # The swing sole goes from lambda behind to lambda ahead on the ground, lifted mid-step.
+    assert bezier_eval(ref.alpha_swing, 0.0) == pytest.approx([-0.15, -0.22, 0.0], abs=2e-4)
+    assert bezier_eval(ref.alpha_swing, 1.0) == pytest.approx([0.15, -0.22, 0.0], abs=2e-4)
+    assert bezier_eval(ref.alpha_swing, 0.5)[2] > 0.04
+    # Pelvis upright and swing sole flat within the fit error.
+    assert np.abs(bezier_eval(ref.alpha_pelvis, np.linspace(0, 1, 11))).max() < 1e-4
+    # Every joint stays inside its limits, knees bent.
+    assert np.all(gait.joints >= model.lower_limits) and np.all(gait.joints <= model.upper_limits)
+    assert gait.joints[:, [3, 9]].min() > 0.3
+    # Right stance is the mirror image.
+    assert ref.com(RIGHT, 0.3)[1] == pytest.approx(-ref.com(LEFT, 0.3)[1])
+
+
+def test_gait_library_caches_and_rejects_out_of_range(model):
+    clear_cache()
+    a = nominal_gait(model, 0.12)
+    assert nominal_gait(model, 0.12) is a
+    with pytest.raises(ConfigError, match="step length"):
+        nominal_gait(model, 0.4)
+
+
+def test_infeasible_step_is_reported_as_model_error(model, monkeypatch):
+    import sim.gait_library as gl
+
+    monkeypatch.setattr(gl, "COM_DROP", -0.05)  # CoM above the standing height: out of reach
+    with pytest.raises(ModelError, match="infeasible"):
+        gl.generate(model, 0.12)

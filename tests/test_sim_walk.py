@@ -1,0 +1,78 @@
+"""Closed-loop walking: the nominal gait walks, a hard push makes it fall, the CLI reports."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ddpc.cli import main
+from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
+from sim.model import build_model
+from sim.profile import list_profiles, load_profile
+from sim.push import PushSchedule
+from sim.walk_session import SessionConfig, walk_session
+
+
+def _walk(profile, step_length, duration, pushes=None):
+    exo = SimulatedExoskeleton(
+        build_model(load_profile(profile)), config=ExoConfig(step_length=step_length),
+        pushes=pushes,
+    )
+    return exo, walk_session(exo, SessionConfig(duration=duration))
+
+
+def test_walks_two_steps_and_reports_them():
+    exo, m = _walk("default", 0.12, 4.0)
+    assert not m.fell and m.time_walked == pytest.approx(4.0)
+    # Touchdowns: 1.5 s double support, then the half step and one full step (force switch).
+    assert m.steps == 2
+    assert m.step_length_mean == pytest.approx(0.12, abs=0.005)
+    assert 0.0 < m.cop_offset_mean < 0.07  # inside the 0.30 x 0.14 sole
+    assert 0.0 < m.tracking_error < 1e-3
+    assert exo.tick().mode == "walking"
+
+
+def test_hard_push_falls_and_the_metrics_say_so():
+    # 400 N along -x for 0.2 s in the second step: the nominal gait falls backwards.
+    push = PushSchedule.impulse(3.2, (-400.0, 0.0, 0.0), 0.2)
+    exo, m = _walk("default", 0.12, 6.0, pushes=push)
+    assert m.fell
+    assert 3.2 < m.time_walked < 6.0
+    s = exo.tick()
+    assert s.mode == "fallen" and s.faults & 1
+    assert np.all(s.tau == 0.0)
+    # The same gait without the push walks the whole time (see the test above and the slow
+    # matrix); a reset stands it up again.
+    exo.command("reset")
+    assert exo.tick().mode == "idle"
+
+
+def test_ddpc_walk_prints_json_metrics(capsys):
+    assert main(["walk", "--duration", "2", "--json"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    out = json.loads(line)
+    for key in ("fell", "time_walked", "steps", "step_length_mean", "cop_offset_mean",
+                "tracking_error", "real_time_factor"):
+        assert key in out
+    assert out["fell"] is False and out["time_walked"] == pytest.approx(2.0)
+
+
+def test_ddpc_walk_records_every_tick(tmp_path):
+    from sim.dataset import read_dataset
+
+    path = tmp_path / "run.npz"
+    assert main(["walk", "--duration", "0.5", "--json", "--record", str(path)]) == 0
+    ds = read_dataset(path)
+    assert ds.n_ticks == 500
+    assert ds.meta.profile == "default" and ds.meta.gait["step_length"] == 0.12
+    assert ds.arrays["t"][-1] == pytest.approx(0.5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("step_length", [0.10, 0.12, 0.15])
+@pytest.mark.parametrize("profile", list_profiles())
+def test_walks_11_s_for_every_profile(profile, step_length):
+    _, m = _walk(profile, step_length, 11.0)
+    assert not m.fell and m.time_walked == pytest.approx(11.0)
+    assert m.steps == 9
+    assert m.step_length_mean == pytest.approx(step_length, abs=0.005)
