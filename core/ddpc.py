@@ -1,0 +1,318 @@
+"""The DDPC planner: the strictly convex QP of eq. 6, condensed, on OSQP.
+
+The data-driven model makes the planned CoM affine in the planned CoP,
+``eta_N = G_p z + G_u mu_N`` with ``z = [mu_ini; eta_ini]``, so eta_N is eliminated and the QP
+runs over the CoP alone. With ``couple_cop`` (default) both CoP coordinates describe one
+point: mu_k = (c_k, c_k + d_k) with c_k the CoP relative to the left foot and d_k the foot
+offset p_L - p_R read from the CoP reference (r_mu_R - r_mu_L). The variables are then the
+2N values c (or 2*ceil(N/b) with move blocking), written ``mu_N = E v + e``::
+
+    min_v   sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2 + w ||s||^2
+    s.t.    box(mu_lb, mu_ub) on v                   (support polygon, both foot frames)
+            eta_lb <= G_u (E v + e) + G_p z + s <= eta_ub   (CoM bounds, soft, k >= 1)
+
+Eliminating the coupling (instead of adding it as equality rows) halves the QP and keeps
+ADMM fast. Without coupling, v is the four CoP coordinates per block.
+
+P and A depend only on G and the hyperparameters: OSQP is set up once per planner. A step
+updates q (one matrix-vector product) and the bounds, warm-starts from the last *accepted*
+solution shifted by the number of samples the past window advanced, and solves.
+
+The first predicted output eta_0 has no feedthrough from mu (it is fixed by the past), so it
+is never bounded; the other CoM bounds are softened by slack variables with a heavy
+quadratic penalty, so a disturbed state gives a plan that returns inside, not an infeasible QP.
+
+Move blocking (``move_block`` = b > 1) holds each CoP for b samples; each block uses the CoP
+box of its first sample. It shrinks the QP by b and costs plan quality, which the core
+benchmark measures against the unblocked plan.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from core.errors import ConfigError, DataError
+from core.hyper import PAPER_DEFAULTS, Hyperparameters
+from core.model import DataDrivenModel
+from core.qp import OsqpQP, QpSize, dense_csc
+from core.result import PlanResult
+from core.types import ETA_DIM, MU_DIM
+
+__all__ = ["DDPCPlanner", "blocking_matrix", "coupling_matrix", "plan_cost"]
+
+
+def blocking_matrix(N: int, m: int, block: int) -> np.ndarray:
+    """(m*N, m*ceil(N/block)) zero-order-hold matrix: mu_k = v_{k // block}."""
+    nb = -(-N // block)
+    B = np.zeros((N * m, nb * m))
+    for k in range(N):
+        j = k // block
+        B[k * m : (k + 1) * m, j * m : (j + 1) * m] = np.eye(m)
+    return B
+
+
+def coupling_matrix(N: int, block: int) -> np.ndarray:
+    """(4N, 2*ceil(N/block)) map from held left-frame CoP c_j to mu_k = (c_j, c_j) (+ e_k)."""
+    B2 = blocking_matrix(N, 2, block)
+    E = np.zeros((4 * N, B2.shape[1]))
+    for k in range(N):
+        E[4 * k : 4 * k + 2] = B2[2 * k : 2 * k + 2]
+        E[4 * k + 2 : 4 * k + 4] = B2[2 * k : 2 * k + 2]
+    return E
+
+
+def plan_cost(
+    eta: np.ndarray,
+    mu: np.ndarray,
+    r_eta: np.ndarray,
+    r_mu: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+) -> float:
+    """The eq. 6 objective sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2."""
+    de, dm = eta - r_eta, mu - r_mu
+    return float(np.einsum("ki,ij,kj->", de, Q, de) + np.einsum("ki,ij,kj->", dm, R, dm))
+
+
+def _shift_rows(x: np.ndarray, s: int) -> np.ndarray:
+    """Shifts a (groups, width) array by s groups, repeating the last group."""
+    if s <= 0:
+        return x
+    if s >= x.shape[0]:
+        return np.repeat(x[-1:], x.shape[0], axis=0)
+    return np.concatenate([x[s:], np.repeat(x[-1:], s, axis=0)])
+
+
+class DDPCPlanner:
+    """Condensed DDPC QP for one data-driven model and one hyperparameter set.
+
+    Args:
+        model: Fitted model with T_ini and N matching ``hyper`` and m=4, p=6.
+        hyper: Hyperparameters (weights, limits, solver settings, move blocking).
+
+    Raises:
+        ConfigError: Model and hyperparameters disagree.
+    """
+
+    source = "ddpc"
+
+    def __init__(self, model: DataDrivenModel, hyper: Hyperparameters = PAPER_DEFAULTS) -> None:
+        if (model.t_ini, model.horizon) != (hyper.t_ini, hyper.N):
+            raise ConfigError(
+                f"model has T_ini={model.t_ini}, N={model.horizon} but the hyperparameters "
+                f"say T_ini={hyper.t_ini}, N={hyper.N}; refit G or change the set",
+            )
+        if (model.m, model.p) != (MU_DIM, ETA_DIM):
+            raise ConfigError(f"DDPC needs m=4, p=6, got m={model.m}, p={model.p}")
+        self.model, self.hyper = model, hyper
+        self.N, self.m, self.p = hyper.N, MU_DIM, ETA_DIM
+        self._build()
+        self._last_x: np.ndarray | None = None
+        self._last_y: np.ndarray | None = None
+
+    # ----------------------------------------------------------------- setup (once)
+    def _build(self) -> None:
+        hp, N, m, p = self.hyper, self.N, self.m, self.p
+        b = hp.move_block
+        self.nb = -(-N // b)
+        self.block_starts = np.arange(self.nb) * b
+        self.w = 2 if hp.couple_cop else m  # variables per block
+        E = coupling_matrix(N, b) if hp.couple_cop else blocking_matrix(N, m, b)
+        self._E = E
+        Gu, Gp = self.model.G_u, self.model.G_past
+        GuE = Gu @ E
+        Qb = np.kron(np.eye(N), hp.Q_matrix)
+        Rb = np.kron(np.eye(N), hp.R_matrix)
+        H = GuE.T @ Qb @ GuE + E.T @ Rb @ E
+        F = 2.0 * GuE.T @ Qb
+        # q_v = F (G_p z + G_u e - r_eta) + 2 E'Rb (e - r_mu): one product of K with
+        # [z; r_eta; e; r_mu] builds it.
+        self._K = np.ascontiguousarray(
+            np.hstack([F @ Gp, -F, F @ Gu + 2.0 * E.T @ Rb, -2.0 * E.T @ Rb])
+        )
+        self._Gp = np.ascontiguousarray(Gp)
+        self._Gu = np.ascontiguousarray(Gu)
+        self._zr = np.zeros(self._K.shape[1])
+        self._e = np.zeros((N, m))
+        # CoM-bound rows: steps k >= 1 on the stride, components with a finite bound.
+        lb, ub = np.asarray(hp.com_lb), np.asarray(hp.com_ub)
+        self.eta_steps = np.arange(1, N, hp.com_bound_stride)
+        self.eta_comps = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
+        self.eta_idx = (self.eta_steps[:, None] * p + self.eta_comps[None, :]).ravel()
+        ne, nv = self.eta_idx.size, self.w * self.nb
+        self.nv, self.ne = nv, ne
+        Pv = dense_csc(2.0 * H, upper=True)
+        if ne:
+            Ps = sp.identity(ne, format="csc") * (2.0 * hp.com_slack_weight)
+            P = sp.block_diag([Pv, Ps], format="csc")
+            A = sp.bmat(
+                [
+                    [sp.identity(nv, format="csc"), None],
+                    [dense_csc(GuE[self.eta_idx]), sp.identity(ne, format="csc")],
+                ],
+                format="csc",
+            )
+        else:
+            P, A = Pv, sp.identity(nv, format="csc")
+        settings = {
+            "eps_abs": hp.eps_abs,
+            "eps_rel": hp.eps_rel,
+            "max_iter": hp.max_iter,
+        }
+        if hp.time_limit > 0:
+            settings["time_limit"] = hp.time_limit
+        self._qp = OsqpQP(P.tocsc(), A.tocsc(), **settings)
+        self._q = np.zeros(self._qp.n)
+        self._l = np.empty(self._qp.m)
+        self._u = np.empty(self._qp.m)
+
+    @property
+    def size(self) -> QpSize:
+        """Size of the condensed QP handed to OSQP."""
+        return self._qp.size
+
+    def reset_warm_start(self) -> None:
+        """Forgets the last accepted solution (the next step starts from the reference)."""
+        self._last_x = self._last_y = None
+
+    # ----------------------------------------------------------------- per step
+    def step(
+        self,
+        u_ini: np.ndarray,
+        y_ini: np.ndarray,
+        r_eta: np.ndarray,
+        r_mu: np.ndarray,
+        mu_lb: np.ndarray,
+        mu_ub: np.ndarray,
+        eta_lb: np.ndarray | None = None,
+        eta_ub: np.ndarray | None = None,
+        shift: int = 1,
+        stamp: float = 0.0,
+    ) -> PlanResult:
+        """Solves one DDPC step.
+
+        Args:
+            u_ini: (T_ini, 4) past CoP samples [m].
+            y_ini: (T_ini, 6) past CoM samples [m].
+            r_eta: (N, 6) CoM reference [m].
+            r_mu: (N, 4) CoP reference [m]; its right-minus-left difference is the foot offset
+                used by the CoP coupling.
+            mu_lb: (N, 4) lower CoP bounds (support polygon in both frames) [m].
+            mu_ub: (N, 4) upper CoP bounds [m].
+            eta_lb: (N, 6) lower CoM bounds (default: the hyperparameters' com_lb) [m].
+            eta_ub: (N, 6) upper CoM bounds (default: com_ub) [m].
+            shift: Samples the past window advanced since the last accepted step [-].
+            stamp: Device time of the state the plan is computed from [s].
+
+        Returns:
+            The accepted plan, or a failure naming the OSQP status (never raises for one).
+
+        Raises:
+            DataError: Wrong shapes, non-finite data or crossing bounds.
+        """
+        t_start = time.perf_counter()
+        N, m, p = self.N, self.m, self.p
+        z = self.model.past_vector(u_ini, y_ini)
+        r_eta = _block(r_eta, (N, p), "r_eta")
+        r_mu = _block(r_mu, (N, m), "r_mu")
+        mu_lb = _block(mu_lb, (N, m), "mu_lb", allow_inf=True)
+        mu_ub = _block(mu_ub, (N, m), "mu_ub", allow_inf=True)
+        e = self._e
+        if self.hyper.couple_cop:
+            e[:, 2:] = r_mu[:, 2:] - r_mu[:, :2]  # foot offset d_k = p_L - p_R
+        zr, nz, ne = self._zr, z.size, N * p
+        zr[:nz], zr[nz : nz + ne] = z, r_eta.ravel()
+        zr[nz + ne : nz + ne + N * m], zr[nz + ne + N * m :] = e.ravel(), r_mu.ravel()
+        q = self._q
+        np.dot(self._K, zr, out=q[: self.nv])
+        l, u, nv = self._l, self._u, self.nv
+        lo, hi = self._var_bounds(mu_lb, mu_ub, e)
+        l[:nv], u[:nv] = lo, hi
+        if self.ne:
+            free = self._Gp @ z + self._Gu @ e.ravel()
+            elb = self._eta_bound(eta_lb, self.hyper.com_lb, "eta_lb")
+            eub = self._eta_bound(eta_ub, self.hyper.com_ub, "eta_ub")
+            l[nv:] = elb - free[self.eta_idx]
+            u[nv:] = eub - free[self.eta_idx]
+        x0, y0 = self._warm_start(r_mu, shift)
+        sol = self._qp.solve(q, l, u, x0, y0)
+        if not sol.ok:
+            return PlanResult.failure(
+                sol.status,
+                N,
+                self.hyper.dt,
+                self.source,
+                sol.iterations,
+                sol.solve_time,
+                time.perf_counter() - t_start,
+                stamp,
+            )
+        self._last_x, self._last_y = sol.x.copy(), sol.y.copy()
+        mu = (self._E @ sol.x[:nv]).reshape(N, m) + e
+        eta = (self._Gp @ z + self.model.G_u @ mu.ravel()).reshape(N, p)
+        hp = self.hyper
+        return PlanResult(
+            status=sol.status,
+            ok=True,
+            mu=mu,
+            eta=eta,
+            cost=plan_cost(eta, mu, r_eta, r_mu, hp.Q_matrix, hp.R_matrix),
+            iterations=sol.iterations,
+            solve_time=sol.solve_time,
+            step_time=time.perf_counter() - t_start,
+            pri_res=sol.pri_res,
+            dua_res=sol.dua_res,
+            slack_max=float(np.abs(sol.x[nv:]).max()) if self.ne else 0.0,
+            dt=hp.dt,
+            source=self.source,
+            stamp=stamp,
+        )
+
+    def _var_bounds(
+        self, mu_lb: np.ndarray, mu_ub: np.ndarray, e: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Box on v from the CoP bounds at each block's first sample."""
+        k0 = self.block_starts
+        if not self.hyper.couple_cop:
+            return mu_lb[k0].ravel(), mu_ub[k0].ravel()
+        # c in the left box and c + d in the right box.
+        lo = np.maximum(mu_lb[k0, :2], mu_lb[k0, 2:] - e[k0, 2:])
+        hi = np.minimum(mu_ub[k0, :2], mu_ub[k0, 2:] - e[k0, 2:])
+        return lo.ravel(), hi.ravel()
+
+    def _eta_bound(self, given: np.ndarray | None, default: tuple, name: str) -> np.ndarray:
+        if given is None:
+            return np.tile(np.asarray(default)[self.eta_comps], self.eta_steps.size)
+        arr = _block(given, (self.N, self.p), name, allow_inf=True)
+        return arr.ravel()[self.eta_idx]
+
+    def _warm_start(self, r_mu: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted last accepted (x, y), or the reference CoP and zero duals."""
+        nv, w = self.nv, self.w
+        if self._last_x is None or self._last_y is None:
+            x0 = np.zeros(self._qp.n)
+            x0[:nv] = r_mu[self.block_starts, :w].ravel()
+            return x0, np.zeros(self._qp.m)
+        sb = round(shift / self.hyper.move_block)
+        se = round(shift / self.hyper.com_bound_stride)
+        x, y, nc = self._last_x, self._last_y, self.eta_comps.size
+        x0 = _shift_rows(x[:nv].reshape(self.nb, w), sb).ravel()
+        y0 = _shift_rows(y[:nv].reshape(self.nb, w), sb).ravel()
+        if not self.ne:
+            return x0, y0
+        xs = _shift_rows(x[nv:].reshape(-1, nc), se).ravel()
+        ys = _shift_rows(y[nv:].reshape(-1, nc), se).ravel()
+        return np.concatenate([x0, xs]), np.concatenate([y0, ys])
+
+
+def _block(x: object, shape: tuple[int, int], name: str, allow_inf: bool = False) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != shape:
+        raise DataError(f"{name} must have shape {shape}, got {arr.shape}", shape=arr.shape)
+    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
+    if bad.any():
+        raise DataError(f"{name} contains {'NaN' if allow_inf else 'NaN/inf'} values")
+    return arr
