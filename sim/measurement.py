@@ -78,8 +78,6 @@ class Measurement:
 
     def refresh_relative(self) -> None:
         """Recomputes ``eta``, ``mu`` and ``sole_cop_rel`` from the absolute fields."""
-        np.subtract(self.com, self.sole_pos[0], out=self.eta[:3])
-        np.subtract(self.com, self.sole_pos[1], out=self.eta[3:])
-        np.subtract(self.cop, self.sole_pos[0, :2], out=self.mu[:2])
-        np.subtract(self.cop, self.sole_pos[1, :2], out=self.mu[2:])
+        np.subtract(self.com, self.sole_pos, out=self.eta.reshape(2, 3))
+        np.subtract(self.cop, self.sole_pos[:, :2], out=self.mu.reshape(2, 2))
         np.subtract(self.sole_cop, self.sole_pos[:, :2], out=self.sole_cop_rel)

@@ -30,10 +30,13 @@ import numpy as np
 from core.errors import ConfigError, DataError
 from sim import anthropometry as anth
 from sim.contact import SoleContacts
-from sim.convert import mj_to_pin_q, pin_to_mj_q, pin_to_mj_v
+from sim.convert import pin_to_mj_q, pin_to_mj_v
 from sim.measurement import Measurement
 from sim.model import ExoModel
 from sim.push import Push, PushSchedule, Staircase
+
+_PIN_FROM_MJ = np.r_[0:3, 4:7, 3, 7:19]
+"""Index map MuJoCo qpos -> Pinocchio q (quaternion wxyz -> xyzw), as in sim.convert."""
 
 __all__ = ["Measurement", "Plant", "PlantOptions", "Push", "PushSchedule", "SensorNoise",
            "Staircase"]
@@ -141,6 +144,10 @@ class Plant:
         self._pelvis = m.body(model.pelvis_body).id
         self._torso = m.body(model.torso_body).id
         self._sites = np.array([m.site(s).id for s in model.sole_sites])
+        d = self.data  # views into MjData's fixed buffers, bound once
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._R_pelvis = d.xmat[self._pelvis].reshape(3, 3)
+        self._com = d.subtree_com[self._pelvis]
         self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"))
         self._tau = np.zeros(12)
         self._push = np.zeros(3)
@@ -226,22 +233,22 @@ class Plant:
 
     # ------------------------------------------------------------------ measuring
     def _fill(self, out: Measurement) -> None:
+        # Hot path (every tick): pre-bound views into MjData, one numpy call per field.
         d = self.data
         c = self._contacts
         out.t = float(d.time)
-        mj_to_pin_q(d.qpos, out.q)
-        R = d.xmat[self._pelvis].reshape(3, 3)
-        out.v[:3] = R.T @ d.qvel[:3]
-        out.v[3:] = d.qvel[3:]
-        np.copyto(out.joint_tau, self._tau)
-        out.sole_pos[:] = d.site_xpos[self._sites]
-        out.sole_rot[:] = d.site_xmat[self._sites].reshape(2, 3, 3)
-        out.com[:] = d.subtree_com[self._pelvis]
-        np.copyto(out.sole_normal, c.normal)
-        np.copyto(out.sole_force, c.force)
-        np.copyto(out.sole_cop, c.cop)
+        np.take(self._qpos, _PIN_FROM_MJ, out=out.q)
+        np.dot(self._R_pelvis.T, self._qvel[:3], out=out.v[:3])
+        out.v[3:] = self._qvel[3:]
+        out.joint_tau[:] = self._tau
+        np.take(d.site_xpos, self._sites, axis=0, out=out.sole_pos)
+        np.take(d.site_xmat, self._sites, axis=0, out=out.sole_rot.reshape(2, 9))
+        out.com[:] = self._com
+        out.sole_normal[:] = c.normal
+        out.sole_force[:] = c.force
+        out.sole_cop[:] = c.cop
         c.total_cop(out.com[:2], out.cop)
-        np.copyto(out.push, self._push)
+        out.push[:] = self._push
         out.refresh_relative()
 
     def ground_truth(self) -> Measurement:

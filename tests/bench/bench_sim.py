@@ -120,8 +120,7 @@ def _walk(seconds: float, instrument: bool):
     samples: dict[str, list[float]] = defaultdict(list)
     if instrument:
         _instrument(exo.plant, "step", "physics (Plant.step)", samples)
-        _instrument(exo.plant, "measure", "measurement (Plant.measure)", samples)
-        _instrument(exo.plant, "ground_truth", "measurement (ground_truth)", samples)
+        _instrument(exo.plant, "_fill", "measurement (state refresh)", samples)
         _instrument(exo.ctl.ik, "solve", "IK (Newton solve)", samples)
         _instrument(exo.ctl.ik, "velocities", "IK (task velocities)", samples)
         _instrument(exo.ctl, "_torques", "control law (passivity+contact)", samples)
@@ -145,8 +144,7 @@ def bench_closed_loop(quick: bool) -> tuple[list, dict]:
         arr = np.asarray(s)
         rows.append(summarize(part, f"{len(arr) / ticks:.0f} call(s)/tick", "walking 0.12 m", arr))
         shares[part] = float(arr.sum() / tick_total)
-    named = sum(v for k, v in shares.items() if k != "whole tick"
-                and k != "measurement (ground_truth)")
+    named = sum(v for k, v in shares.items() if k != "whole tick")  # the parts are disjoint
     shares["other (stance logic, tasks, state)"] = max(0.0, 1.0 - named)
     out = {
         "real_time_factor": metrics.time_walked / wall if wall > 0 else float("nan"),
