@@ -57,4 +57,8 @@ def test_no_device_fails_everything_it_can(session):
     report = run_conformance(session, "ghost", window=0.2)
     assert not report.passed
     assert {c.name for c in report.checks if not c.passed} >= {
-        "state rate", "heartbeat gap", "status with counters", "ping acknowledged"}
+        "state rate",
+        "heartbeat gap",
+        "status with counters",
+        "ping acknowledged",
+    }

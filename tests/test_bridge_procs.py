@@ -163,3 +163,28 @@ def test_fault_injection_options(net, extra, counter):
         assert age_ms < 25.0
     else:
         assert 30.0 <= age_ms < 60.0
+
+
+def test_conformance_cli_against_a_device_process(net):
+    net.spawn("sim", "--fake")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bridge.conformance",
+            "--device-id",
+            net.procs.device_id,
+            "--connect",
+            f"tcp/127.0.0.1:{net.port}",
+            "--window",
+            "1.0",
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.count("[PASS]") == 9
