@@ -145,7 +145,11 @@ class DDPCPlanner:
         ne, nv = self.eta_idx.size, self.w * self.nb
         self.nv, self.ne = nv, ne
         Pv = dense_csc(2.0 * H, upper=True)
-        if ne:
+        self.ns = ne if hp.com_soft else 0  # slack variables
+        if ne and not hp.com_soft:
+            P = Pv
+            A = sp.vstack([sp.identity(nv, format="csc"), dense_csc(GuE[self.eta_idx])], "csc")
+        elif ne:
             Ps = sp.identity(ne, format="csc") * (2.0 * hp.com_slack_weight)
             P = sp.block_diag([Pv, Ps], format="csc")
             A = sp.bmat(
@@ -229,7 +233,20 @@ class DDPCPlanner:
         q = self._q
         np.dot(self._K, zr, out=q[: self.nv])
         l, u, nv = self._l, self._u, self.nv
+        if (mu_lb > mu_ub).any():
+            raise DataError("mu_lb exceeds mu_ub somewhere: the CoP bounds are malformed")
         lo, hi = self._var_bounds(mu_lb, mu_ub, e)
+        if (lo > hi).any():  # the two frames' boxes do not overlap at the reference offset
+            return PlanResult.failure(
+                "primal infeasible (CoP boxes disjoint at the reference foot offset)",
+                N,
+                self.hyper.dt,
+                self.source,
+                0,
+                0.0,
+                time.perf_counter() - t_start,
+                stamp,
+            )
         l[:nv], u[:nv] = lo, hi
         if self.ne:
             free = self._Gp @ z + self._Gu @ e.ravel()
@@ -265,7 +282,7 @@ class DDPCPlanner:
             step_time=time.perf_counter() - t_start,
             pri_res=sol.pri_res,
             dua_res=sol.dua_res,
-            slack_max=float(np.abs(sol.x[nv:]).max()) if self.ne else 0.0,
+            slack_max=float(np.abs(sol.x[nv:]).max()) if self.ns else 0.0,
             dt=hp.dt,
             source=self.source,
             stamp=stamp,
@@ -303,9 +320,10 @@ class DDPCPlanner:
         y0 = _shift_rows(y[:nv].reshape(self.nb, w), sb).ravel()
         if not self.ne:
             return x0, y0
-        xs = _shift_rows(x[nv:].reshape(-1, nc), se).ravel()
         ys = _shift_rows(y[nv:].reshape(-1, nc), se).ravel()
-        return np.concatenate([x0, xs]), np.concatenate([y0, ys])
+        if self.ns:
+            x0 = np.concatenate([x0, _shift_rows(x[nv:].reshape(-1, nc), se).ravel()])
+        return x0, np.concatenate([y0, ys])
 
 
 def _block(x: object, shape: tuple[int, int], name: str, allow_inf: bool = False) -> np.ndarray:

@@ -77,8 +77,10 @@ class Hyperparameters:
     """Lower CoM bounds relative to each foot, order of eta (-inf: none) [m]."""
     com_ub: tuple = (0.5, 0.5, _INF, 0.5, 0.5, _INF)
     """Upper CoM bounds relative to each foot, order of eta (inf: none) [m]."""
+    com_soft: bool = True
+    """Soft CoM bounds (slack variables, never infeasible); False makes them hard [-]."""
     com_slack_weight: float = 1e5
-    """Quadratic penalty on CoM-bound violations (bounds are soft) [1/m^2]."""
+    """Quadratic penalty on CoM-bound violations when soft [1/m^2]."""
     com_bound_stride: int = 1
     """Apply the CoM bounds on every k-th predicted point from k=1 (k=0 is fixed by
     the past and never bounded) [samples]."""

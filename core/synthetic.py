@@ -1,0 +1,114 @@
+"""Synthetic systems with known answers, for tests and benchmarks (seeded, pure numerics).
+
+* :func:`random_lti` / :func:`simulate_lti`: random stable LTI systems (fundamental lemma).
+* :func:`periodic_lip_gait`: the closed-form periodic LIP walk (CoM, velocity, footholds).
+* :func:`lip_walk_data`: a CoP/CoM record in the eta/mu representation of a LIP walking with
+  excitation, as the data-driven model is fitted on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.lip_mpc import G, lip_matrices
+
+__all__ = ["LTISystem", "PeriodicLipGait", "lip_walk_data", "random_lti", "simulate_lti"]
+
+
+@dataclass(frozen=True)
+class LTISystem:
+    """x+ = A x + B u, y = C x (no feedthrough, as the CoP -> CoM map)."""
+
+    A: np.ndarray
+    """(n, n) state matrix, spectral radius < 1."""
+    B: np.ndarray
+    """(n, m) input matrix."""
+    C: np.ndarray
+    """(p, n) output matrix."""
+
+
+def random_lti(n: int, m: int, p: int, seed: int, radius: float = 0.9) -> LTISystem:
+    """A random stable LTI system with spectral radius ``radius``."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    A *= radius / max(abs(np.linalg.eigvals(A)))
+    return LTISystem(A=A, B=rng.standard_normal((n, m)), C=rng.standard_normal((p, n)))
+
+
+def simulate_lti(sys: LTISystem, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """Outputs y_k = C x_k for inputs u (T, m) from x0; returns (T, p)."""
+    x = np.array(x0, dtype=float)
+    y = np.empty((u.shape[0], sys.C.shape[0]))
+    for k in range(u.shape[0]):
+        y[k] = sys.C @ x
+        x = sys.A @ x + sys.B @ u[k]
+    return y
+
+
+@dataclass(frozen=True)
+class PeriodicLipGait:
+    """Closed-form periodic LIP walk: CoP fixed at the stance sole centre, left stance first.
+
+    The left foot of step 0 is at (0, +width/2); footholds advance by ``length`` per step and
+    alternate sides. The CoM crosses the midline at each switch.
+    """
+
+    z: float = 0.8
+    """Pendulum height [m]."""
+    length: float = 0.15
+    """Step length [m]."""
+    width: float = 0.2
+    """Lateral distance between the feet [m]."""
+    duration: float = 1.0
+    """Step duration [s]."""
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(com (M, 2), velocity (M, 2), stance foothold (M, 2)) at times t [s]."""
+        t = np.asarray(t, dtype=float)
+        w = math.sqrt(G / self.z)
+        k = np.floor(t / self.duration).astype(int)
+        s = t - k * self.duration - self.duration / 2
+        sign = np.where(k % 2 == 0, 1.0, -1.0)
+        foot = np.c_[self.length * k, sign * self.width / 2]
+        a = (self.width / 2) / math.cosh(w * self.duration / 2)
+        b = (self.length / 2) / math.sinh(w * self.duration / 2)
+        com = np.c_[foot[:, 0] + b * np.sinh(w * s), foot[:, 1] - sign * a * np.cosh(w * s)]
+        vel = np.c_[b * w * np.cosh(w * s), -sign * a * w * np.sinh(w * s)]
+        return com, vel, foot
+
+    def stance(self, t: np.ndarray) -> np.ndarray:
+        """Stance foot (0 left, 1 right) at times t [s]."""
+        return (np.floor(np.asarray(t) / self.duration).astype(int) % 2).astype(int)
+
+
+def lip_walk_data(
+    T: int, dt: float, seed: int = 0, noise: float = 1e-4, z: float = 0.8, excite: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
+    """(mu (T, 4), eta (T, 6)) of a LIP walking in place with excited CoP (both foot frames).
+
+    A DCM feedback p = xi* + 2 (xi - xi*) steers the divergent component toward the stance
+    foot; the CoP gets Gaussian excitation
+    of ``excite`` [m]; the stance switches every 0.5 s between feet 0.2 m apart; ``noise`` [m]
+    is added to both signals as measurement noise.
+    """
+    rng = np.random.default_rng(seed)
+    A2, B2 = lip_matrices(z, dt)
+    w = math.sqrt(G / z)
+    feet = np.array([[0.0, 0.1], [0.0, -0.1]])  # left, right (world xy)
+    x = np.array([[0.0, 0.0], [0.1, 0.0]])  # per axis [c, v] in the world
+    steps_per_switch = max(round(0.5 / dt), 1)
+    mu, eta = np.empty((T, 4)), np.empty((T, 6))
+    for k in range(T):
+        st = (k // steps_per_switch) % 2
+        target = 0.6 * feet[st]  # the DCM is steered part-way toward the stance foot
+        dcm = x[:, 0] + x[:, 1] / w
+        p = target + 2.0 * (dcm - target) + excite * rng.standard_normal(2)
+        c = x[:, 0]
+        eta[k] = np.r_[c - feet[0], z, c - feet[1], z]
+        mu[k] = np.r_[p - feet[0], p - feet[1]]
+        for a in range(2):
+            x[a] = A2 @ x[a] + B2 * p[a]
+    return mu + noise * rng.standard_normal(mu.shape), eta + noise * rng.standard_normal(eta.shape)
