@@ -43,7 +43,7 @@ def test_fundamental_lemma_noise_free(n, m, p, T, t_ini, horizon, seed):
 
 
 def test_cholesky_route_on_noisy_data_matches_svd():
-    sys, u, y, rng = _record(4, 4, 6, 400, 7, noise=1e-3)
+    _sys, u, y, _rng = _record(4, 4, 6, 400, 7, noise=1e-3)
     fast = DataDrivenModel.fit(u, y, 10, 20)
     exact = DataDrivenModel.fit(u, y, 10, 20, method="svd")
     assert fast.method == "cholesky" and exact.method == "svd"
@@ -61,7 +61,7 @@ def test_forced_cholesky_on_rank_deficient_data_is_a_clear_error():
 
 
 def test_ridge_damps_and_biases_as_documented():
-    sys, u, y, rng = _record(4, 2, 2, 300, 9, noise=1e-2)
+    _sys, u, y, _rng = _record(4, 2, 2, 300, 9, noise=1e-2)
     plain = DataDrivenModel.fit(u, y, 6, 10)
     ridged = DataDrivenModel.fit(u, y, 6, 10, ridge=1e-3)
     assert np.linalg.norm(ridged.G) < np.linalg.norm(plain.G)
@@ -74,7 +74,7 @@ def test_ridge_damps_and_biases_as_documented():
 
 
 def test_blocks_of_g():
-    sys, u, y, _ = _record(3, 2, 2, 150, 11)
+    _sys, u, y, _ = _record(3, 2, 2, 150, 11)
     model = DataDrivenModel.fit(u, y, 4, 6)
     assert model.G_past.shape == (12, 16) and model.G_u.shape == (12, 12)
     # strictly proper system: the first predicted output does not depend on mu_0

@@ -47,7 +47,7 @@ def test_bad_update_is_rejected_and_leaves_the_model_unchanged():
     u, y = _stream(400, 0, 10, 20, seed=7)
     online = OnlineModel(u, y, 10, 20)
     before = np.array(online.G)
-    with pytest.raises(DataError, match="shape"):
+    with pytest.raises(DataError, match="update needs u_new"):
         online.update(np.zeros(3), np.zeros(6))
     with pytest.raises(DataError, match="NaN"):
         online.update(np.zeros(4), np.full(6, np.nan))
