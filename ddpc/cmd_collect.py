@@ -1,0 +1,57 @@
+"""``ddpc collect``: walk the nominal gait at several step lengths and record mu/eta."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+HELP = "record collection walks (CoP mu in R^4, CoM eta in R^6, both foot frames) as datasets"
+
+
+def float_list(text: str) -> tuple[float, ...]:
+    """Parses "0.10,0.12,0.15" (argparse type)."""
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers a,b,c, got {text!r}") from None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--profile", default="default", help="profile name or TOML path")
+    p.add_argument("--payload", action="append", default=[], metavar="NAME:KG:BODY[:X,Y,Z]",
+                   help="extra payload (repeatable), e.g. load20:20:pelvis:0.05,0,0.10")
+    p.add_argument("--step-lengths", type=float_list, default=(0.10, 0.12, 0.15),
+                   help="step length of each episode [m] (default 0.10,0.12,0.15)")
+    p.add_argument("--step-duration", type=float, default=1.0, help="step duration [s]")
+    p.add_argument("--duration", type=float, default=14.0, help="length of each walk [s]")
+    p.add_argument("--model-seed", type=int, default=None,
+                   help="walk on the randomized model with this seed (default: nominal)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default <data>/collections/<profile>)")
+    p.add_argument("--data", type=Path, default=None, help="data folder (default $EXO_DDPC_DATA"
+                   " or ./data)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ddpc.store import DataStore
+    from sim.collect import CollectConfig, collect_episode, parse_payload, with_payloads
+    from sim.profile import load_profile
+    from sim.randomize import ModelRandomization
+
+    profile = with_payloads(load_profile(args.profile),
+                            tuple(parse_payload(s) for s in args.payload))
+    cfg = CollectConfig(tuple(args.step_lengths), args.step_duration, args.duration)
+    rand = None if args.model_seed is None else ModelRandomization(args.model_seed)
+    store = DataStore(args.data)
+    out = args.out or store.collection_dir(profile.name)
+    for length in cfg.step_lengths:
+        t0 = time.perf_counter()
+        ep = collect_episode(profile, length, cfg, rand)
+        (path,) = store.save_episodes(out, [ep])
+        m = ep.meta.extra["metrics"]
+        print(json.dumps({"file": str(path), "step_length": length, "ticks": len(ep.arrays["t"]),
+                          "steps": m["steps"], "step_length_mean": m["step_length_mean"],
+                          "wall_s": round(time.perf_counter() - t0, 2)}), flush=True)
+    return 0

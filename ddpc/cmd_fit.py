@@ -1,0 +1,68 @@
+"""``ddpc fit``: build G from collection episodes, report excitation and held-out error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "build the data-driven model G from collection episodes and save it with its provenance"
+
+
+def add_fit_arguments(p: argparse.ArgumentParser) -> None:
+    """The hyperparameter options shared with ``walk`` and ``eval``."""
+    p.add_argument("--T", type=int, default=400, help="data samples in the Hankel matrices")
+    p.add_argument("--t-ini", type=int, default=10, help="past window T_ini [samples]")
+    p.add_argument("--horizon", type=int, default=20, help="prediction horizon N [samples]")
+    p.add_argument("--dt", type=float, default=0.02, help="sample spacing [s]")
+    p.add_argument("--ridge", type=float, default=1e-8, help="relative ridge of the fit [-]")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("datasets", nargs="+", help="episode files, folders or collection names")
+    add_fit_arguments(p)
+    p.add_argument("--skip-steps", type=int, default=1,
+                   help="drop each walk's start until this many stance switches")
+    p.add_argument("--out", type=Path, required=True, help="G snapshot file (.npz)")
+    p.add_argument("--data", type=Path, default=None, help="data folder")
+
+
+def spec_of(args: argparse.Namespace):
+    """The FitSpec named by the options of :func:`add_fit_arguments`."""
+    from experiments.fitting import FitSpec
+
+    return FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt, ridge=args.ridge)
+
+
+def describe(summary: dict) -> str:
+    """Human-readable lines of a fit summary."""
+    h = summary["holdout"]
+    lines = [
+        f"method {summary['method']}, Hankel columns {summary['columns']} "
+        f"(samples per episode {summary['samples_per_episode']})",
+        f"excitation: input rank {summary['input_rank']} / {summary['input_rows']} (m*L) "
+        f"{'OK' if summary['input_rank'] == summary['input_rows'] else 'SHORT'}",
+        f"regressor Phi: rank {summary['phi_rank']} / {summary['phi_rows']} rows, "
+        f"cond {summary['cond']:.3g}",
+    ]
+    if h is None:
+        lines.append("held-out: none left (walk longer or lower T to score G)")
+    else:
+        lines.append(f"held-out N-step prediction error over {h['windows']} windows: "
+                     f"RMS {1e3 * h['rms']:.2f} mm (xy {1e3 * h['rms_xy']:.2f} mm, last point "
+                     f"{1e3 * h['final_rms']:.2f} mm, max {1e3 * h['max_abs']:.2f} mm)")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ddpc.store import DataStore
+    from experiments.pipeline import fit_loaded
+
+    store = DataStore(args.data)
+    loaded = store.load_episodes(args.datasets)
+    report = fit_loaded(loaded, spec_of(args), args.skip_steps)
+    path = store.save_snapshot(args.out, report, loaded)
+    print(describe(report.summary()))
+    print(json.dumps({"file": str(path), "G_shape": list(report.model.G.shape),
+                      **report.summary()}), flush=True)
+    return 0

@@ -1,0 +1,51 @@
+"""``ddpc tune``: the grid search of section IV-A over dt, T, T_ini and N."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ddpc.cmd_collect import float_list
+
+HELP = "grid search over dt, T, T_ini, N scored by held-out N-step prediction error"
+
+
+def int_list(text: str) -> tuple[int, ...]:
+    """Parses "5,10,20" (argparse type)."""
+    try:
+        return tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers a,b,c, got {text!r}") from None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("datasets", nargs="+", help="episode files, folders or collection names")
+    p.add_argument("--dt", type=float_list, default=(0.01, 0.02, 0.03), help="dt values [s]")
+    p.add_argument("--T", type=int_list, default=(400, 600), help="T values [samples]")
+    p.add_argument("--t-ini", type=int_list, default=(5, 10), help="T_ini values [samples]")
+    p.add_argument("--horizon", type=int_list, default=(10, 20), help="N values [samples]")
+    p.add_argument("--ridge", type=float, default=1e-8, help="relative ridge [-]")
+    p.add_argument("--score", choices=("rms_xy", "rms", "final_rms"), default="rms_xy",
+                   help="held-out error to rank by (default rms_xy: z is not tracked)")
+    p.add_argument("--top", type=int, default=20, help="rows of the printed table")
+    p.add_argument("--json", type=Path, default=None, help="write every result here")
+    p.add_argument("--data", type=Path, default=None, help="data folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ddpc.store import DataStore
+    from experiments.tuning import TuneGrid, format_table, grid_search
+
+    loaded = DataStore(args.data).load_episodes(args.datasets)
+    grid = TuneGrid(tuple(args.dt), tuple(args.T), tuple(args.t_ini), tuple(args.horizon),
+                    args.ridge)
+    rows = grid_search(loaded, grid, args.score)
+    print(format_table(rows[: args.top], args.score))
+    bad = [r for r in rows if r.error]
+    if bad:
+        print(f"{len(bad)} combinations could not be fitted (see --json for the reasons)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps([r.as_dict() for r in rows], indent=1))
+    return 0 if any(not r.error for r in rows) else 2

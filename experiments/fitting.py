@@ -1,0 +1,257 @@
+"""Building G from several collection episodes, and scoring it on held-out data (pure math).
+
+Episodes are separate walks, so one Hankel matrix must not run across their seams: the
+Hankel columns of each episode are built apart and placed side by side (a *mosaic* Hankel
+matrix, as in the fundamental lemma for multiple trajectories), then
+``G = Y_f Phi^T (Phi Phi^T + lambda I)^-1`` as in :mod:`core.model` (Cholesky route, or the
+truncated SVD pseudo-inverse when the Gram matrix is too ill-conditioned).
+
+The T samples of a fit are shared evenly by the episodes (each contributes the first
+``T / n_episodes`` samples of its walk); everything after that in each episode is held out.
+The held-out score is the N-step prediction error of every window of depth T_ini + N of the
+held-out parts: eta_N predicted from (mu_ini, eta_ini, mu_N) against the recorded eta_N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.errors import ConfigError, DataError, NotPersistentlyExciting
+from core.hankel import numerical_rank
+from core.model import DataDrivenModel, gram_upper, solve_gram, split_hankel
+from sim.collect import Samples
+
+CHOL_RCOND = 1e-14
+"""Smallest reciprocal condition estimate accepted by the Cholesky route [-]."""
+
+
+@dataclass(frozen=True)
+class FitSpec:
+    """Hyperparameters of one fit of G (paper, section IV-A)."""
+
+    T: int = 400
+    """Number of data samples shared by the episodes [samples]."""
+    t_ini: int = 10
+    """Past window T_ini [samples]."""
+    N: int = 20
+    """Prediction horizon [samples]."""
+    dt: float = 0.02
+    """Sample spacing [s]."""
+    ridge: float = 1e-8
+    """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]."""
+
+    def __post_init__(self) -> None:
+        for name in ("T", "t_ini", "N"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}", field=name)
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"dt must be > 0 s, got {self.dt}", field="dt")
+        if not (math.isfinite(self.ridge) and self.ridge >= 0):
+            raise ConfigError(f"ridge must be >= 0, got {self.ridge}", field="ridge")
+
+    @property
+    def depth(self) -> int:
+        """Hankel depth L = T_ini + N [samples]."""
+        return self.t_ini + self.N
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {"T": self.T, "t_ini": self.t_ini, "N": self.N, "dt": self.dt,
+                "ridge": self.ridge}
+
+
+@dataclass(frozen=True)
+class PredictionError:
+    """N-step prediction error of G on held-out windows."""
+
+    rms: float
+    """Root mean square over all windows, horizon points and the 6 outputs [m]."""
+    rms_xy: float
+    """RMS over the x and y outputs only (z is planned but not tracked) [m]."""
+    max_abs: float
+    """Largest absolute error [m]."""
+    final_rms: float
+    """RMS at the last horizon point only [m]."""
+    windows: int
+    """Number of held-out windows scored [-]."""
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """A fitted G with the facts ``ddpc fit`` reports."""
+
+    model: DataDrivenModel
+    """The fitted model."""
+    spec: FitSpec
+    """The hyperparameters of the fit."""
+    input_rank: int
+    """Rank of the input rows [U_p; U_f] of the mosaic Hankel matrix [-]."""
+    input_rows: int
+    """Rows of [U_p; U_f], m*L: the rank persistency of excitation needs [-]."""
+    phi_rank: int
+    """Rank of Phi = [U_p; Y_p; U_f] [-]."""
+    phi_rows: int
+    """Rows of Phi [-]."""
+    cond: float
+    """sigma_max / sigma_rank of Phi [-]."""
+    columns: int
+    """Hankel columns used (all episodes) [-]."""
+    samples_per_episode: tuple[int, ...]
+    """Samples each episode gave to the fit [-]."""
+    holdout: PredictionError | None
+    """Held-out prediction error (None when no held-out window is left)."""
+
+    def summary(self) -> dict:
+        """JSON-ready summary (diagnostics and errors, not G itself)."""
+        h = self.holdout
+        return {
+            "method": self.model.method, "input_rank": self.input_rank,
+            "input_rows": self.input_rows, "phi_rank": self.phi_rank,
+            "phi_rows": self.phi_rows, "cond": self.cond, "columns": self.columns,
+            "samples_per_episode": list(self.samples_per_episode),
+            "holdout": None if h is None else {
+                "rms": h.rms, "rms_xy": h.rms_xy, "max_abs": h.max_abs,
+                "final_rms": h.final_rms, "windows": h.windows},
+        }
+
+
+def split_samples(records: list[Samples], T: int, depth: int,
+                  holdout_after: float | None = None) -> tuple[list[Samples], list[Samples]]:
+    """Shares T samples evenly over the episodes; the rest of each episode is held out.
+
+    Args:
+        records: The episodes on one dt grid.
+        T: Samples of the fit [samples].
+        depth: T_ini + N [samples].
+        holdout_after: Start the held-out part this long after each episode's first sample
+            (default: right after its share of T); lets fits with different T be scored on
+            the same data [s].
+
+    Raises:
+        DataError: No episodes, mixed dt, or too few samples for T.
+    """
+    if not records:
+        raise DataError("no collection episodes given; record some with `ddpc collect`")
+    dts = sorted({round(r.dt, 9) for r in records})
+    if len(dts) > 1:
+        raise DataError(f"episodes have mixed dt {dts} s; resample all at one dt", dt=dts)
+    total = sum(r.n for r in records)
+    if total < T:
+        raise DataError(f"the episodes hold {total} samples at dt={records[0].dt:g} s but "
+                        f"T={T} are needed; collect longer or more walks or lower T",
+                        samples=total, T=T)
+    share = [T // len(records) + (1 if i < T % len(records) else 0)
+             for i in range(len(records))]
+    short = [r.source or str(i) for i, (r, s) in enumerate(zip(records, share, strict=True))
+             if r.n < s]
+    if short:
+        raise DataError(f"episodes {short} are shorter than their share of T={T} "
+                        f"({share[0]} samples each); collect longer walks or lower T", T=T)
+    small = [r.source or str(i) for i, (r, s) in enumerate(zip(records, share, strict=True))
+             if s < depth]
+    if small:
+        raise DataError(f"T={T} over {len(records)} episodes leaves fewer than T_ini+N={depth} "
+                        f"samples for episodes {small}; raise T or shorten T_ini/N", T=T)
+    train = [r.slice(0, s) for r, s in zip(records, share, strict=True)]
+    if holdout_after is not None:
+        start = math.ceil(holdout_after / records[0].dt - 1e-9)
+        if start < max(share):
+            raise DataError(f"holdout_after={holdout_after:g} s overlaps the training samples "
+                            f"({max(share)} per episode)")
+        share = [start] * len(records)
+    held = [r.slice(s, r.n) for r, s in zip(records, share, strict=True) if r.n - s >= depth]
+    return train, held
+
+
+def _mosaic(records: list[Samples], t_ini: int, N: int) -> tuple[np.ndarray, int]:
+    blocks = [split_hankel(r.u, r.y, t_ini, N) for r in records]
+    return np.hstack([b.W for b in blocks]), blocks[0].rows
+
+
+def _require_excitation(phi: np.ndarray, m: int, t_ini: int, N: int) -> int:
+    """Rank of the input rows; raises NotPersistentlyExciting when short."""
+    p_rows = phi.shape[0] - m * (t_ini + N)
+    rows_u = np.vstack([phi[: m * t_ini], phi[m * t_ini + p_rows:]])
+    s = np.linalg.svd(rows_u, compute_uv=False)
+    rank = numerical_rank(s, rows_u.shape)
+    if rank < rows_u.shape[0]:
+        raise NotPersistentlyExciting(
+            f"the collected CoP data is not persistently exciting: the input Hankel rows have "
+            f"rank {rank} < m*L = {rows_u.shape[0]} (L = T_ini+N = {t_ini + N}); collect at "
+            "more step lengths, walk longer, raise T or shorten T_ini/N",
+            rank=rank, required=rows_u.shape[0], columns=rows_u.shape[1])
+    return rank
+
+
+def fit_episodes(records: list[Samples], spec: FitSpec,
+                 holdout_after: float | None = None) -> FitReport:
+    """Fits G on the first T samples (shared by the episodes) and scores the rest.
+
+    Args:
+        records: The episodes resampled at ``spec.dt``.
+        spec: The hyperparameters.
+        holdout_after: See :func:`split_samples` [s].
+
+    Raises:
+        DataError: Mixed dt, dt not matching ``spec.dt``, too few samples.
+        NotPersistentlyExciting: The input rows of the Hankel data are rank-deficient.
+        ConfigError: Bad hyperparameters.
+    """
+    if records and abs(records[0].dt - spec.dt) > 1e-9:
+        raise DataError(f"samples are at dt={records[0].dt:g} s but the fit asks for "
+                        f"dt={spec.dt:g} s; resample at the fit's dt", dt=records[0].dt)
+    train, held = split_samples(records, spec.T, spec.depth, holdout_after)
+    W, rows = _mosaic(train, spec.t_ini, spec.N)
+    phi, yf = W[:rows], W[rows:]
+    m, p = train[0].u.shape[1], train[0].y.shape[1]
+    if phi.shape[1] < rows:
+        raise DataError(f"{phi.shape[1]} Hankel columns for {rows} regressor rows: G would be "
+                        f"underdetermined; raise T (need about {rows + len(train) * spec.depth})"
+                        " or shorten T_ini/N", columns=phi.shape[1], rows=rows)
+    input_rank = _require_excitation(phi, m, spec.t_ini, spec.N)
+    s = np.linalg.svd(phi, compute_uv=False)
+    rank = numerical_rank(s, phi.shape)
+    gram = gram_upper(phi)
+    lam = spec.ridge * float(np.trace(gram)) / rows
+    G = solve_gram(gram, np.asfortranarray(phi @ yf.T), lam, CHOL_RCOND)
+    method = "cholesky"
+    if G is None:
+        U, sv, Vt = np.linalg.svd(phi, full_matrices=False)
+        inv = sv[:rank] / (sv[:rank] ** 2 + lam)
+        G, method = (yf @ Vt[:rank].T) * inv @ U[:, :rank].T, "svd"
+    model = DataDrivenModel(G=G, t_ini=spec.t_ini, horizon=spec.N, m=m, p=p, method=method,
+                            ridge=spec.ridge, samples=spec.T)
+    return FitReport(
+        model=model, spec=spec, input_rank=input_rank, input_rows=m * spec.depth,
+        phi_rank=rank, phi_rows=rows, cond=float(s[0] / s[rank - 1]), columns=phi.shape[1],
+        samples_per_episode=tuple(r.n for r in train),
+        holdout=prediction_error(model, held) if held else None,
+    )
+
+
+def prediction_error(model: DataDrivenModel, records: list[Samples]) -> PredictionError:
+    """N-step prediction error of ``model`` over every window of ``records``.
+
+    Raises:
+        DataError: No record is long enough for one window.
+    """
+    L = model.t_ini + model.horizon
+    usable = [r for r in records if r.n >= L]
+    if not usable:
+        raise DataError(f"no held-out record has the T_ini+N={L} samples one window needs")
+    W, rows = _mosaic(usable, model.t_ini, model.horizon)
+    err = model.G @ W[:rows] - W[rows:]  # (p*N, windows)
+    p, N = model.p, model.horizon
+    e3 = err.reshape(N, p, -1)
+    xy = e3[:, [i for i in range(p) if i % 3 != 2], :]
+    return PredictionError(
+        rms=float(np.sqrt(np.mean(err**2))),
+        rms_xy=float(np.sqrt(np.mean(xy**2))),
+        max_abs=float(np.abs(err).max()),
+        final_rms=float(np.sqrt(np.mean(e3[-1] ** 2))),
+        windows=int(err.shape[1]),
+    )
