@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -33,6 +32,7 @@ from sim.contact import SoleContacts
 from sim.convert import pin_to_mj_q, pin_to_mj_v
 from sim.measurement import Measurement
 from sim.model import ExoModel
+from sim.plant_options import PlantOptions, SensorNoise
 from sim.push import Push, PushSchedule, Staircase
 
 _PIN_FROM_MJ = np.r_[0:3, 4:7, 3, 7:19]
@@ -40,85 +40,6 @@ _PIN_FROM_MJ = np.r_[0:3, 4:7, 3, 7:19]
 
 __all__ = ["Measurement", "Plant", "PlantOptions", "Push", "PushSchedule", "SensorNoise",
            "Staircase"]
-
-
-@dataclass(frozen=True)
-class SensorNoise:
-    """Standard deviations of zero-mean Gaussian noise per measured channel (0 = off)."""
-
-    joint_pos: float = 0.0
-    """Joint encoders [rad]."""
-    joint_vel: float = 0.0
-    """Joint velocities [rad/s]."""
-    base_orientation: float = 0.0
-    """Pelvis orientation, per axis of a small rotation (IMU) [rad]."""
-    base_angular_velocity: float = 0.0
-    """Pelvis angular velocity (gyro) [rad/s]."""
-    base_linear_velocity: float = 0.0
-    """Pelvis linear velocity estimate [m/s]."""
-    force: float = 0.0
-    """Sole vertical forces [N]."""
-    cop: float = 0.0
-    """Centres of pressure, per axis [m]."""
-    com: float = 0.0
-    """Whole-body CoM estimate, per axis [m]."""
-
-    @property
-    def any(self) -> bool:
-        """Whether any channel is noisy."""
-        return any(getattr(self, f) > 0.0 for f in self.__dataclass_fields__)
-
-
-@dataclass(frozen=True)
-class PlantOptions:
-    """Plant settings; every mismatch source is off by default."""
-
-    timestep: float = 0.001
-    """Physics time step [s]."""
-    torque_limit: float | tuple[float, ...] | None = None
-    """Clip |tau| to this, one value or 12 [N m]; None: no clipping in the plant."""
-    noise: SensorNoise = field(default_factory=SensorNoise)
-    """Measurement noise on what the controller sees."""
-    delay: float = 0.0
-    """Measurement delay, rounded to whole time steps [s]."""
-    user_motion_amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Amplitude of the user's HAT CoM motion inside the device, world-aligned xyz [m]."""
-    user_motion_frequency: float = 0.5
-    """Frequency of the user's motion [Hz]."""
-    seed: int = 0
-    """Seed of the noise generator [-]."""
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.timestep) and 1e-4 <= self.timestep <= 0.01):
-            raise ConfigError(f"plant timestep {self.timestep} s is outside 0.0001-0.01 s",
-                              field="timestep")
-        if not (math.isfinite(self.delay) and 0.0 <= self.delay <= 1.0):
-            raise ConfigError(f"plant delay {self.delay} s is outside 0-1 s", field="delay")
-        if self.torque_limit is not None:
-            lim = np.atleast_1d(np.asarray(self.torque_limit, float))
-            if lim.shape not in ((1,), (12,)) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
-                raise ConfigError(f"plant torque_limit must be one or 12 positive numbers [N m],"
-                                  f" got {self.torque_limit!r}", field="torque_limit")
-        amp = self.user_motion_amplitude
-        if len(amp) != 3 or not all(math.isfinite(a) and abs(a) <= 0.1 for a in amp):
-            raise ConfigError(f"user_motion_amplitude must be 3 values within 0.1 m, got {amp!r}",
-                              field="user_motion_amplitude")
-        if not (math.isfinite(self.user_motion_frequency) and self.user_motion_frequency >= 0):
-            raise ConfigError("user_motion_frequency must be >= 0 Hz",
-                              field="user_motion_frequency")
-        for name in SensorNoise.__dataclass_fields__:
-            if not getattr(self.noise, name) >= 0.0:
-                raise ConfigError(f"noise.{name} must be >= 0", field=f"noise.{name}")
-
-    @property
-    def delay_steps(self) -> int:
-        """The delay in whole time steps [-]."""
-        return round(self.delay / self.timestep)
-
-    @property
-    def user_moves(self) -> bool:
-        """Whether the user-motion option is on."""
-        return any(a != 0.0 for a in self.user_motion_amplitude)
 
 
 class Plant:
