@@ -2,8 +2,9 @@
 
 File layout (format 1): an ordinary numpy ``.npz`` archive holding every per-tick array by
 name (first axis = tick) and two reserved members: ``__format__`` (int, the layout version)
-and ``__meta__`` (UTF-8 JSON of :class:`DatasetMeta`, stored as uint8 bytes). Nothing is
-pickled, so reading never executes code.
+and ``__meta__`` (UTF-8 JSON of :class:`DatasetMeta`, stored as uint8 bytes; NaN and
+infinities are written as Python's json does, since metrics such as a mean over zero steps
+can be NaN). Nothing is pickled, so reading never executes code.
 
 Writes go to a temporary file in the destination folder, are flushed and fsync'ed, then
 renamed over the destination with ``os.replace``: a crash or a failing write leaves either
@@ -87,6 +88,15 @@ class Dataset:
         return next(iter(self.arrays.values())).shape[0] if self.arrays else 0
 
 
+def _json_default(value: Any) -> Any:
+    """Numpy scalars and arrays in metadata become plain JSON numbers and lists (lossless)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} {value!r} is not JSON-serialisable")
+
+
 def _check_arrays(arrays: dict[str, Any]) -> dict[str, np.ndarray]:
     if not arrays:
         raise DataError("a dataset needs at least one array")
@@ -128,7 +138,7 @@ def write_dataset(path: str | Path, arrays: dict[str, Any], meta: DatasetMeta,
         path = path.with_name(path.name + ".npz")
     checked = _check_arrays(arrays)
     try:
-        meta_bytes = json.dumps(asdict(meta), allow_nan=False).encode()
+        meta_bytes = json.dumps(asdict(meta), default=_json_default).encode()
     except (TypeError, ValueError) as exc:
         raise DataError(f"dataset metadata is not JSON-serialisable: {exc}") from exc
     members = {**checked, "__format__": np.array(FORMAT_VERSION),

@@ -72,9 +72,20 @@ def test_bad_arrays(tmp_path, arrays, needle):
     assert not (tmp_path / "x.npz").exists()
 
 
+def test_numpy_values_in_metadata(tmp_path):
+    meta = DatasetMeta("default", extra={"fell": np.bool_(True), "rtf": np.float32(2.5),
+                                         "cop": np.array([0.01, -0.02])})
+    back = read_dataset(write_dataset(tmp_path / "m.npz", _arrays(), meta)).meta
+    assert back.extra == {"fell": True, "rtf": 2.5, "cop": [0.01, -0.02]}
+    assert type(back.extra["fell"]) is bool
+
+
 def test_bad_metadata(tmp_path):
     with pytest.raises(DataError, match="not JSON-serialisable"):
         write_dataset(tmp_path / "x.npz", _arrays(), DatasetMeta("default", extra={"f": object()}))
+    nan = read_dataset(write_dataset(tmp_path / "n.npz", _arrays(),
+                                     DatasetMeta("default", extra={"f": np.nan}))).meta
+    assert np.isnan(nan.extra["f"])  # metrics over zero steps are NaN; they round-trip
 
 
 def test_malformed_files(tmp_path):
