@@ -158,7 +158,7 @@ def build_model(
     path = folder / f"exo_{profile.name}_{digest}.xml"
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        if not path.is_file():
+        if not path.is_file() or path.read_text() != text:  # rewrite a damaged cache entry
             _write_atomic(path, text)
         mj_model = mujoco.MjModel.from_xml_path(str(path))
         pin_model = pin.buildModelFromMJCF(str(path))

@@ -177,6 +177,10 @@ def test_same_content_reuses_one_file(tmp_path):
     a = build_model(load_profile("default"), cache_dir=tmp_path)
     b = build_model(load_profile("default"), cache_dir=tmp_path)
     assert a.mjcf_path == b.mjcf_path and len(list(tmp_path.glob("*.xml"))) == 1
+    a.mjcf_path.write_text("<mujoco>damaged")
+    c = build_model(load_profile("default"), cache_dir=tmp_path)
+    assert c.mjcf_path == a.mjcf_path and c.total_mass == a.total_mass
+    assert "<freejoint" in c.mjcf_path.read_text()
 
 
 def test_unusable_cache_dir_is_a_model_error(tmp_path):
