@@ -75,7 +75,9 @@ class BridgeClient:
         self.io.publisher("cmd", self.keys.cmd, drop=False)
         self.io.subscribe(self.keys.state, self._on_state)
         self.io.subscribe(self.keys.plan, self._on_plan)
+        self.io.publisher("planner_cmd", self.keys.planner_cmd, drop=False)
         self.io.subscribe(self.keys.ack, self._on_ack)
+        self.io.subscribe(self.keys.planner_ack, self._on_ack)
         self.io.subscribe(self.keys.all_status, self._on_status)
         self.io.subscribe(self.keys.all_heartbeats, self._on_heartbeat)
 
@@ -160,13 +162,10 @@ class BridgeClient:
         profile: str = "",
         timeout: float = 1.0,
     ) -> CommandResult:
-        """Sends a command and waits up to ``timeout`` [s] for its acknowledgement."""
+        """Sends a device command and waits up to ``timeout`` [s] for its acknowledgement."""
         if kind not in s.COMMAND_KINDS:
             raise BridgeError(f"unknown command {kind!r}; use one of {sorted(s.COMMAND_KINDS)}")
-        with self._lock:
-            self._next_id += 1
-            cid = self._next_id
-            self._pending.add(cid)
+        cid = self._new_id()
         wire = s.CommandWire(
             v=s.SCHEMA_VERSION,
             device=self.keys.device_id,
@@ -178,8 +177,33 @@ class BridgeClient:
             direction=tuple(float(x) for x in direction),
             profile=profile,
         )
+        return self._request("cmd", wire, cid, kind, timeout)
+
+    def configure_planner(
+        self, kind: str, timeout: float = 2.0, **args: s.ConfigValue
+    ) -> CommandResult:
+        """Sends a planner setting (e.g. ``set_controller``, ``set_hyper``, ``load_model``)
+        and waits for the planner's acknowledgement; it applies between planning cycles."""
+        cid = self._new_id()
+        wire = s.PlannerCommandWire(
+            v=s.SCHEMA_VERSION,
+            device=self.keys.device_id,
+            id=cid,
+            kind=kind,
+            args=args,
+            sender=self.boot,
+        )
+        return self._request("planner_cmd", wire, cid, kind, timeout)
+
+    def _new_id(self) -> int:
+        with self._lock:
+            self._next_id += 1
+            self._pending.add(self._next_id)
+            return self._next_id
+
+    def _request(self, pub: str, wire, cid: int, kind: str, timeout: float) -> CommandResult:
         t0 = time.perf_counter()
-        self.io.put("cmd", self.codec.dumps(wire))
+        self.io.put(pub, self.codec.dumps(wire))
         deadline = time.monotonic() + timeout
         with self._ack_cv:
             while cid not in self._acks:
@@ -198,7 +222,8 @@ class BridgeClient:
                 self._ack_cv.wait(left)
             ack = self._acks.pop(cid)
             self._pending.discard(cid)
-        return CommandResult(cid, kind, True, ack.ok, ack.message, (time.perf_counter() - t0) * 1e3)
+        rtt = (time.perf_counter() - t0) * 1e3
+        return CommandResult(cid, kind, True, ack.ok, ack.message, rtt)
 
     def close(self) -> None:
         """Undeclares the client's subscribers and publishers (the session stays open)."""

@@ -218,6 +218,21 @@ class MsgpackCodec:
             raise _bad("invalid", f"command id {w.id} and duration {w.duration} must be >= 0")
         return w
 
+    def decode_planner_command(
+        self, data: bytes, device: str | None = None
+    ) -> s.PlannerCommandWire:
+        """Validated planner setting (finite numbers, id >= 0, a kind name)."""
+        w = self.loads(data, s.PlannerCommandWire)
+        _check(w, device)
+        if w.id < 0 or not w.kind.isidentifier():
+            raise _bad("invalid", f"planner command id {w.id} / kind {w.kind!r} invalid")
+        for key, val in w.args.items():
+            vals = val if isinstance(val, list) else [val]
+            nums = [x for x in vals if isinstance(x, float)]
+            if nums:
+                _finite(f"args.{key}", *nums)
+        return w
+
     def decode_ack(self, data: bytes, device: str | None = None) -> s.AckWire:
         """Validated acknowledgement."""
         w = self.loads(data, s.AckWire)

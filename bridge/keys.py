@@ -69,6 +69,16 @@ class DeviceKeys:
         """Command acknowledgements (device publishes)."""
         return f"{self.root}/ack"
 
+    @property
+    def planner_cmd(self) -> str:
+        """Planner settings (console publishes, planner subscribes)."""
+        return f"{self.root}/planner/cmd"
+
+    @property
+    def planner_ack(self) -> str:
+        """Acknowledgements of planner settings (planner publishes)."""
+        return f"{self.root}/planner/ack"
+
     def status(self, node: str) -> str:
         """Status (counters, mode) of ``node``."""
         return f"{self.root}/status/{check_name(node, 'node name')}"

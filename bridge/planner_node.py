@@ -21,6 +21,7 @@ from typing import Protocol
 
 import zenoh
 
+from bridge import schema as s
 from bridge.codec import MsgpackCodec, make_codec
 from bridge.keys import NODE_PLANNER, DeviceKeys
 from bridge.liveness import HEARTBEAT_PERIOD, Counters, new_boot_id
@@ -107,8 +108,38 @@ class PlannerNode:
         self._thread: threading.Thread | None = None
         self._hb_seq = 0
         self.io = NodeIO(session, self.keys, NODE_PLANNER, self.boot, self.codec, self.counters)
+        self._configs: deque[s.PlannerCommandWire] = deque(maxlen=64)
         self.io.publisher("plan", self.keys.plan, drop=True)
+        self.io.publisher("ack", self.keys.planner_ack, drop=False)
         self.io.subscribe(self.keys.state, self._on_state)
+        self.io.subscribe(self.keys.planner_cmd, self._on_config)
+
+    def _on_config(self, sample: zenoh.Sample) -> None:
+        cmd = self.io.decode("planner_cmd", self.codec.decode_planner_command, sample)
+        if cmd is not None:
+            self._configs.append(cmd)
+            self._wake.set()
+
+    def _configure(self, cmd: s.PlannerCommandWire) -> None:
+        """Applies a setting between planning cycles and acknowledges it."""
+        configure = getattr(self.planner, "configure", None)
+        try:
+            if configure is None:
+                raise ConfigError(f"planner {self.planner.source} takes no settings")
+            message = str(configure(cmd.kind, **cmd.args) or "applied")
+            ok = True
+        except DdpcError as exc:
+            ok, message = False, exc.message
+        self.counters.inc("config_ok" if ok else "config_refused")
+        ack = s.AckWire(
+            v=s.SCHEMA_VERSION,
+            device=self.config.device_id,
+            id=cmd.id,
+            ok=ok,
+            message=message,
+            node=NODE_PLANNER,
+        )
+        self.io.put("ack", self.codec.dumps(ack))
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         st = self.io.decode("state", self.codec.decode_state, sample)
@@ -137,6 +168,8 @@ class PlannerNode:
                 timeout = min(timeout, max(0.0, self._delayed[0][0] - time.perf_counter()))
             if self._wake.wait(timeout):
                 self._wake.clear()
+                while self._configs:
+                    self._configure(self._configs.popleft())
                 self._replan()
             self._flush_delayed()
             now = time.monotonic()
@@ -204,6 +237,7 @@ class PlannerNode:
             "controller": self.planner.source,
             "solve_ms": f"{self.last_solve_ms:.3f}",
             "solve_ms_max": f"{self.max_solve_ms:.3f}",
+            "model_id": str(getattr(self.planner, "model_id", "")),
         }
         t = self.last_state.t if self.last_state is not None else -1.0
         faults = Fault.QP_FAILURE if self.failing else 0

@@ -104,6 +104,22 @@ class CommandWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     profile: str = ""
 
 
+ConfigValue = bool | int | float | str | list[float | str]
+"""A planner setting's value (scalars, diagonals, names)."""
+
+
+class PlannerCommandWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A setting for the planner (controller, hyperparameters, model), applied between two
+    planning cycles and answered by an :class:`AckWire` on the planner's ack key."""
+
+    v: int
+    device: str
+    id: int
+    kind: str
+    args: dict[str, ConfigValue] = {}
+    sender: str = ""
+
+
 class AckWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The device's answer to command ``id``."""
 

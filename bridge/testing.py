@@ -119,3 +119,13 @@ class FakePlanner:
             source=self.source,
             stance=state.stance,
         )
+
+    def configure(self, kind: str, **args: object) -> str:
+        """``set_horizon`` (n: points) is the one setting of the stand-in planner."""
+        if kind != "set_horizon":
+            raise ConfigError(f"fake planner: unknown setting {kind!r}; use set_horizon")
+        n = args.get("n")
+        if not isinstance(n, int) or not 1 <= n <= 1000:
+            raise ConfigError(f"fake planner: horizon n must be an int in [1, 1000], got {n!r}")
+        self.n = n
+        return f"horizon {n}"

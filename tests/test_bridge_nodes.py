@@ -213,3 +213,19 @@ def test_command_without_device_times_out(session):
         assert (res.acked, res.ok) == (False, False) and "no acknowledgement" in res.message
     finally:
         client.close()
+
+
+def test_planner_settings_apply_between_cycles_and_are_acked(rig):
+    session, dev, client = rig
+    p = planner(session)
+    try:
+        res = client.configure_planner("set_horizon", n=7)
+        assert res.acked and res.ok and res.message == "horizon 7"
+        assert wait_until(lambda: client.latest_plan() is not None and client.latest_plan().n == 7)
+        res = client.configure_planner("set_horizon", n=0)
+        assert res.acked and not res.ok and "[1, 1000]" in res.message
+        res = client.configure_planner("warp_drive")
+        assert not res.ok and "unknown setting" in res.message
+        assert p.counters.get("config_ok") == 1 and p.counters.get("config_refused") == 2
+    finally:
+        p.stop()

@@ -152,17 +152,18 @@ def test_fault_injection_options(net, extra, counter):
     assert wait_until(lambda: client.latest_state().mode == "walking")
     time.sleep(1.0)
     st = client.latest_state()
-    assert st.mode == "walking" and st.faults == 0
     dev = client.status("device")
+    why = (st.mode, st.faults, dev.info, dev.counters)
+    assert st.mode == "walking" and st.faults == 0, why
     age_ms = float(dev.info["plan_age_ms"])  # device time from the state to the plan's use
-    assert dev.info["rung"] in ("plan", "last")
+    assert dev.info["rung"] in ("plan", "last"), why
     if counter:
         pc = client.status("planner").counters
-        assert 0.1 < pc[counter] / pc["plan_solved"] < 0.3
-        assert dev.counters.get("plan_seq_gap", 0) > 0
-        assert age_ms < 25.0
+        assert 0.1 < pc[counter] / pc["plan_solved"] < 0.3, pc
+        assert dev.counters.get("plan_seq_gap", 0) > 0, why
+        assert age_ms < 25.0, why
     else:
-        assert 30.0 <= age_ms < 60.0
+        assert 30.0 <= age_ms < 60.0, why
 
 
 def test_conformance_cli_against_a_device_process(net):
