@@ -61,7 +61,7 @@ def test_collect_fit_round_trip_from_files(episodes, tmp_path):
     paths = store.save_episodes(store.collection_dir("default"), episodes)
     assert [p.name for p in paths] == ["default_L0.100.npz", "default_L0.140.npz"]
     loaded = store.load_episodes(["default"])
-    spec = FitSpec(T=400, t_ini=10, N=20, dt=0.02)
+    spec = FitSpec(T=300, t_ini=10, N=20, dt=0.02)
     report = fit_loaded(loaded, spec)
     assert report.input_rank == report.input_rows == 120
     assert report.holdout is not None and report.holdout.rms_xy < 0.01
