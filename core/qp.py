@@ -97,7 +97,7 @@ class OsqpQP:
             raise ConfigError(f"QP shapes disagree: P {P.shape}, A {A.shape}")
         self.size = QpSize(self.n, self.m, int(P.nnz), int(A.nnz))
         self._solver = osqp.OSQP()
-        opts = {"verbose": False, "warm_starting": True, "polish": False, **settings}
+        opts = {"verbose": False, "warm_starting": True, "polishing": False, **settings}
         inf = np.full(self.m, np.inf)
         self._solver.setup(P, np.zeros(self.n), A, -inf, inf, **opts)
 

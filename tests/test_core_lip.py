@@ -1,0 +1,103 @@
+"""LIP-MPC baseline: exact discretisation, closed-form prediction, conversion to eta/mu."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from core import LEFT, LIPMPC, RIGHT, AnchorFrame, DataError, ExoState, LIPConfig
+from core.lip_mpc import lip_matrices, lip_state_from
+from core.synthetic import PeriodicLipGait
+
+TIGHT = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
+
+
+def _closed_form(c0, v0, p, t, z=0.8):
+    w = math.sqrt(9.81 / z)
+    return (
+        p + (c0 - p) * math.cosh(w * t) + v0 / w * math.sinh(w * t),
+        (c0 - p) * w * math.sinh(w * t) + v0 * math.cosh(w * t),
+    )
+
+
+def test_discretisation_is_exact():
+    A, B = lip_matrices(0.8, 0.01)
+    c, v = _closed_form(0.03, -0.2, 0.01, 0.01)
+    np.testing.assert_allclose(A @ [0.03, -0.2] + B * 0.01, [c, v], rtol=1e-14)
+    # and against the matrix exponential of the continuous system with the input as a state
+    w2 = 9.81 / 0.8
+    M = np.array([[0, 1, 0], [w2, 0, -w2], [0, 0, 0]])
+    E = expm(M * 0.01)
+    np.testing.assert_allclose(A, E[:2, :2], rtol=1e-12)
+    np.testing.assert_allclose(B, E[:2, 2], rtol=1e-12)
+
+
+def _gait_problem(t0, N=300, dt=0.01, perturb=(0.005, 0.0)):
+    gait = PeriodicLipGait()
+    c0, v0, f0 = gait.evaluate(np.array([t0]))
+    tt = t0 + dt * np.arange(1, N + 1)
+    r_com, _, _ = gait.evaluate(tt)
+    _, _, foot = gait.evaluate(tt - dt)  # CoP held during interval k: foothold at its start
+    anchor = f0[0]
+    x0 = np.r_[c0[0] - anchor + perturb, v0[0]]
+    return gait, x0, r_com - anchor, foot - anchor, tt
+
+
+def test_prediction_matches_the_closed_form_lip_solution():
+    mpc = LIPMPC(LIPConfig(**TIGHT))
+    _, x0, r_com, foot, _ = _gait_problem(0.3)
+    h = np.array([0.13, 0.05])
+    sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
+    assert sol.ok
+    # propagate the continuous LIP with the planned CoP held on each interval
+    c, v = x0[:2].copy(), x0[2:].copy()
+    for k in range(mpc.config.N):
+        for a in range(2):
+            c[a], v[a] = _closed_form(c[a], v[a], sol.cop[k, a], mpc.config.dt)
+        np.testing.assert_allclose(sol.com[k], c, atol=1e-6)
+    assert (sol.cop >= foot - h - 1e-7).all() and (sol.cop <= foot + h + 1e-7).all()
+
+
+def test_tracks_a_consistent_lip_gait():
+    mpc = LIPMPC()
+    _, x0, r_com, foot, _ = _gait_problem(0.3, perturb=(0.0, 0.0))
+    h = np.array([0.13, 0.05])
+    sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
+    assert sol.ok
+    assert np.abs(sol.com - r_com).max() < 2e-3
+    assert np.abs(sol.cop - foot).max() < 2e-2
+
+
+def test_plan_converts_to_eta_mu_with_feet_along_the_horizon():
+    mpc = LIPMPC()
+    gait, x0, r_com, foot, tt = _gait_problem(0.3)
+    N = mpc.config.N
+    stance = gait.stance(tt - 0.01)
+    other = foot + np.c_[np.full(N, gait.length / 2), np.where(stance == LEFT, -0.2, 0.2)]
+    feet_l = np.where((stance == LEFT)[:, None], foot, other)
+    feet_r = np.where((stance == LEFT)[:, None], other, foot)
+    frame = AnchorFrame(stance=stance, feet_l=feet_l, feet_r=feet_r)
+    r_eta = np.c_[r_com - feet_l, np.full(N, 0.8), r_com - feet_r, np.full(N, 0.8)]
+    r_mu = np.c_[foot - feet_l, foot - feet_r]
+    res = mpc.plan(x0, frame, r_eta, r_mu, np.array([0.13, 0.05]), stamp=2.0)
+    assert res.ok and res.source == "lip" and res.dt == 0.01
+    np.testing.assert_allclose(res.eta[:, 0:2] - res.eta[:, 3:5], feet_r - feet_l, atol=1e-12)
+    np.testing.assert_allclose(res.mu[:, 2:] - res.mu[:, :2], feet_l - feet_r, atol=1e-12)
+    np.testing.assert_allclose(res.eta[:, 2], 0.8)
+    assert res.to_segment(t0=2.01).n == N
+
+
+def test_state_from_exo_state():
+    st = ExoState(stance=RIGHT, eta=np.array([0.1, -0.1, 0.8, 0.05, 0.1, 0.8]))
+    np.testing.assert_allclose(lip_state_from(st, [0.2, -0.1, 0.0]), [0.05, 0.1, 0.2, -0.1])
+    with pytest.raises(DataError):
+        lip_state_from(st, [np.nan, 0.0])
+
+
+def test_failure_is_typed():
+    mpc = LIPMPC(LIPConfig(max_iter=1))
+    _, x0, r_com, foot, _ = _gait_problem(0.3)
+    h = np.array([0.13, 0.05])
+    sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
+    assert not sol.ok and sol.qp.status == "maximum iterations reached"
