@@ -61,8 +61,17 @@ def test_payload_adds_its_mass(tmp_path):
     assert m.mj_model.body_mass[torso] - plain.mj_model.body_mass[torso] == pytest.approx(14.0)
 
 
-def test_mujoco_and_pinocchio_agree(default_model):
-    m = default_model
+def _variants():
+    yield from ((name, None) for name in list_profiles())
+    yield ("default", 3)  # a randomized model
+
+
+@pytest.mark.parametrize(("name", "seed"), list(_variants()))
+def test_mujoco_and_pinocchio_agree(name, seed, tmp_path):
+    from sim.randomize import ModelRandomization
+
+    rand = None if seed is None else ModelRandomization(seed)
+    m = build_model(load_profile(name), rand, cache_dir=tmp_path)
     data = m.pin_model.createData()
     rng = np.random.default_rng(3)
     full = np.zeros((18, 18))
