@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
-from core.errors import ConfigError
+from core.errors import ConfigError, SolverError
 from core.types import LEFT, PlanSegment
 from sim.gait import DOUBLE, SINGLE, GaitConfig, Segment, WalkPlan
 from sim.ik import IKConfig, WholeBodyIK
@@ -124,6 +125,9 @@ class LowLevelController:
         self.qdd_d = np.zeros(18)
         self.tau = np.zeros(12)
         self.tau_last_good = np.zeros(12)
+        self._tau_lim = np.minimum(robot.tau_limit, config.torque_limit)
+        self._neg_tau_lim = -self._tau_lim
+        self._neg_qd_lim = -np.asarray(robot.qd_limit, dtype=float)
         self.nonfinite = False
         self.limited = False
         self.plan: WalkPlan | None = None
@@ -268,10 +272,10 @@ class LowLevelController:
             self.targets, self.segment, self.phase, self.gait, self.swing_start, com_xy, com_xy_vel
         )
         M_sw, com_w, R_pelvis = world_targets(self.anchor, tgt.y)
-        res = self.ik.solve(self.stance, self.anchor, M_sw, com_w, R_pelvis)
-        self.ik_residual = res.residual
         task_velocities(self.v_tasks, self.anchor, M_sw, tgt.yd)
-        self.qd_d[:] = self.ik.velocities(self.v_tasks)
+        res = self.ik.solve(self.stance, self.anchor, M_sw, com_w, R_pelvis, self.v_tasks)
+        self.ik_residual = res.residual
+        self.qd_d[:] = self.ik.vel
         a = self.cfg.dt / (self.cfg.qdd_filter + self.cfg.dt)
         self.qdd_d += a * ((self.qd_d - self.qd_d_prev) / self.cfg.dt - self.qdd_d)
         self.qd_d_prev[:] = self.qd_d
@@ -279,44 +283,56 @@ class LowLevelController:
 
     def _torques(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray) -> np.ndarray:
         model, data, cfg, rb = self.model, self.data, self.cfg, self.robot
-        q_d[7:] = np.clip(q_d[7:], rb.q_lower, rb.q_upper)
-        self.qd_d[6:] = np.clip(self.qd_d[6:], -rb.qd_limit, rb.qd_limit)
+        np.maximum(q_d[7:], rb.q_lower, out=q_d[7:])
+        np.minimum(q_d[7:], rb.q_upper, out=q_d[7:])
+        qd_d = self.qd_d
+        np.maximum(qd_d[6:], self._neg_qd_lim, out=qd_d[6:])
+        np.minimum(qd_d[6:], rb.qd_limit, out=qd_d[6:])
         e = pin.difference(model, q_d, q)
-        qd_r = self.qd_d - cfg.Lambda * e
-        qdd_r = self.qdd_d - cfg.Lambda * (v - self.qd_d)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        qd_r = qd_d - cfg.Lambda * e
+        qdd_r = self.qdd_d - cfg.Lambda * (v - qd_d)
+        M = pin.crba(model, data, q)  # full symmetric matrix in pinocchio 3+
         C = pin.computeCoriolisMatrix(model, data, q, v)
-        g = pin.computeGeneralizedGravity(model, data, q)
-        F = M @ qdd_r + C @ qd_r + g - cfg.K_D * (v - qd_r)
+        F = M @ qdd_r
+        F += C @ qd_r
+        F += pin.computeGeneralizedGravity(model, data, q)
+        F -= cfg.K_D * (v - qd_r)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         st = self.stance
         tau = self.tau
         tau[:] = F[6:]
         if self.segment.kind == SINGLE:
-            weights = ((st, 1.0),)
+            weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
         else:
-            com = pin.centerOfMass(model, data, q, False)
-            p_st = data.oMf[self.sole_ids[st]].translation[:2]
-            d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
-            w_o = float(np.clip((com[:2] - p_st) @ d / max(d @ d, 1e-9), 0.0, 1.0))
+            w_o = self._other_foot_share(q, st)
             weights = ((st, 1.0 - w_o), (1 - st, w_o))
         for foot, w in weights:
             if w <= 0.0:
                 continue
             J = pin.getFrameJacobian(model, data, self.sole_ids[foot], LOCAL)
-            f = np.linalg.solve(J[:, :6].T, w * F[:6])
+            _, _, f, info = _dgesv(J[:, :6].T, w * F[:6])
+            if info != 0:
+                raise SolverError("stance contact Jacobian is singular", info=info)
             tau -= J[:, 6:].T @ f
-        lim = np.minimum(rb.tau_limit, cfg.torque_limit)
-        self.limited = bool(np.any(np.abs(tau) > lim))
-        np.clip(tau, -lim, lim, out=tau)
+        self.limited = bool((np.abs(tau) > self._tau_lim).any())
+        np.maximum(tau, self._neg_tau_lim, out=tau)
+        np.minimum(tau, self._tau_lim, out=tau)
         self.nonfinite = not bool(np.isfinite(tau).all())
         if self.nonfinite:
             tau[:] = self.tau_last_good
         else:
             self.tau_last_good[:] = tau
         return tau
+
+    def _other_foot_share(self, q: np.ndarray, st: int) -> float:
+        """Static LIP share of the weight on the non-stance foot in double support [-]."""
+        data = self.data
+        com = pin.centerOfMass(self.model, data, q, False)
+        p_st = data.oMf[self.sole_ids[st]].translation[:2]
+        d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
+        share = float((com[:2] - p_st) @ d / max(float(d @ d), 1e-9))
+        return min(max(share, 0.0), 1.0)
 
     def outputs(self, q: np.ndarray) -> np.ndarray:
         """(12,) measured task outputs in the current stance frame (after :meth:`update`)."""

@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from core.errors import ConfigError, FaultError, SolverError
+from core.reference import GaitReference
 from core.types import ExoState, Fault, PlanSegment
 from sim.controller import ControllerConfig, LowLevelController, RobotDescription
 from sim.gait import SINGLE, GaitConfig, WalkPlan, plan_walk, stopping_schedule, walking_schedule
-from sim.gait_library import gait_config_for
+from sim.gait_library import gait_config_for, nominal_gait
 from sim.model import ExoModel, build_model
 from sim.plant import Plant, PlantOptions
 from sim.profile import UserProfile, load_profile
@@ -159,8 +160,7 @@ class SimulatedExoskeleton:
         elif kind == "profile":
             if self.mode in WALKING_MODES:
                 raise FaultError("stop walking before changing the profile")
-            self.__init__(kwargs["name"], None, self.config, self.plant_options,
-                          self.controller_config)
+            self._build(_model(str(kwargs["name"])), None, None)
         else:
             raise ConfigError(f"unknown command {kind!r}")
 
@@ -302,6 +302,13 @@ class SimulatedExoskeleton:
             q=q[7:].copy(), qd=m.v[6:].copy(), tau=np.array(tau, dtype=float),
             faults=self.faults, mode=self.mode,
         )
+
+    @property
+    def gait_reference(self) -> GaitReference:
+        """The nominal periodic step at the current step length as 7th-order Bezier curves
+        (for planners' references), from the gait library of the controller's model."""
+        return nominal_gait(self.controller_model, self.gait.step_length,
+                            self.gait.duration).reference
 
     @property
     def gait_config(self) -> GaitConfig:

@@ -102,9 +102,8 @@ def generate(model, step_length: float, duration: float = 1.0) -> NominalGait:
     cfg = gait_config_for(model, step_length, duration)
     seg = periodic_step(cfg)
     pm = model.pin_model
-    ik = WholeBodyIK(
-        pm, model.sole_sites, IKConfig(iterations=20, tolerance=1e-16, max_residual=1e-6)
-    )
+    ik_cfg = IKConfig(iterations=20, tolerance=1e-16, max_residual=1e-6, verify=True)
+    ik = WholeBodyIK(pm, model.sole_sites, ik_cfg)
     ik.reset(model.q_stand)
     anchor = pin.SE3(np.eye(3), np.array([0.0, cfg.step_width / 2, 0.0]))
     swing0 = np.array([*(seg.swing_start - seg.stance_foot), 0.0])

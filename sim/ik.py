@@ -1,5 +1,8 @@
 """Whole-body Newton-Raphson inverse kinematics on the floating-base Pinocchio model.
 
+The residual reported (and checked against ``max_residual``) is the task error before the
+last Newton step unless ``verify`` is set, which costs one more linearization.
+
 Tasks (18 rows for the 18 generalized velocities, a square system):
 
 * stance sole placement, 6D, LOCAL frame, error ``log6(M^-1 M_des)``;
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from core.errors import ConfigError, SolverError
 
@@ -28,14 +32,17 @@ LOCAL = pin.ReferenceFrame.LOCAL
 class IKConfig:
     """Settings of the Newton-Raphson IK."""
 
-    iterations: int = 2
-    """Newton iterations per call [-]."""
+    iterations: int = 1
+    """Newton iterations per call [-] (warm-started at 1 kHz one is enough)."""
     tolerance: float = 1e-9
     """Stop early when the squared task error falls below this [m^2, rad^2]."""
-    max_residual: float = 1e-2
-    """Largest accepted task error norm after the iterations [m, rad]."""
+    max_residual: float = 5e-2
+    """Largest accepted task error norm [m, rad] (see ``verify`` for which error)."""
     max_step: float = 0.5
     """Largest accepted Newton step norm [rad, m]."""
+    verify: bool = False
+    """Re-linearize after the last step so that the residual is the final one (one more
+    Jacobian evaluation); otherwise the residual is the error before the last step [-]."""
 
     def __post_init__(self) -> None:
         if self.iterations < 1:
@@ -81,6 +88,8 @@ class WholeBodyIK:
         self.J[15:18, 3:6] = np.eye(3)  # free-flyer angular velocity is in the pelvis frame
         self.err = np.zeros(18)
         self.vel = np.zeros(18)
+        """(18,) generalized velocity of the last :meth:`velocities` / ``solve(v_tasks=...)``."""
+        self._rhs = np.zeros((18, 2), order="F")
 
     def reset(self, q: np.ndarray) -> None:
         """Sets the warm start."""
@@ -108,35 +117,47 @@ class WholeBodyIK:
         M_swing: pin.SE3,
         com: np.ndarray,
         R_pelvis: np.ndarray,
+        v_tasks: np.ndarray | None = None,
     ) -> IKResult:
         """Newton iterations from the warm start towards the targets (world frame).
+
+        Args:
+            stance, M_stance, M_swing, com, R_pelvis: The task targets.
+            v_tasks: Optional (18,) task velocities (see :meth:`velocities`); when given,
+                :attr:`vel` is solved with the same factorization as the first Newton step.
 
         Raises:
             SolverError: the step or the final residual is too large or not finite (the
                 targets are out of reach or the Jacobian is singular).
         """
+        cfg = self.cfg
         it = 0
-        for it in range(1, self.cfg.iterations + 1):
-            e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
-            if e2 < self.cfg.tolerance:
-                it -= 1
-                break
-            try:
-                dq = np.linalg.solve(self.J, self.err)
-            except np.linalg.LinAlgError:
-                raise SolverError("IK Jacobian is singular (a leg is straight?)") from None
+        e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
+        if v_tasks is not None:
+            self._rhs[:, 1] = v_tasks
+        while it < cfg.iterations and (e2 >= cfg.tolerance or (it == 0 and v_tasks is not None)):
+            self._rhs[:, 0] = self.err
+            ncol = 2 if (it == 0 and v_tasks is not None) else 1
+            _, _, x, info = _dgesv(self.J, self._rhs[:, :ncol])
+            if info != 0:
+                raise SolverError("IK Jacobian is singular (a leg is straight?)", info=info)
+            dq = x[:, 0]
+            if ncol == 2:
+                self.vel[:] = x[:, 1]
             step = float(np.sqrt(dq @ dq))
-            if not np.isfinite(step) or step > self.cfg.max_step:
+            if not np.isfinite(step) or step > cfg.max_step:
                 raise SolverError(
-                    f"IK Newton step {step:.3g} exceeds {self.cfg.max_step}: targets out of reach",
+                    f"IK Newton step {step:.3g} exceeds {cfg.max_step}: targets out of reach",
                     step=step,
                 )
             self.q[:] = pin.integrate(self.model, self.q, dq)
-        e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
+            it += 1
+            if it < cfg.iterations or cfg.verify:
+                e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
         residual = float(np.sqrt(e2))
-        if not residual <= self.cfg.max_residual:
+        if not residual <= cfg.max_residual:
             raise SolverError(
-                f"IK residual {residual:.3g} exceeds {self.cfg.max_residual}: targets unreachable",
+                f"IK residual {residual:.3g} exceeds {cfg.max_residual}: targets unreachable",
                 residual=residual,
             )
         return IKResult(q=self.q, residual=residual, iterations=it)
@@ -148,5 +169,8 @@ class WholeBodyIK:
             v_tasks: (18,) stance sole twist (LOCAL), swing sole twist (LOCAL), CoM velocity
                 (world), pelvis angular velocity (pelvis frame).
         """
-        self.vel[:] = np.linalg.solve(self.J, v_tasks)
+        _, _, x, info = _dgesv(self.J, v_tasks)
+        if info != 0:
+            raise SolverError("IK Jacobian is singular", info=info)
+        self.vel[:] = x
         return self.vel

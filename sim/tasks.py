@@ -113,9 +113,10 @@ def actual_outputs(
 def world_targets(anchor: pin.SE3, y: np.ndarray) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
     """Swing sole pose, CoM position and pelvis rotation in the world from outputs ``y``."""
     R = anchor.rotation
-    M_sw = pin.SE3(R @ pin.utils.rpyToMatrix(*y[9:12]), anchor.translation + R @ y[6:9])
+    R_sw = R @ pin.rpy.rpyToMatrix(y[9:12]) if y[9:12].any() else R
+    M_sw = pin.SE3(R_sw, anchor.translation + R @ y[6:9])
     com = anchor.translation + R @ y[0:3]
-    R_pelvis = R @ pin.utils.rpyToMatrix(*y[3:6])
+    R_pelvis = R @ pin.rpy.rpyToMatrix(y[3:6]) if y[3:6].any() else R
     return M_sw, com, R_pelvis
 
 

@@ -60,7 +60,7 @@ def test_ik_jacobian_matches_finite_differences(model, stance):
 
 def test_ik_converges_quadratically_to_reachable_targets(model):
     pm = model.pin_model
-    ik = WholeBodyIK(pm, model.sole_sites, IKConfig(iterations=6, tolerance=1e-20))
+    ik = WholeBodyIK(pm, model.sole_sites, IKConfig(iterations=6, tolerance=1e-20, verify=True))
     q_goal = _perturbed(model, seed=7, scale=0.03)
     data = pm.createData()
     pin.framesForwardKinematics(pm, data, q_goal)
@@ -79,7 +79,7 @@ def test_ik_converges_quadratically_to_reachable_targets(model):
 
 def test_ik_refuses_unreachable_targets(model):
     pm = model.pin_model
-    ik = WholeBodyIK(pm, model.sole_sites, IKConfig(iterations=2))
+    ik = WholeBodyIK(pm, model.sole_sites, IKConfig(iterations=2, verify=True))
     data = pm.createData()
     pin.framesForwardKinematics(pm, data, model.q_stand)
     com_far = pin.centerOfMass(pm, data, model.q_stand) + np.array([0.0, 0.0, 0.5])

@@ -149,3 +149,18 @@ def test_infeasible_step_is_reported_as_model_error(model, monkeypatch):
     monkeypatch.setattr(gl, "COM_DROP", -0.05)  # CoM above the standing height: out of reach
     with pytest.raises(ModelError, match="infeasible"):
         gl.generate(model, 0.12)
+
+
+def test_walk_plan_steady_step_matches_the_bezier_reference(model):
+    """The nominal run tracks the walk plan; its steady step is the fitted Bezier step."""
+    from sim.exoskeleton import SimulatedExoskeleton
+
+    exo = SimulatedExoskeleton(model)
+    ref = exo.gait_reference
+    from sim.gait_library import periodic_step
+
+    seg = periodic_step(exo.gait)
+    taus = np.linspace(0.0, 1.0, 21)
+    com_plan = np.array([seg.com_at(float(t))[0] for t in taus])
+    assert np.abs(ref.com(LEFT, taus) - com_plan).max() < 1e-4
+    assert ref.step_length == exo.gait.step_length
