@@ -14,9 +14,8 @@ from core.errors import ConfigError
 from core.types import ExoState
 
 INT_FIELDS = ("T", "T_ini", "N")
-"""Hyperparameters edited as integers."""
-DIAG_FIELDS = {"Q": 6, "R": 4}
-"""Diagonal hyperparameters edited as comma-separated lists, with their lengths."""
+"""Hyperparameters edited as integers (tuples, e.g. the Q and R diagonals, are edited as
+comma-separated lists of the same length)."""
 
 
 def parse_number(text: str, key: str, integer: bool) -> float | int:
@@ -62,8 +61,8 @@ class HyperPanel:
         out: dict[str, HyperValue] = {}
         for key, handle in self.fields.items():
             text = handle.value.strip()
-            if key in DIAG_FIELDS:
-                value: HyperValue = parse_floats(text, key, DIAG_FIELDS[key])
+            if isinstance(current[key], tuple):
+                value: HyperValue = parse_floats(text, key, len(current[key]))
             elif isinstance(current[key], str):
                 value = text
             else:

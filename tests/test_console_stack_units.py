@@ -1,0 +1,186 @@
+"""The real-stack backend's pieces without processes: hyperparameter mapping, profiles,
+the data folder and G fit, the swappable planner and the bridge-driven collection."""
+
+import numpy as np
+import pytest
+
+from console.backend import DatasetInfo
+from console.hyper_map import apply_changes, flat_hyper
+from console.planner_switch import SwitchingPlanner
+from console.stack_collect import CollectionRun, episode_meta
+from console.stack_data import DataStore, fit_candidate, heldout_rmse
+from console.stack_profiles import ProfileBook, to_toml
+from core.errors import ConfigError
+from core.hyper import Hyperparameters
+from core.synthetic import random_lti, simulate_lti
+from core.types import ExoState, PlanSegment
+from sim.collect import FIELDS, Samples
+from sim.dataset import DatasetMeta, write_dataset
+from sim.profile import load_profile
+
+
+def test_flat_hyper_round_trip_and_rejection():
+    h = Hyperparameters()
+    flat = flat_hyper(h)
+    assert flat["T"] == 400 and flat["T_ini"] == 10 and flat["N"] == 20
+    assert flat["Q"] == (200.0, 200.0, 1.0, 200.0, 200.0, 1.0) and len(flat["R"]) == 4
+    h2 = apply_changes(h, {"N": 25, "Q": (1.0,) * 6})
+    assert (h2.N, flat_hyper(h2)["Q"]) == (25, (1.0,) * 6)
+    with pytest.raises(ConfigError, match="positive integer"):
+        apply_changes(h, {"N": -3})
+    with pytest.raises(ConfigError, match="T=400 is too small"):
+        apply_changes(h, {"N": 200})
+    with pytest.raises(ConfigError, match="unknown hyperparameter"):
+        apply_changes(h, {"horizon": 3})
+    with pytest.raises(ConfigError, match="positive definite"):
+        apply_changes(h, {"R": (1.0, 1.0, 0.0, 1.0)})
+
+
+def test_payload_profile_is_written_and_reads_back(tmp_path):
+    book = ProfileBook(tmp_path)
+    info = book.info("default", 12.5)
+    path = book.path(info)
+    p = load_profile(path)
+    assert p.name == "default+12.5kg" and p.payload_mass == 12.5
+    assert p.height == load_profile("default").height
+    assert load_profile(tmp_path / "x.toml") if (tmp_path / "x.toml").write_text(to_toml(p)) else 0
+    assert book.path(book.info("default", 0.0)) == "default"
+    with pytest.raises(ConfigError, match="unknown profile"):
+        book.info("nobody", 0.0)
+    with pytest.raises(ConfigError, match="payload must lie"):
+        book.info("default", 90.0)
+
+
+class _Counting:
+    def __init__(self, source):
+        self.source, self.seen = source, []
+
+    def observe(self, st):
+        self.seen.append(st.seq)
+
+    def plan(self, st):
+        return PlanSegment(st.t, 0.02, np.zeros((2, 6)), np.zeros((2, 4)), source=self.source)
+
+
+def test_switching_planner_warms_up_the_new_planner():
+    sw = SwitchingPlanner(_Counting("nominal"), history=3)
+    for k in range(5):
+        sw.observe(ExoState(t=k * 0.001, seq=k))
+    new = _Counting("ddpc")
+    sw.swap(new)
+    assert new.seen == [2, 3, 4] and sw.source == "ddpc" and sw.swaps == 1
+    assert sw.plan(ExoState(t=1.0)).source == "ddpc"
+
+
+def _episode(store, u, y, length, step_index):
+    n = len(u)
+    arrays = {"t": np.arange(n) * 0.001, "stance": np.zeros(n), "phase": np.zeros(n),
+              "step_index": step_index, "walking": np.ones(n), "mu": u, "eta": y}  # fmt: skip
+    meta = DatasetMeta(profile="default", kind="collection", dt=0.001,
+                       gait={"step_length": length})  # fmt: skip
+    ds = store.new_dataset_id(length)
+    write_dataset(store.dataset_path(ds), arrays, meta)
+    return ds
+
+
+def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
+    """Exact LTI data: rank m*L, held-out prediction exact, snapshot reloads identically."""
+    sys = random_lti(n=4, m=4, p=6, seed=3)
+    rng = np.random.default_rng(3)
+    u = rng.normal(0.0, 1.0, (600, 4))
+    y = simulate_lti(sys, u, np.zeros(4))
+    store = DataStore(tmp_path)  # held at 1 kHz ticks: the 20 ms grid sees exactly (u, y)
+    ds = _episode(store, np.repeat(u, 20, 0), np.repeat(y, 20, 0), 0.12, np.full(12000, 2.0))
+    assert [d.id for d in store.datasets()] == [ds] == ["ep001-0.12m"]
+    hyper = Hyperparameters()
+    samples, info = store.samples([ds], hyper.dt)
+    assert samples[0].n == 600  # every 20th tick of 12000
+    cand = fit_candidate(samples, hyper, store.new_model_id(), info)
+    r = cand.report
+    assert (r.rank, r.rank_required, r.T, r.N) == (120, 120, 400, 20) and r.exciting
+    np.testing.assert_array_equal(samples[0].u, u)
+    assert r.heldout_rmse < 1e-6 * np.std(y)  # exact up to the fit's 1e-8 relative ridge
+    store.save_model(cand)
+    again = store.load_model(r.id)
+    np.testing.assert_array_equal(again.G, cand.model.G)
+    assert store.models()[0] == r and store.new_model_id() == "G002"
+    with pytest.raises(ConfigError, match="unknown dataset"):
+        store.samples(["nope"], 0.02)
+
+
+def test_fit_refuses_too_little_data(tmp_path):
+    store = DataStore(tmp_path)
+    rng = np.random.default_rng(0)
+    ds = _episode(store, rng.normal(size=(4000, 4)), rng.normal(size=(4000, 6)), 0.1,
+                  np.full(4000, 2.0))  # fmt: skip
+    samples, info = store.samples([ds], 0.02)
+    from core.errors import DataError
+
+    with pytest.raises(DataError, match="200 samples"):
+        fit_candidate(samples, Hyperparameters(), "G001", info)
+
+
+def test_heldout_rmse_is_nan_without_a_full_window():
+    s = Samples(u=np.zeros((5, 4)), y=np.zeros((5, 6)), t=np.zeros(5), stance=np.zeros(5), dt=0.02)
+
+    class M:
+        t_ini, horizon = 10, 20
+
+    assert np.isnan(heldout_rmse(M(), s))
+
+
+class _Device:
+    """Answers commands like the device node and produces the states it would report."""
+
+    def __init__(self):
+        self.log, self.mode, self.t, self.seq = [], "standing", 0.0, 0
+
+    def send(self, kind, **kw):
+        self.log.append(kind)
+        if kind == "start":
+            self.mode = "walking"
+        elif kind == "stop":
+            self.mode = "standing"
+        return True, "ok"
+
+    def states(self, n):
+        out = []
+        for _ in range(n):
+            self.seq += 1
+            self.t += 0.001
+            out.append(
+                ExoState(t=self.t, seq=self.seq, mode=self.mode, step_index=self.seq // 1000)
+            )
+        return out
+
+
+def test_collection_over_commands_records_episodes(tmp_path):
+    dev, store = _Device(), DataStore(tmp_path)
+    profile = load_profile("default")
+    run = CollectionRun(dev.send, store, [0.10, 0.15], 6.0,
+                        lambda L: episode_meta(profile, L, 1.0, 6.0))  # fmt: skip
+    import time
+
+    while run.running:
+        run.tap(dev.states(200))
+        time.sleep(0.002)
+    assert not run.progress.failed, run.progress.message
+    assert dev.log == ["set_step_length", "start", "stop"] * 2
+    infos = store.datasets()
+    assert [d.id for d in infos] == ["ep001-0.10m", "ep002-0.15m"]
+    assert all(isinstance(d, DatasetInfo) and d.samples >= 6000 for d in infos)
+    assert set(FIELDS) <= set(np.load(store.dataset_path(infos[0].id)).files)
+
+
+def test_collection_fails_on_lost_states(tmp_path):
+    dev, store = _Device(), DataStore(tmp_path)
+    profile = load_profile("default")
+    run = CollectionRun(dev.send, store, [0.10], 6.0, lambda L: episode_meta(profile, L, 1, 6))
+    import time
+
+    while run.running:
+        states = dev.states(200)
+        run.tap(states[:100] + states[101:])  # one state lost on the way
+        time.sleep(0.002)
+    assert run.progress.failed and "gap" in run.progress.message
+    assert store.datasets() == []
