@@ -138,6 +138,9 @@ class Plant:
         if self.pushes is not None:
             self.pushes.force(d.time, out=self._push)
             d.xfrc_applied[self._torso, :3] = self._push
+        elif self._push.any():  # pushes were removed: stop pushing
+            self._push[:] = 0.0
+            d.xfrc_applied[self._torso, :3] = 0.0
         mujoco.mj_step2(m, d)
         self._read_contacts()
         if self._motion.any():

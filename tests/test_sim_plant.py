@@ -134,6 +134,16 @@ def test_push_moves_the_cop_as_statics_predict(model):
     assert np.mean(fx) == pytest.approx(-push[0], abs=2.0)  # the ground holds the push
 
 
+def test_removing_the_pushes_stops_the_force(model):
+    plant = Plant(model, pushes=PushSchedule.impulse(0.0, (0.0, 40.0, 0.0), duration=5.0))
+    plant.step(np.zeros(12))
+    assert plant.measure().push[1] == 40.0
+    plant.pushes = None
+    plant.step(np.zeros(12))
+    assert plant.measure().push.tolist() == [0.0, 0.0, 0.0]
+    assert not plant.data.xfrc_applied.any()
+
+
 def test_paper_push_schedule():
     sched = PushSchedule.paper(start=1.0)
     assert sched.force(0.99).tolist() == [0.0, 0.0, 0.0]
