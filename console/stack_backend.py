@@ -32,7 +32,7 @@ from console.planner_switch import SwitchingPlanner
 from console.planners import PlannerFactory, default_factory
 from console.sim_process import SimProcess
 from console.stack_collect import CollectionRun, episode_meta
-from console.stack_data import DataStore, fit_candidate
+from console.stack_data import DataStore
 from console.stack_profiles import ProfileBook
 from core.errors import ConfigError, FaultError
 from core.hyper import Hyperparameters
@@ -225,10 +225,7 @@ class StackBackend:
     def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
         with self._lock:
             hyper = self._hyper
-        samples, info = self.store.samples(list(dataset_ids), hyper.dt)
-        cand = fit_candidate(samples, hyper, self.store.new_model_id(), info)
-        self.store.save_model(cand)
-        return cand.report
+        return self.store.fit(list(dataset_ids), hyper)
 
     def accept_model(self, model_id: str) -> ModelReport:
         with self._lock:
@@ -262,10 +259,7 @@ class StackBackend:
                 self._hyper.t_ini, self._hyper.N, self._hyper.T, self._hyper.dt)  # fmt: skip
             if refit:  # G depends on T, T_ini, N, dt: rebuild it from the same data first
                 datasets = next(m for m in self.store.models() if m.id == model_id).datasets
-                samples, info = self.store.samples(list(datasets), hyper.dt)
-                cand = fit_candidate(samples, hyper, self.store.new_model_id(), info)
-                self.store.save_model(cand)
-                model_id = cand.report.id
+                model_id = self.store.fit(list(datasets), hyper).id
             planner = self._build(self._controller, hyper, model_id or None)
             self.planner.swap(planner)
             self._hyper, self._model_id = hyper, model_id

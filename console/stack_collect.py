@@ -46,6 +46,7 @@ class CollectionRun:
     ) -> None:
         self._send, self._store, self._meta = send, store, meta
         self._lengths = [float(x) for x in lengths]
+        self._collection = store.new_collection()
         self._episode_s = episode_s
         self._wall_timeout = wall_timeout
         self._lock = threading.Lock()
@@ -126,9 +127,9 @@ class CollectionRun:
                 f"{self.gaps} gap(s) in the state stream during the walk at {length:.2f} m: the "
                 "episode is not on a uniform 1 kHz grid; lower the sim speed and collect again"
             )
-        ds_id = self._store.new_dataset_id(length)
-        rec.save(self._store.dataset_path(ds_id), self._meta(length))
-        self.saved.append(ds_id)
+        path = self._store.episode_path(self._collection, i, length)
+        rec.save(path, self._meta(length))
+        self.saved.append(f"{path.parent.name}/{path.stem}")
 
     def _run(self) -> None:
         n = len(self._lengths)

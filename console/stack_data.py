@@ -1,33 +1,35 @@
-"""The console's data folder: collection episodes, G snapshots and derived profiles.
+"""The console's view of the data folder (``ddpc.store``): episodes, G snapshots, profiles.
 
-Layout under the data folder::
+The layout is the one ``ddpc collect`` / ``ddpc fit`` use, so files made from the page and
+from the command line mix::
 
-    datasets/<id>.npz      collection episodes (sim.dataset format, kind "collection")
-    models/<id>.npz/.json  G snapshots: the matrix, and its hyperparameters and provenance
-    profiles/<name>.toml   profiles with a payload added from the console
-    sessions/<id>.rrd      session recordings (console.recorder)
+    collections/<collection>/<episode>.npz  collection episodes (one folder per button press)
+    models/<id>.npz                         G snapshots with hyperparameters and provenance
+    profiles/<name>.toml                    profiles with a payload added from the console
+    sessions/<id>.rrd                       session recordings (console.recorder)
 
-Every file is written atomically (temporary file, fsync, rename).
+G is fitted by ``experiments.fitting`` (mosaic Hankel over the episodes, held-out error).
+Every file is written atomically.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
+import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
 from console.backend import DatasetInfo, ModelReport
-from core.errors import ConfigError, DataError
-from core.hankel import check_excitation
+from core.errors import ConfigError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
-from sim.collect import ResampleSpec, Samples, resample
+from ddpc.store import DataStore as FolderStore
+from experiments.fitting import FitReport, FitSpec
+from experiments.pipeline import fit_loaded
+from sim.collect import COLLECTION_KIND
 from sim.dataset import read_dataset
 
 
@@ -46,112 +48,88 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
-@dataclass(frozen=True)
-class Candidate:
-    """A fitted G with its report (not yet saved or used)."""
-
-    report: ModelReport
-    """What the operator sees."""
-    model: DataDrivenModel
-    """The fitted predictor."""
-    hyper: Hyperparameters
-    """The hyperparameters it was fitted for."""
-
-
-def heldout_rmse(model: DataDrivenModel, s: Samples) -> float:
-    """RMSE of N-step predictions of eta over every window of ``s`` [m] (NaN if too short)."""
-    L = model.t_ini + model.horizon
-    errs = []
-    for i in range(0, s.n - L + 1):
-        ui, yi = s.u[i : i + model.t_ini], s.y[i : i + model.t_ini]
-        uf, yf = s.u[i + model.t_ini : i + L], s.y[i + model.t_ini : i + L]
-        errs.append(model.predict(ui, yi, uf) - yf)
-    return float(np.sqrt(np.mean(np.square(errs)))) if errs else float("nan")
-
-
-def fit_candidate(
-    samples: Sequence[Samples], hyper: Hyperparameters, model_id: str, info: Sequence[DatasetInfo]
-) -> Candidate:
-    """Fits G on the first T samples of the chosen episodes; scores it on the rest.
-
-    Raises:
-        DataError: Too few samples for T plus a held-out window of T_ini + N.
-        NotPersistentlyExciting: The inputs lack the rank the fundamental lemma needs.
-    """
-    u = np.concatenate([s.u for s in samples])
-    y = np.concatenate([s.y for s in samples])
-    L = hyper.t_ini + hyper.N
-    if len(u) < hyper.T + L:
-        raise DataError(
-            f"the chosen datasets give {len(u)} samples at dt={hyper.dt:g} s; T={hyper.T} plus "
-            f"a held-out window of {L} needs {hyper.T + L}: collect longer walks or lower T",
-            samples=len(u),
-        )
-    exc = check_excitation(u[: hyper.T], L, raise_on_failure=False)
-    model = DataDrivenModel.fit(u[: hyper.T], y[: hyper.T], hyper.t_ini, hyper.N, hyper.ridge)
-    rest = Samples(u=u[hyper.T :], y=y[hyper.T :], t=np.zeros(0), stance=np.zeros(0), dt=hyper.dt)
-    report = ModelReport(
+def report_of(
+    model_id: str, fit: FitReport, datasets: Sequence[str], payload: float
+) -> ModelReport:
+    """The operator's view of a fit: excitation rank, conditioning, held-out error."""
+    return ModelReport(
         id=model_id,
-        datasets=tuple(d.id for d in info),
-        rank=exc.rank,
-        rank_required=exc.required,
-        cond=float(model.cond),
-        heldout_rmse=heldout_rmse(model, rest),
-        T=hyper.T,
-        T_ini=hyper.t_ini,
-        N=hyper.N,
-        payload_kg=float(info[-1].payload_kg) if info else 0.0,
+        datasets=tuple(datasets),
+        rank=fit.input_rank,
+        rank_required=fit.input_rows,
+        cond=float(fit.cond),
+        heldout_rmse=float(fit.holdout.rms) if fit.holdout is not None else float("nan"),
+        T=fit.spec.T,
+        T_ini=fit.spec.t_ini,
+        N=fit.spec.N,
+        payload_kg=payload,
     )
-    return Candidate(report, model, hyper)
+
+
+def fit_spec(h: Hyperparameters) -> FitSpec:
+    """The fit hyperparameters inside a planner hyperparameter set."""
+    return FitSpec(T=h.T, t_ini=h.t_ini, N=h.N, dt=h.dt, ridge=h.ridge)
 
 
 class DataStore:
-    """Datasets, G snapshots and derived profiles in one data folder."""
+    """Episodes (by id ``<collection>/<episode>``), G snapshots and derived profiles."""
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
-        self.datasets_dir = self.root / "datasets"
-        self.models_dir = self.root / "models"
+        self.folder = FolderStore(self.root)
         self.profiles_dir = self.root / "profiles"
-        for d in (self.datasets_dir, self.models_dir, self.profiles_dir):
+        for d in (self.root / "collections", self.root / "models", self.profiles_dir):
             d.mkdir(parents=True, exist_ok=True)
         self._info: dict[str, DatasetInfo] = {}
+        self._reports: dict[str, ModelReport] = {}
 
     # --- datasets ------------------------------------------------------------------------
-    def dataset_path(self, dataset_id: str) -> Path:
-        """Where dataset ``dataset_id`` lives."""
-        return self.datasets_dir / f"{dataset_id}.npz"
-
-    def new_dataset_id(self, step_length: float) -> str:
-        """A fresh id, e.g. ``ep003-0.15m``."""
-        n = len(list(self.datasets_dir.glob("*.npz"))) + 1
-        while True:
-            candidate = f"ep{n:03d}-{step_length:.2f}m"
-            if not self.dataset_path(candidate).exists():
-                return candidate
+    def new_collection(self) -> str:
+        """A fresh collection folder name, e.g. ``console-20261213-041500``."""
+        base = time.strftime("console-%Y%m%d-%H%M%S")
+        name, n = base, 1
+        while self.folder.collection_dir(name).exists():
             n += 1
+            name = f"{base}-{n}"
+        return name
+
+    def episode_path(self, collection: str, index: int, step_length: float) -> Path:
+        """Where the ``index``-th episode of a console collection goes."""
+        return self.folder.collection_dir(collection) / f"{index:02d}_L{step_length:.3f}.npz"
+
+    def dataset_path(self, dataset_id: str) -> Path:
+        """File of dataset ``<collection>/<episode>``."""
+        return self.root / "collections" / f"{dataset_id}.npz"
 
     def datasets(self) -> list[DatasetInfo]:
         """Collection episodes in the folder, oldest first (metadata read once per file)."""
         out = []
-        for path in sorted(self.datasets_dir.glob("*.npz"), key=lambda p: p.stat().st_mtime):
-            if path.stem not in self._info:
+        files = (self.root / "collections").glob("*/*.npz")
+        for path in sorted(files, key=lambda p: (p.stat().st_mtime, p.name)):
+            ds_id = f"{path.parent.name}/{path.stem}"
+            if ds_id not in self._info:
                 data = read_dataset(path)
-                if data.meta.kind != "collection":
+                if data.meta.kind != COLLECTION_KIND:
                     continue
-                self._info[path.stem] = DatasetInfo(
-                    id=path.stem,
+                self._info[ds_id] = DatasetInfo(
+                    id=ds_id,
                     step_length=float(data.meta.gait.get("step_length", float("nan"))),
                     samples=data.n_ticks,
                     dt=float(data.meta.dt),
                     profile=data.meta.profile,
                     payload_kg=float(data.meta.payload_mass),
                 )
-            out.append(self._info[path.stem])
+            out.append(self._info[ds_id])
         return out
 
-    def samples(self, ids: Sequence[str], dt: float) -> tuple[list[Samples], list[DatasetInfo]]:
-        """The chosen episodes on the dt grid (ConfigError for unknown ids)."""
+    def fit(self, ids: Sequence[str], hyper: Hyperparameters) -> ModelReport:
+        """Fits G from the chosen episodes and saves it as a new snapshot.
+
+        Raises:
+            ConfigError: No or unknown datasets.
+            DataError: Mixed profiles/payloads, too few samples for T.
+            NotPersistentlyExciting: The CoP data lack the rank the fundamental lemma needs.
+        """
         known = {d.id: d for d in self.datasets()}
         unknown = [i for i in ids if i not in known]
         if unknown or not ids:
@@ -159,47 +137,46 @@ class DataStore:
                 f"unknown dataset(s) {unknown}; pick from {sorted(known)}" if unknown
                 else "pick at least one dataset to build G from (collect first)"
             )  # fmt: skip
-        spec = ResampleSpec(dt=dt)
-        out = [resample(read_dataset(self.dataset_path(i)), spec, source=i) for i in ids]
-        return out, [known[i] for i in ids]
+        loaded = self.folder.load_episodes([self.dataset_path(i) for i in ids])
+        fit = fit_loaded(loaded, fit_spec(hyper))
+        model_id = self.new_model_id()
+        report = report_of(model_id, fit, ids, known[ids[-1]].payload_kg)
+        self.folder.save_snapshot(self.folder.model_path(model_id), fit, loaded)
+        self._reports[model_id] = report
+        return report
 
     # --- G snapshots ---------------------------------------------------------------------
     def new_model_id(self) -> str:
         """A fresh snapshot id, e.g. ``G004``."""
-        return f"G{len(list(self.models_dir.glob('*.json'))) + 1:03d}"
-
-    def save_model(self, cand: Candidate) -> None:
-        """Writes the snapshot's matrix (.npz) and its provenance (.json)."""
-        m, r = cand.model, cand.report
-        meta = {
-            "report": asdict(r),
-            "hyper": {"T": cand.hyper.T, "t_ini": m.t_ini, "N": m.horizon, "dt": cand.hyper.dt,
-                      "ridge": m.ridge},
-            "method": m.method,
-            "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        }  # fmt: skip
-        import io
-
-        buf = io.BytesIO()
-        np.savez(buf, G=m.G, t_ini=m.t_ini, horizon=m.horizon)
-        write_atomic(self.models_dir / f"{r.id}.npz", buf.getvalue())
-        write_atomic(self.models_dir / f"{r.id}.json", json.dumps(meta, indent=1).encode())
+        n = len(list((self.root / "models").glob("*.npz"))) + 1
+        while self.folder.model_path(f"G{n:03d}").exists():
+            n += 1
+        return f"G{n:03d}"
 
     def models(self) -> list[ModelReport]:
-        """Every saved snapshot's report, oldest first."""
+        """Every snapshot in the folder (``ddpc fit`` ones too), oldest first."""
         out = []
-        for path in sorted(self.models_dir.glob("*.json")):
-            rep = json.loads(path.read_text())["report"]
-            rep["datasets"] = tuple(rep["datasets"])
-            out.append(ModelReport(**rep))
+        files = sorted((self.root / "models").glob("*.npz"), key=lambda p: p.stat().st_mtime)
+        for path in files:
+            if path.stem not in self._reports:
+                snap = self.folder.load_snapshot(path)
+                d, spec = snap.diagnostics, snap.spec
+                hold = d.get("holdout") or {}
+                self._reports[path.stem] = ModelReport(
+                    id=path.stem,
+                    datasets=tuple(Path(p.path).parent.name + "/" + Path(p.path).stem
+                                   for p in snap.provenance),
+                    rank=int(d["input_rank"]), rank_required=int(d["input_rows"]),
+                    cond=float(d["cond"] if d["cond"] is not None else np.inf),
+                    heldout_rmse=float(hold.get("rms", np.nan) or np.nan),
+                    T=spec.T, T_ini=spec.t_ini, N=spec.N, payload_kg=snap.meta.payload_mass,
+                )  # fmt: skip
+            out.append(self._reports[path.stem])
         return out
 
     def load_model(self, model_id: str) -> DataDrivenModel:
         """The snapshot's predictor (ConfigError when unknown)."""
-        path = self.models_dir / f"{model_id}.npz"
+        path = self.folder.model_path(model_id)
         if not path.is_file():
             raise ConfigError(f"unknown G snapshot {model_id!r}; rebuild G first")
-        with np.load(path, allow_pickle=False) as z:
-            return DataDrivenModel(
-                G=z["G"], t_ini=int(z["t_ini"]), horizon=int(z["horizon"]), m=4, p=6
-            )
+        return self.folder.load_snapshot(path).model

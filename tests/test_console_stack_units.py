@@ -8,13 +8,13 @@ from console.backend import DatasetInfo
 from console.hyper_map import apply_changes, flat_hyper
 from console.planner_switch import SwitchingPlanner
 from console.stack_collect import CollectionRun, episode_meta
-from console.stack_data import DataStore, fit_candidate, heldout_rmse
+from console.stack_data import DataStore
 from console.stack_profiles import ProfileBook, to_toml
 from core.errors import ConfigError
 from core.hyper import Hyperparameters
 from core.synthetic import random_lti, simulate_lti
 from core.types import ExoState, PlanSegment
-from sim.collect import FIELDS, Samples
+from sim.collect import FIELDS
 from sim.dataset import DatasetMeta, write_dataset
 from sim.profile import load_profile
 
@@ -72,15 +72,15 @@ def test_switching_planner_warms_up_the_new_planner():
     assert sw.plan(ExoState(t=1.0)).source == "ddpc"
 
 
-def _episode(store, u, y, length, step_index):
+def _episode(store, u, y, length, step_index, collection="c1", index=0):
     n = len(u)
     arrays = {"t": np.arange(n) * 0.001, "stance": np.zeros(n), "phase": np.zeros(n),
               "step_index": step_index, "walking": np.ones(n), "mu": u, "eta": y}  # fmt: skip
     meta = DatasetMeta(profile="default", kind="collection", dt=0.001,
                        gait={"step_length": length})  # fmt: skip
-    ds = store.new_dataset_id(length)
-    write_dataset(store.dataset_path(ds), arrays, meta)
-    return ds
+    path = store.episode_path(collection, index, length)
+    write_dataset(path, arrays, meta)
+    return f"{collection}/{path.stem}"
 
 
 def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
@@ -91,21 +91,18 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     y = simulate_lti(sys, u, np.zeros(4))
     store = DataStore(tmp_path)  # held at 1 kHz ticks: the 20 ms grid sees exactly (u, y)
     ds = _episode(store, np.repeat(u, 20, 0), np.repeat(y, 20, 0), 0.12, np.full(12000, 2.0))
-    assert [d.id for d in store.datasets()] == [ds] == ["ep001-0.12m"]
-    hyper = Hyperparameters()
-    samples, info = store.samples([ds], hyper.dt)
-    assert samples[0].n == 600  # every 20th tick of 12000
-    cand = fit_candidate(samples, hyper, store.new_model_id(), info)
-    r = cand.report
-    assert (r.rank, r.rank_required, r.T, r.N) == (120, 120, 400, 20) and r.exciting
-    np.testing.assert_array_equal(samples[0].u, u)
-    assert r.heldout_rmse < 1e-6 * np.std(y)  # exact up to the fit's 1e-8 relative ridge
-    store.save_model(cand)
-    again = store.load_model(r.id)
-    np.testing.assert_array_equal(again.G, cand.model.G)
-    assert store.models()[0] == r and store.new_model_id() == "G002"
+    assert [d.id for d in store.datasets()] == [ds] == ["c1/00_L0.120"]
+    r = store.fit([ds], Hyperparameters())
+    assert (r.id, r.rank, r.rank_required, r.T, r.N) == ("G001", 120, 120, 400, 20)
+    assert r.exciting and r.heldout_rmse < 1e-6 * np.std(y)  # exact up to the 1e-8 ridge
+    fresh = DataStore(tmp_path)  # read back from the files, as after a restart
+    assert fresh.models() == [r] and fresh.new_model_id() == "G002"
+    G = fresh.load_model("G001").G
+    assert G.shape == (6 * 20, 10 * 10 + 4 * 20)
     with pytest.raises(ConfigError, match="unknown dataset"):
-        store.samples(["nope"], 0.02)
+        store.fit(["nope"], Hyperparameters())
+    with pytest.raises(ConfigError, match="unknown G snapshot"):
+        store.load_model("G999")
 
 
 def test_fit_refuses_too_little_data(tmp_path):
@@ -113,20 +110,10 @@ def test_fit_refuses_too_little_data(tmp_path):
     rng = np.random.default_rng(0)
     ds = _episode(store, rng.normal(size=(4000, 4)), rng.normal(size=(4000, 6)), 0.1,
                   np.full(4000, 2.0))  # fmt: skip
-    samples, info = store.samples([ds], 0.02)
     from core.errors import DataError
 
     with pytest.raises(DataError, match="200 samples"):
-        fit_candidate(samples, Hyperparameters(), "G001", info)
-
-
-def test_heldout_rmse_is_nan_without_a_full_window():
-    s = Samples(u=np.zeros((5, 4)), y=np.zeros((5, 6)), t=np.zeros(5), stance=np.zeros(5), dt=0.02)
-
-    class M:
-        t_ini, horizon = 10, 20
-
-    assert np.isnan(heldout_rmse(M(), s))
+        store.fit([ds], Hyperparameters())
 
 
 class _Device:
@@ -167,9 +154,13 @@ def test_collection_over_commands_records_episodes(tmp_path):
     assert not run.progress.failed, run.progress.message
     assert dev.log == ["set_step_length", "start", "stop"] * 2
     infos = store.datasets()
-    assert [d.id for d in infos] == ["ep001-0.10m", "ep002-0.15m"]
+    assert [d.id.split("/")[1] for d in infos] == ["00_L0.100", "01_L0.150"]
     assert all(isinstance(d, DatasetInfo) and d.samples >= 6000 for d in infos)
     assert set(FIELDS) <= set(np.load(store.dataset_path(infos[0].id)).files)
+    from core.errors import NotPersistentlyExciting
+
+    with pytest.raises(NotPersistentlyExciting, match="not persistently exciting"):
+        store.fit([d.id for d in infos], Hyperparameters())  # the fake walked with mu = 0
 
 
 def test_collection_fails_on_lost_states(tmp_path):
