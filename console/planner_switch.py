@@ -25,8 +25,8 @@ class Planner(Protocol):
     def observe(self, state: ExoState) -> None:
         """Takes every received state."""
 
-    def plan(self, state: ExoState) -> PlanSegment:
-        """Solves from the latest state (raises a DdpcError on failure)."""
+    def plan(self, state: ExoState) -> PlanSegment | None:
+        """Solves from the latest state (None: no plan this cycle; DdpcError on failure)."""
 
 
 class SwitchingPlanner:
@@ -59,7 +59,7 @@ class SwitchingPlanner:
             self._recent.append(state)
             self._inner.observe(state)
 
-    def plan(self, state: ExoState) -> PlanSegment:
+    def plan(self, state: ExoState) -> PlanSegment | None:
         with self._lock:
             return self._inner.plan(state)
 

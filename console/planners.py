@@ -2,7 +2,7 @@
 
 The planners themselves live in ``core`` and their node adapters in ``bridge``; this module
 only picks one, so the console never holds control math. A factory is
-``(controller, hyper, model, profile) -> Planner`` (see :mod:`console.planner_switch`).
+``(controller, hyper, model, profile, step_length) -> Planner`` (see :mod:`console.planner_switch`).
 """
 
 from __future__ import annotations
@@ -15,12 +15,18 @@ from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
 from sim.profile import UserProfile
 
-PlannerFactory = Callable[[str, Hyperparameters, DataDrivenModel | None, UserProfile], Planner]
-"""(controller, hyperparameters, G or None, profile) -> planner."""
+PlannerFactory = Callable[
+    [str, Hyperparameters, DataDrivenModel | None, UserProfile, float], Planner
+]
+"""(controller, hyperparameters, G or None, profile, step length [m]) -> planner."""
 
 
 def default_factory(
-    controller: str, hyper: Hyperparameters, model: DataDrivenModel | None, profile: UserProfile
+    controller: str,
+    hyper: Hyperparameters,
+    model: DataDrivenModel | None,
+    profile: UserProfile,
+    step_length: float,
 ) -> Planner:
     """The project's planner adapters (``bridge.planner_adapter``)."""
     try:
@@ -32,4 +38,6 @@ def default_factory(
         ) from exc
     if controller == "ddpc" and model is None:
         raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
-    return planner_adapter.build_planner(controller, hyper=hyper, model=model, profile=profile)
+    return planner_adapter.build_planner(
+        controller, hyper=hyper, model=model, profile=profile, step_length=step_length
+    )

@@ -57,6 +57,8 @@ class StackConfig:
     """Walking time of each collection episode (device time) [s]."""
     step_duration: float = 1.0
     """Step duration of the device's gait [s] (fixed by the simulator)."""
+    step_length: float = 0.12
+    """Initial step length [m] (the simulator's default)."""
     start_timeout: float = 90.0
     """Wall time allowed for the device node to come up [s]."""
 
@@ -80,6 +82,7 @@ class StackBackend:
         self._hyper = Hyperparameters()
         self._model_id = ""
         self._controller = "nominal"
+        self._step_length = cfg.step_length
         port = free_port()
         self.session = open_session(listener(port))
         self.sim = SimProcess(cfg, port, self.profiles_book.path(self._profile))
@@ -109,7 +112,8 @@ class StackBackend:
 
     def _build(self, controller: str, hyper: Hyperparameters, model_id: str | None):
         model = self.store.load_model(model_id) if model_id else None
-        return self._factory(controller, hyper, model, self.profiles_book.load(self._profile))
+        profile = self.profiles_book.load(self._profile)
+        return self._factory(controller, hyper, model, profile, self._step_length)
 
     def _send(self, kind: str, **kw) -> tuple[bool, str]:
         res = self.client.send(kind, **kw, timeout=5.0)
@@ -183,7 +187,7 @@ class StackBackend:
             path = self.profiles_book.path(info)  # writes the payload variant if needed
             planner = self._factory(
                 self._controller if self._controller != "ddpc" else "nominal",
-                self._hyper, None, self.profiles_book.load(info),
+                self._hyper, None, self.profiles_book.load(info), self._step_length,
             )  # fmt: skip
             self._command("profile", profile=str(path))
             self._profile = info
@@ -205,6 +209,8 @@ class StackBackend:
             lengths = [float(s) for s in step_lengths]
             if not lengths or any(not 0.05 <= s <= 0.2 for s in lengths):
                 raise ConfigError(f"step lengths must lie in [0.05, 0.20] m, got {lengths}")
+            if self._controller != "nominal":
+                raise ConfigError("collect with the nominal controller (tab Tuning), as the paper")
             profile = self.profiles_book.load(self._profile)
             cfg = self.config
             self._collect = CollectionRun(
@@ -283,7 +289,17 @@ class StackBackend:
             )
         if self._collect_running():
             raise FaultError("a collection is running; wait for it to finish")
-        self._command("set_step_length", value=float(step_length))
+        with self._lock:
+            if abs(step_length - self._step_length) > 1e-9:  # the planner's nominal gait too
+                old = self._step_length
+                self._step_length = float(step_length)
+                try:
+                    planner = self._build(self._controller, self._hyper, self._model_id or None)
+                except Exception:
+                    self._step_length = old
+                    raise
+                self.planner.swap(planner)
+            self._command("set_step_length", value=float(step_length))  # collection changes it
         self._command("start")
 
     def stop_walk(self) -> None:
