@@ -119,6 +119,7 @@ class ExoNode:
         self.rung = "nominal"
         self.modes_seen: set[str] = set()
         self.plan_age = float("nan")
+        self.tick_max = 0.0
         self.round_trips_ms: deque[float] = deque(maxlen=200_000)
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
         self._cmds: deque[s.CommandWire] = deque(maxlen=256)
@@ -230,8 +231,8 @@ class ExoNode:
         self.gate.accept(seg, plan.boot)
         self.plan_age = self.t_now - seg.stamp
         self.counters.inc("plan_accepted")
-        if self.config.require_planner:
-            self.backend.submit_plan(seg)
+        if self.config.require_planner and seg.source != "nominal":
+            self.backend.submit_plan(seg)  # nominal: the controller tracks its own reference
 
     def _start_if_armed(self) -> None:
         last = self.gate.last
@@ -348,6 +349,8 @@ class ExoNode:
                 "armed": str(self.armed),
                 "planner": self.planner_boot,
                 "plan_age_ms": f"{self.plan_age * 1e3:.1f}",
+                "planner_hb_max_gap_ms": f"{self.planner.max_gap * 1e3:.1f}",
+                "tick_max_ms": f"{self.tick_max * 1e3:.2f}",
             }
             st = self.state
             self.io.status(
@@ -373,7 +376,9 @@ class ExoNode:
         start_t = None
         k = 0
         while not stop.is_set():
+            t_tick = time.perf_counter()
             st = self.step()
+            self.tick_max = max(self.tick_max, time.perf_counter() - t_tick)
             start_t = st.t if start_t is None else start_t
             if duration is not None and st.t - start_t >= duration:
                 return

@@ -80,12 +80,16 @@ class HeartbeatMonitor:
         self._last = -1.0
         self._boot = ""
         self._restarted = False
+        self.max_gap = 0.0
+        """Largest interval between two heartbeats of the same process so far [s]."""
 
     def beat(self, boot: str, now: float) -> None:
         """Records a heartbeat from process ``boot`` at monotonic time ``now`` [s]."""
         with self._lock:
             if self._boot and boot != self._boot:
                 self._restarted = True
+            elif self._last >= 0.0:
+                self.max_gap = max(self.max_gap, now - self._last)
             self._boot = boot
             self._last = now
 

@@ -19,6 +19,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 from typing import Protocol
 
+import numpy as np
 import zenoh
 
 from bridge import schema as s
@@ -41,8 +42,11 @@ class PlannerBackend(Protocol):
     def observe(self, state: ExoState) -> None:
         """Takes every received state (keeps what the planner needs, e.g. the T_ini window)."""
 
-    def plan(self, state: ExoState) -> PlanSegment:
-        """Solves from the latest state; raises SolverError (or another DdpcError) on failure."""
+    def plan(self, state: ExoState) -> PlanSegment | None:
+        """Solves from the latest state; raises SolverError (or another DdpcError) on failure.
+
+        None means "no plan of mine now": the node sends a nominal segment (the device tracks
+        its own nominal reference over it)."""
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,12 @@ class PlannerNodeConfig:
     """Seed of the drop draw [-]."""
     codec: str = "msgpack"
     """Wire codec: "msgpack" (default) or "json" (naive, benchmark only)."""
+    nominal_span: float = 0.4
+    """Time a nominal segment (planner returned no plan) covers [s]."""
 
     def __post_init__(self) -> None:
+        if not self.nominal_span > 0:
+            raise ConfigError(f"nominal_span must be > 0 s, got {self.nominal_span}")
         if not self.replan_period > 0 or not self.heartbeat_period > 0:
             raise ConfigError("replan_period and heartbeat_period must be > 0 s")
         if not 0.0 <= self.drop < 1.0 or not self.delay >= 0.0:
@@ -204,6 +212,9 @@ class PlannerNode:
         self.last_solve_ms = (time.perf_counter() - t0) * 1e3
         self.max_solve_ms = max(self.max_solve_ms, self.last_solve_ms)
         self._seq += 1
+        if seg is None:
+            seg = self._nominal_segment(st)
+            self.counters.inc("plan_nominal")
         seg = replace(seg, seq=self._seq, stamp=st.t)
         self.counters.inc("plan_solved")
         if self.config.drop and self._rng.random() < self.config.drop:
@@ -216,6 +227,21 @@ class PlannerNode:
             )
             return
         self._publish(payload)
+
+    def _nominal_segment(self, st: ExoState) -> PlanSegment:
+        """ "Track your nominal reference until t + nominal_span": sent when the planner has
+        no plan of its own (nominal controller, or outside the steps it plans); the two
+        points are the measured state, for display only."""
+        eta, mu = np.vstack([st.eta, st.eta]), np.vstack([st.mu, st.mu])
+        return PlanSegment(
+            t0=st.t,
+            dt=self.config.nominal_span,
+            eta=eta,
+            mu=mu,
+            source="nominal",
+            status="nominal",
+            stance=st.stance,
+        )
 
     def _flush_delayed(self) -> None:
         now = time.perf_counter()

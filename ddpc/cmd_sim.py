@@ -106,6 +106,8 @@ def _report(path: str, node, wall_s: float) -> None:
         "rung": node.rung,
         "counters": node.counters.snapshot(),
         "modes_seen": sorted(node.modes_seen),
+        "planner_hb_max_gap_s": node.planner.max_gap,
+        "tick_max_s": node.tick_max,
     }
     metrics = getattr(node.backend, "metrics", None)
     if metrics is not None:

@@ -9,11 +9,13 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from bridge.session import free_port
+from core.types import Fault
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
@@ -93,3 +95,130 @@ def test_standalone_sim_over_bridge_walks_like_in_process(pair):
     assert rep["mode"] == "walking" and rep["faults"] == 0
     assert rep["counters"]["state_tx"] >= 11000
     _assert_same_walk(rep["metrics"], _in_process())
+
+
+CONTROLLER = "nominal"
+"""Planner of the two-process cases (nominal: the device tracks its gait under the bridge's
+arming, staleness and heartbeat rules)."""
+
+
+def _observer(pair: Pair):
+    from bridge.client import BridgeClient
+    from bridge.session import SessionConfig, open_session
+
+    sess = open_session(
+        SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{pair.port}",)), wait=30.0
+    )
+    return sess, BridgeClient(sess, pair.device_id)
+
+
+def _wait(pred, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return pred()
+
+
+def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0) -> dict:
+    pair.spawn("planner", "--controller", CONTROLLER, *planner_extra)
+    dev = pair.spawn("sim", "--autostart", "--duration", str(duration), report="d.json")
+    assert dev.wait(timeout=duration + 60) == 0, dev.stderr.read()
+    return pair.report("d.json")
+
+
+def test_two_processes_walk_like_in_process(pair):
+    rep = _walk_pair(pair)
+    assert rep["faults"] == 0 and rep["counters"]["plan_accepted"] > 1000
+    _assert_same_walk(rep["metrics"], _in_process())
+
+
+@pytest.mark.parametrize(
+    "extra", [("--delay", "0.03"), ("--drop", "0.2", "--seed", "3")], ids=["delay30ms", "drop20pct"]
+)
+def test_walks_with_late_or_lost_plans(pair, extra):
+    rep = _walk_pair(pair, *extra)
+    m, c = rep["metrics"], rep["counters"]
+    assert not m["fell"] and m["time_walked"] >= 10.9 and rep["faults"] == 0, rep
+    assert rep["mode"] == "walking" and rep["rung"] in ("plan", "last")
+    if "--drop" in extra:
+        assert c["plan_seq_gap"] > 100  # about 20 % of 1100 plans never arrived
+    else:
+        assert c["plan_accepted"] > 1000
+
+
+def test_malformed_bursts_while_walking_are_counted(pair):
+    import msgspec
+    import numpy as np
+
+    from bridge.codec import MsgpackCodec
+    from bridge.keys import DeviceKeys
+    from core.types import PlanSegment
+
+    pair.spawn("planner", "--controller", CONTROLLER)
+    dev = pair.spawn("sim", "--autostart", "--duration", "6", report="d.json")
+    sess, client = _observer(pair)
+    try:
+        assert _wait(lambda: client.latest_state() and client.latest_state().mode == "walking", 30)
+        keys, codec = DeviceKeys(pair.device_id), MsgpackCodec()
+        seg = PlanSegment(
+            t0=0.0, dt=0.02, eta=np.zeros((20, 6)), mu=np.zeros((20, 4)), source="ddpc"
+        )
+        good = msgspec.msgpack.decode(codec.encode_plan(seg, pair.device_id, "x", 0.0))
+        burst = [
+            b"\x93",
+            b"garbage" * 9,
+            msgspec.msgpack.encode({**good, "v": 7}),
+            msgspec.msgpack.encode({**good, "mu": np.full(80, np.nan).tobytes()}),
+        ]
+        for _ in range(3):
+            for _ in range(25):
+                for b in burst:
+                    sess.put(keys.plan, b)
+                    sess.put(keys.cmd, b)
+            time.sleep(0.5)
+    finally:
+        client.close()
+        sess.close()
+    assert dev.wait(timeout=60) == 0
+    rep = pair.report("d.json")
+    c = rep["counters"]
+    assert c["plan_drop_malformed"] == 150 and c["plan_drop_version"] == 75
+    assert c["plan_drop_nonfinite"] == 75 and c["cmd_drop_malformed"] == 225
+    assert not rep["metrics"]["fell"] and rep["mode"] == "walking"
+    assert rep["faults"] == Fault.NONFINITE  # informational latch, walking went on
+
+
+def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
+    pl = pair.spawn("planner", "--controller", CONTROLLER)
+    dev = pair.spawn("sim", "--report", "d.json")
+    sess, client = _observer(pair)
+    try:
+        assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 30)
+        assert client.send("start", timeout=5).ok
+        assert _wait(lambda: client.latest_state().step_index >= 3, 30)
+        pl.kill()
+        assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 2)
+        assert _wait(lambda: client.latest_state().mode == "standing", 10)
+        st = client.latest_state()
+        assert st.faults == Fault.PLANNER_LOST and st.com[2] > 0.7  # upright
+        pair.spawn("planner", "--controller", CONTROLLER)
+        assert _wait(lambda: client.peer("planner").alive, 30)
+        time.sleep(1.0)
+        assert client.latest_state().mode == "standing"
+        refused = client.send("start", timeout=5)
+        assert refused.acked and not refused.ok and "reset" in refused.message
+        assert client.send("reset", timeout=5).ok
+        assert client.send("start", timeout=5).ok
+        assert _wait(lambda: client.latest_state().mode == "walking", 10)
+        time.sleep(2.0)
+        assert client.latest_state().mode == "walking" and client.latest_state().faults == 0
+    finally:
+        client.close()
+        sess.close()
+    dev.send_signal(signal.SIGINT)
+    assert dev.wait(timeout=5) == 0
+    rep = pair.report("d.json")
+    assert rep["counters"]["planner_lost"] == 1 and not rep["metrics"]["fell"]
+    assert {"walking", "stopping", "standing"} <= set(rep["modes_seen"])
