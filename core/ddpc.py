@@ -37,7 +37,7 @@ import scipy.sparse as sp
 from core.errors import ConfigError, DataError
 from core.hyper import PAPER_DEFAULTS, Hyperparameters
 from core.model import DataDrivenModel
-from core.qp import OsqpQP, QpSize, dense_csc
+from core.qp import QpSize, dense_csc, make_qp
 from core.result import PlanResult
 from core.types import ETA_DIM, MU_DIM
 
@@ -144,18 +144,30 @@ class DDPCPlanner:
         self.eta_idx = (self.eta_steps[:, None] * p + self.eta_comps[None, :]).ravel()
         ne, nv = self.eta_idx.size, self.w * self.nb
         self.nv, self.ne = nv, ne
+        n_steps = self.eta_steps.size
+        self._eta_default = (
+            np.tile(lb[self.eta_comps], n_steps),
+            np.tile(ub[self.eta_comps], n_steps),
+        )
         Pv = dense_csc(2.0 * H, upper=True)
         self.ns = ne if hp.com_soft else 0  # slack variables
+        self._slack_scale = 1.0
         if ne and not hp.com_soft:
             P = Pv
             A = sp.vstack([sp.identity(nv, format="csc"), dense_csc(GuE[self.eta_idx])], "csc")
         elif ne:
-            Ps = sp.identity(ne, format="csc") * (2.0 * hp.com_slack_weight)
+            # Slack in scaled units sigma = sqrt(w) s: cost sigma^2, column 1/sqrt(w). Keeps
+            # the heavy penalty out of P's diagonal, which ADMM converges much better with.
+            self._slack_scale = 1.0 / np.sqrt(hp.com_slack_weight)
+            Ps = sp.identity(ne, format="csc") * 2.0
             P = sp.block_diag([Pv, Ps], format="csc")
             A = sp.bmat(
                 [
                     [sp.identity(nv, format="csc"), None],
-                    [dense_csc(GuE[self.eta_idx]), sp.identity(ne, format="csc")],
+                    [
+                        dense_csc(GuE[self.eta_idx]),
+                        sp.identity(ne, format="csc") * self._slack_scale,
+                    ],
                 ],
                 format="csc",
             )
@@ -165,10 +177,12 @@ class DDPCPlanner:
             "eps_abs": hp.eps_abs,
             "eps_rel": hp.eps_rel,
             "max_iter": hp.max_iter,
+            "scaling": hp.osqp_scaling,
+            "check_termination": hp.check_termination,
         }
         if hp.time_limit > 0:
             settings["time_limit"] = hp.time_limit
-        self._qp = OsqpQP(P.tocsc(), A.tocsc(), **settings)
+        self._qp = make_qp(hp.solver, P.tocsc(), A.tocsc(), nv, **settings)
         self._q = np.zeros(self._qp.n)
         self._l = np.empty(self._qp.m)
         self._u = np.empty(self._qp.m)
@@ -250,8 +264,8 @@ class DDPCPlanner:
         l[:nv], u[:nv] = lo, hi
         if self.ne:
             free = self._Gp @ z + self._Gu @ e.ravel()
-            elb = self._eta_bound(eta_lb, self.hyper.com_lb, "eta_lb")
-            eub = self._eta_bound(eta_ub, self.hyper.com_ub, "eta_ub")
+            elb = self._eta_bound(eta_lb, 0, "eta_lb")
+            eub = self._eta_bound(eta_ub, 1, "eta_ub")
             l[nv:] = elb - free[self.eta_idx]
             u[nv:] = eub - free[self.eta_idx]
         x0, y0 = self._warm_start(r_mu, shift)
@@ -282,7 +296,7 @@ class DDPCPlanner:
             step_time=time.perf_counter() - t_start,
             pri_res=sol.pri_res,
             dua_res=sol.dua_res,
-            slack_max=float(np.abs(sol.x[nv:]).max()) if self.ns else 0.0,
+            slack_max=float(np.abs(sol.x[nv:]).max() * self._slack_scale) if self.ns else 0.0,
             dt=hp.dt,
             source=self.source,
             stamp=stamp,
@@ -300,9 +314,10 @@ class DDPCPlanner:
         hi = np.minimum(mu_ub[k0, :2], mu_ub[k0, 2:] - e[k0, 2:])
         return lo.ravel(), hi.ravel()
 
-    def _eta_bound(self, given: np.ndarray | None, default: tuple, name: str) -> np.ndarray:
+    def _eta_bound(self, given: np.ndarray | None, upper: int, name: str) -> np.ndarray:
+        """Bounds on the bounded CoM rows: given (N, 6), or the hyperparameters' (upper=1)."""
         if given is None:
-            return np.tile(np.asarray(default)[self.eta_comps], self.eta_steps.size)
+            return self._eta_default[upper]
         arr = _block(given, (self.N, self.p), name, allow_inf=True)
         return arr.ravel()[self.eta_idx]
 

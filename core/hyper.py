@@ -91,6 +91,12 @@ class Hyperparameters:
     """Hold each planned CoP for this many samples (1: no blocking) [samples]."""
     ridge: float = 1e-8
     """Relative ridge of the G fit (see core.model) [-]."""
+    solver: str = "osqp"
+    """QP solver: "osqp" (default) or "daqp" (dense dual active set, optional extra)."""
+    osqp_scaling: int = 1
+    """OSQP Ruiz scaling iterations (1 measured best on these dense condensed QPs) [-]."""
+    check_termination: int = 5
+    """OSQP convergence check interval [iterations]."""
     eps_abs: float = 1e-5
     """OSQP absolute tolerance [m]."""
     eps_rel: float = 1e-5
@@ -166,6 +172,12 @@ class Hyperparameters:
                 raise ConfigError(f"{name} must be finite and > 0, got {v}", field=name)
         if not (math.isfinite(self.ridge) and self.ridge >= 0):
             raise ConfigError(f"ridge must be finite and >= 0, got {self.ridge}", field="ridge")
+        if self.solver not in ("osqp", "daqp"):
+            raise ConfigError(
+                f"solver must be 'osqp' or 'daqp', got {self.solver!r}", field="solver"
+            )
+        if self.osqp_scaling < 0 or self.check_termination < 1:
+            raise ConfigError("osqp_scaling must be >= 0 and check_termination >= 1")
         if not (math.isfinite(self.time_limit) and self.time_limit >= 0):
             raise ConfigError("time_limit must be >= 0 [s]", field="time_limit")
         if self.move_block > self.N:
@@ -207,6 +219,7 @@ class Hyperparameters:
 PAPER_DEFAULTS = Hyperparameters()
 """The paper's simulation set: T=400, T_ini=10, N=20, dt=0.02 s."""
 
-HARDWARE_SET = Hyperparameters(T=800, t_ini=20, N=100, dt=0.015, move_block=5)
-"""The paper's hardware set: T=800, T_ini=20, N=100, dt=0.015 s (with 5-sample move
-blocking so the QP fits the 10 ms planning period; see the core benchmark)."""
+HARDWARE_SET = Hyperparameters(T=800, t_ini=20, N=100, dt=0.015, move_block=5, com_bound_stride=5)
+"""The paper's hardware set: T=800, T_ini=20, N=100, dt=0.015 s, with 5-sample move blocking
+and CoM bounds on every 5th point so the QP fits the 10 ms planning period (the core
+benchmark measures the plan quality this costs)."""

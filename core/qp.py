@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from core.errors import ConfigError, DataError, SolverError
 
-__all__ = ["OsqpQP", "QpSize", "QpSolution", "dense_csc"]
+__all__ = ["DaqpQP", "OsqpQP", "QpSize", "QpSolution", "dense_csc", "make_qp"]
 
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
 
@@ -109,17 +109,7 @@ class OsqpQP:
         Raises:
             DataError: Non-finite q, NaN bounds or crossing bounds (l > u); nothing is solved.
         """
-        if not np.isfinite(q).all():
-            raise DataError("QP linear term contains NaN/inf (check references and past data)")
-        if np.isnan(l).any() or np.isnan(u).any():
-            raise DataError("QP bounds contain NaN (use +-inf for an absent bound)")
-        bad = np.flatnonzero(l > u)
-        if bad.size:
-            raise DataError(
-                f"QP lower bounds exceed upper bounds at rows {bad[:5].tolist()}: the "
-                "constraint set is empty; check the CoP/CoM limits passed to the planner",
-                rows=bad.tolist(),
-            )
+        _check_data(q, l, u)
         t0 = time.perf_counter()
         self._solver.update(q=q, l=l, u=u)
         self._solver.warm_start(x=x0, y=y0)
@@ -136,6 +126,117 @@ class OsqpQP:
             solve_time=elapsed,
             pri_res=float(info.prim_res),
             dua_res=float(info.dual_res),
+        )
+
+
+_DAQP_STATUS = {
+    1: "solved",
+    2: "solved (soft constraints violated)",
+    -1: "primal infeasible",
+    -2: "cycling detected",
+    -3: "unbounded",
+    -4: "maximum iterations reached",
+    -5: "nonconvex problem",
+    -6: "overdetermined initial working set",
+}
+
+
+class DaqpQP:
+    """The same problem and interface as :class:`OsqpQP`, solved by DAQP (dual active set).
+
+    DAQP works on dense data: the first ``n_simple`` rows of A must be the identity on the
+    first ``n_simple`` variables (they become DAQP's simple bounds); the other rows are dense.
+    The working set is reset on every solve from the caller's dual warm start (nonzero
+    multipliers mark active constraints), so a failed solve never seeds the next one.
+
+    Raises:
+        ConfigError: DAQP is not installed, or A does not start with the identity rows.
+    """
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, n_simple: int, **settings: object):
+        try:
+            import daqp
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ConfigError(
+                "solver='daqp' needs the daqp package: pip install 'exo-ddpc[fast]' "
+                "(or use solver='osqp')"
+            ) from exc
+        self.n, self.m = P.shape[0], A.shape[0]
+        head = A[:n_simple].toarray()
+        expect = np.hstack([np.eye(n_simple), np.zeros((n_simple, self.n - n_simple))])
+        if not np.array_equal(head, expect):
+            raise ConfigError("DaqpQP needs the first n_simple rows of A to be [I 0]")
+        self.size = QpSize(self.n, self.m, int(P.nnz), int(A.nnz))
+        Pd = P.toarray()
+        self._H = np.ascontiguousarray(np.triu(Pd) + np.triu(Pd, 1).T)
+        self._A = np.ascontiguousarray(A[n_simple:].toarray())
+        self._settings = {k: v for k, v in settings.items() if v is not None}
+        self._model = daqp.Model()
+        self._ready = False
+        self._sense = np.zeros(self.m, dtype=np.intc)
+
+    def solve(
+        self, q: np.ndarray, l: np.ndarray, u: np.ndarray, x0: np.ndarray, y0: np.ndarray
+    ) -> QpSolution:
+        """Same contract as :meth:`OsqpQP.solve`."""
+        _check_data(q, l, u)
+        t0 = time.perf_counter()
+        # Warm start: the accepted active set (DAQP flags: 1 active, 2 at the lower bound).
+        self._sense[:] = 0
+        self._sense[y0 > 0] = 1
+        self._sense[y0 < 0] = 3
+        if not self._ready:
+            self._model.setup(self._H, q, self._A, u, l, self._sense)
+            if self._settings:
+                self._model.settings = {**self._model.settings, **self._settings}
+            self._ready = True
+        else:
+            self._model.update(f=q, bupper=u, blower=l, sense=self._sense)
+        x, _, flag, info = self._model.solve()
+        elapsed = time.perf_counter() - t0
+        ok = flag == 1
+        x = np.asarray(x, dtype=float)
+        lam = np.asarray(info["lam"], dtype=float)
+        pri = float(np.maximum(np.maximum(l - self._Ax(x), self._Ax(x) - u), 0).max())
+        return QpSolution(
+            ok=ok,
+            status=_DAQP_STATUS.get(int(flag), f"daqp exit flag {flag}"),
+            x=x,
+            y=lam,
+            iterations=int(info["iterations"]),
+            solve_time=elapsed,
+            pri_res=pri,
+            dua_res=0.0,
+        )
+
+    def _Ax(self, x: np.ndarray) -> np.ndarray:
+        ns = self.m - self._A.shape[0]
+        return np.concatenate([x[:ns], self._A @ x])
+
+
+def make_qp(
+    solver: str, P: sp.csc_matrix, A: sp.csc_matrix, n_simple: int, **settings: object
+) -> OsqpQP | DaqpQP:
+    """The QP backend by name: "osqp" (default) or "daqp" (dense dual active set)."""
+    if solver == "osqp":
+        return OsqpQP(P, A, **settings)
+    if solver == "daqp":
+        keep = {"max_iter": "iter_limit"}
+        return DaqpQP(P, A, n_simple, **{keep[k]: v for k, v in settings.items() if k in keep})
+    raise ConfigError(f"unknown QP solver {solver!r}; use 'osqp' or 'daqp'", field="solver")
+
+
+def _check_data(q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+    if not np.isfinite(q).all():
+        raise DataError("QP linear term contains NaN/inf (check references and past data)")
+    if np.isnan(l).any() or np.isnan(u).any():
+        raise DataError("QP bounds contain NaN (use +-inf for an absent bound)")
+    bad = np.flatnonzero(l > u)
+    if bad.size:
+        raise DataError(
+            f"QP lower bounds exceed upper bounds at rows {bad[:5].tolist()}: the "
+            "constraint set is empty; check the CoP/CoM limits passed to the planner",
+            rows=bad.tolist(),
         )
 
 

@@ -15,6 +15,12 @@ from core.ddpc_naive import solve_uncondensed
 from core.synthetic import lip_walk_data
 
 INF = float("inf")
+try:
+    import daqp  # noqa: F401
+
+    HAVE_DAQP = True
+except ImportError:  # the optional fast solver
+    HAVE_DAQP = False
 TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200000}
 
 
@@ -56,9 +62,13 @@ def _kkt_solution(model, hp, u_ini, y_ini, r_eta, r_mu):
     return sol[:n_mu].reshape(N, 4), sol[n_mu : n_mu + n_eta].reshape(N, 6)
 
 
-def test_unconstrained_optimum_matches_dense_kkt(setup):
+SOLVERS = ["osqp", pytest.param("daqp", marks=pytest.mark.skipif(not HAVE_DAQP, reason="no daqp"))]
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_unconstrained_optimum_matches_dense_kkt(setup, solver):
     model, mu, eta = setup
-    hp = PAPER_DEFAULTS.replace(com_lb=(-INF,) * 6, com_ub=(INF,) * 6, **TIGHT)
+    hp = PAPER_DEFAULTS.replace(com_lb=(-INF,) * 6, com_ub=(INF,) * 6, solver=solver, **TIGHT)
     planner = DDPCPlanner(model, hp)
     args = _problem(mu, eta, 450, hp)
     res = planner.step(*args)
@@ -86,7 +96,8 @@ def test_soft_com_bounds_inactive_give_the_same_optimum(setup):
     assert b.slack_max < 1e-8
 
 
-def test_active_cop_bounds_are_respected_and_match_the_uncondensed_problem(setup):
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_active_cop_bounds_are_respected_and_match_the_uncondensed_problem(setup, solver):
     model, mu, eta = setup
     hp = PAPER_DEFAULTS.replace(**TIGHT)
     u_ini, y_ini, r_eta, r_mu, _, _ = _problem(mu, eta, 470, hp, offset=0.0)
@@ -95,7 +106,7 @@ def test_active_cop_bounds_are_respected_and_match_the_uncondensed_problem(setup
     h = np.array(hp.cop_half_extent) * 0.3
     lb = np.tile(np.r_[-h, -h + d], (hp.N, 1))
     ub = np.tile(np.r_[h, h + d], (hp.N, 1))
-    res = DDPCPlanner(model, hp).step(u_ini, y_ini, r_eta, r_mu, lb, ub)
+    res = DDPCPlanner(model, hp.replace(solver=solver)).step(u_ini, y_ini, r_eta, r_mu, lb, ub)
     assert res.ok
     assert (res.mu >= lb - 1e-7).all() and (res.mu <= ub + 1e-7).all()
     active = np.isclose(res.mu, ub, atol=1e-6) | np.isclose(res.mu, lb, atol=1e-6)
@@ -135,6 +146,22 @@ def test_infeasible_hard_bounds_give_a_typed_failure(setup):
     assert err.value.status == res.status
     with pytest.raises(SolverError):
         res.to_segment(t0=0.0)
+
+
+@pytest.mark.skipif(not HAVE_DAQP, reason="no daqp")
+def test_daqp_failure_is_typed_and_does_not_seed_the_next_solve(setup):
+    model, mu, eta = setup
+    lb = list(PAPER_DEFAULTS.com_lb)
+    ub = list(PAPER_DEFAULTS.com_ub)
+    hp = PAPER_DEFAULTS.replace(solver="daqp", com_soft=False)
+    planner = DDPCPlanner(model, hp)
+    good = _problem(mu, eta, 450, hp)
+    first = planner.step(*good)
+    lb[0], ub[0] = 5.0, 6.0
+    bad = planner.step(*good, eta_lb=np.tile(lb, (hp.N, 1)), eta_ub=np.tile(ub, (hp.N, 1)))
+    assert not bad.ok and bad.status == "primal infeasible"
+    again = planner.step(*good, shift=0)
+    np.testing.assert_allclose(again.mu, first.mu, atol=1e-9)
 
 
 def test_failed_solve_does_not_corrupt_the_next_one(setup):
