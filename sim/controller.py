@@ -152,6 +152,12 @@ class LowLevelController:
         self.swing_start = self.anchor.rotation.T @ (other - self.anchor.translation)
         self.stance = stance
 
+    def _swing_from(self, q: np.ndarray) -> None:
+        """Swing start = the measured other sole, in the current stance frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        other = self.data.oMf[self.sole_ids[1 - self.stance]].translation
+        self.swing_start = self.anchor.rotation.T @ (other - self.anchor.translation)
+
     def hold(self, q: np.ndarray, t: float, stance: int = LEFT, com_rel=None) -> None:
         """Stands still: anchors at the measured feet and holds the CoM (default: where it is).
 
@@ -228,8 +234,11 @@ class LowLevelController:
             # Plan done: stand with the CoM where the final double support put it.
             self.hold(q, t, seg.stance, seg.com_at(1.0)[0])
             return
-        self.segment = plan.segments[self.seg_index]
-        self._anchor_feet(q, self.segment.stance)
+        prev, self.segment = self.segment, plan.segments[self.seg_index]
+        if self.touchdown or self.segment.stance != prev.stance:
+            self._anchor_feet(q, self.segment.stance)  # re-anchor at touchdown only
+        else:
+            self._swing_from(q)
         self.t_seg, self.phase = t, 0.0
         self._reset_filter()
 

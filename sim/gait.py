@@ -233,7 +233,10 @@ def _zmp_reference(
             s = np.linspace(0.0, 1.0, n, endpoint=False)
             w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.05) / 0.6, 0.0, 1.0))
             mid = 0.5 * (st + other) + np.array([offset, 0.0])
-            a, b = (start if start is not None else mid, zmp_st) if i0 == 0 else (zmp_st, mid)
+            if i0 == 0:  # initial: from under the standing CoM onto the first stance sole
+                a, b = (start if start is not None else mid), zmp_st
+            else:  # final: from the last stance sole (now the other foot) to the midpoint
+                a, b = other + np.array([offset, 0.0]), mid
             parts.append(a + w[:, None] * (b - a))
         meta.append((i0, n, st, other, np.asarray(spec.swing_target, float)))
         feet[1 - spec.stance] = spec.swing_target
@@ -288,10 +291,7 @@ def plan_walk(
         v = np.zeros((n + 1, 3))
         v[:, :2] = vel[idx]
         if k == 0 and start_com is not None and com0 is None:
-            b, db = zip(*(blend_weight(s) for s in np.linspace(0.0, 1.0, n + 1)), strict=True)
-            dz = cfg.com_height - float(start_com[2])
-            rel[:, 2] = float(start_com[2]) + np.asarray(b) * dz
-            v[:, 2] = np.asarray(db) * dz / spec.duration
+            _blend_start(rel, v, np.asarray(start_com, float) - st_xyz(st), cfg, spec.duration)
         segments.append(
             Segment(spec.kind, spec.stance, spec.duration, t0 + i0 * dt, st, other, target, rel, v)
         )
@@ -299,6 +299,32 @@ def plan_walk(
     zmp = np.stack([ax.zmp for ax in axes], axis=1)
     acc = np.stack([ax.acc for ax in axes], axis=1)
     return WalkPlan(cfg, tuple(segments), t, com, zmp, zref, vel, acc)
+
+
+def st_xyz(xy: np.ndarray) -> np.ndarray:
+    """(3,) ground point under a foothold xy."""
+    return np.array([xy[0], xy[1], 0.0])
+
+
+def _blend_start(rel: np.ndarray, vel: np.ndarray, start: np.ndarray, cfg, duration: float):
+    """Makes the first segment start at rest exactly at ``start`` (CoM rel. stance foot).
+
+    The preview plan anticipates its ZMP shift, so at t0 it is already a few mm away and
+    moving; a minimum-jerk blend over the first half of the segment removes that offset (xy)
+    and lowers the CoM from the standing height to ``cfg.com_height`` over the whole segment.
+    """
+    n = rel.shape[0]
+    s = np.linspace(0.0, 1.0, n)
+    half = np.minimum(2.0 * s, 1.0)
+    b_xy, db_xy = (np.array(a) for a in zip(*(blend_weight(x) for x in half), strict=True))
+    db_xy = db_xy * 2.0 * (s < 0.5)
+    dev = rel[:, :2] - start[:2]
+    vel[:, :2] = b_xy[:, None] * vel[:, :2] + (db_xy / duration)[:, None] * dev
+    rel[:, :2] = start[:2] + b_xy[:, None] * dev
+    b, db = (np.array(a) for a in zip(*(blend_weight(x) for x in s), strict=True))
+    dz = cfg.com_height - float(start[2])
+    rel[:, 2] = float(start[2]) + b * dz
+    vel[:, 2] = db * dz / duration
 
 
 def _tail(plan: CoMPlan, n: int) -> CoMPlan:

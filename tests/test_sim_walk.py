@@ -76,3 +76,39 @@ def test_walks_11_s_for_every_profile(profile, step_length):
     assert not m.fell and m.time_walked == pytest.approx(11.0)
     assert m.steps == 9
     assert m.step_length_mean == pytest.approx(step_length, abs=0.005)
+
+
+def _run_until(exo, t_end, predicate=lambda s: False):
+    s = exo.tick()
+    while s.t < t_end and not predicate(s):
+        s = exo.tick()
+    return s
+
+
+def test_stop_finishes_the_step_and_stands_with_feet_together():
+    exo = SimulatedExoskeleton(build_model(load_profile("default")))
+    exo.command("start")
+    _run_until(exo, 3.0)
+    exo.command("stop")
+    assert exo.mode == "stopping"
+    s = _run_until(exo, 9.0, lambda s: s.mode == "standing")
+    assert s.mode == "standing" and s.faults == 0
+    # Current step, the closing step, then double support: done within ~3.5 s of the stop.
+    assert s.t < 6.6
+    assert s.foot_l[0] == pytest.approx(s.foot_r[0], abs=0.01)
+    s = _run_until(exo, s.t + 1.0)
+    assert s.mode == "standing" and min(s.force_l, s.force_r) > 0.2 * exo.model.weight
+
+
+@pytest.mark.slow
+def test_step_length_change_while_walking():
+    exo = SimulatedExoskeleton(build_model(load_profile("default")),
+                               config=ExoConfig(step_length=0.10))
+    exo.command("start")
+    _run_until(exo, 4.0)
+    exo.command("set_step_length", value=0.15)
+    s = _run_until(exo, 11.0)
+    assert s.mode == "walking"
+    lengths = [length for length, full in exo.touchdowns if full]
+    assert lengths[0] == pytest.approx(0.10, abs=0.005)
+    assert lengths[-1] == pytest.approx(0.15, abs=0.005)
