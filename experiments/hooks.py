@@ -1,0 +1,268 @@
+"""Planner hooks for :func:`sim.walk_session.walk_session`: DDPC (offline or online G) and LIP-MPC.
+
+A hook is called at 100 Hz with the latest :class:`core.types.ExoState` and returns a
+:class:`core.types.PlanSegment` or ``None``. ``None`` keeps the last accepted plan in the
+low-level controller, which falls back to the nominal reference once that plan runs out: a
+failed QP therefore never reaches the joints; it is counted in :class:`PlannerStats`.
+
+DDPC (paper, section III): the state is sampled on the dt grid (every k-th call); the last
+T_ini samples of (mu, eta) fix the initial condition; the references are the paper's
+phase-indexed CoM/CoP references at the plan's sample times t_last + (1..N) dt; the CoP box is
+the stance sole (with margin) in both foot frames.
+
+Online update (section V-A): the first ``collect_until`` seconds are walked on the nominal
+gait while samples accumulate; then G is fitted from the last T samples and rebuilt every
+``rebuild_every`` seconds in a background thread (fit + OSQP setup); the new planner is
+swapped in at the first cycle after it is ready, never waited for.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.ddpc import DDPCPlanner
+from core.errors import DdpcError
+from core.hyper import Hyperparameters
+from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_state_from
+from core.model import DataDrivenModel
+from core.polygon import SoleGeometry
+from core.reference import GaitReference, ddpc_reference
+from core.result import PlanResult
+from core.types import ExoState, PlanSegment
+
+
+@dataclass
+class PlannerStats:
+    """What a hook measured over a run."""
+
+    solve_ms: list[float] = field(default_factory=list)
+    """OSQP update + solve time of every QP [ms]."""
+    cycle_ms: list[float] = field(default_factory=list)
+    """Wall time of every hook call that planned [ms]."""
+    failures: int = 0
+    """QPs not solved (the last accepted plan kept) [-]."""
+    statuses: dict[str, int] = field(default_factory=dict)
+    """Count of each failure status [-]."""
+    rebuilds: int = 0
+    """Online G rebuilds swapped in [-]."""
+    rebuild_ms: list[float] = field(default_factory=list)
+    """Wall time of each background rebuild (fit + QP setup) [ms]."""
+    rebuild_errors: list[str] = field(default_factory=list)
+    """Why rebuilds failed (the old G kept) [-]."""
+
+    def record(self, res: PlanResult, cycle_s: float) -> None:
+        """Adds one planning step."""
+        self.solve_ms.append(1e3 * res.solve_time)
+        self.cycle_ms.append(1e3 * cycle_s)
+        if not res.ok:
+            self.failures += 1
+            self.statuses[res.status] = self.statuses.get(res.status, 0) + 1
+
+    def as_dict(self) -> dict:
+        """The JSON fields of ``ddpc walk`` and the experiments."""
+        def q(x: list[float], p: float) -> float | None:
+            return float(np.percentile(x, p)) if x else None
+        return {
+            "qp_solve_ms_median": q(self.solve_ms, 50), "qp_solve_ms_p99": q(self.solve_ms, 99),
+            "qp_failures": self.failures, "qp_solves": len(self.solve_ms),
+            "qp_failure_statuses": dict(self.statuses),
+            "planner_cycle_ms_median": q(self.cycle_ms, 50),
+            "planner_cycle_ms_p99": q(self.cycle_ms, 99),
+            "planner_cycle_ms_max": max(self.cycle_ms) if self.cycle_ms else None,
+            "g_rebuilds": self.rebuilds,
+            "g_rebuild_ms_median": q(self.rebuild_ms, 50),
+            "g_rebuild_errors": list(self.rebuild_errors),
+        }
+
+
+@dataclass(frozen=True)
+class OnlineSpec:
+    """The online update of G (paper, section V-A)."""
+
+    collect_until: float = 5.0
+    """Device time walked on the nominal gait to collect the first data [s]."""
+    T: int = 250
+    """Samples in each fit (the latest ones) [samples]."""
+    rebuild_every: float = 1.5
+    """Period of the G rebuilds [s]."""
+    ridge: float = 1e-8
+    """Relative ridge of each fit [-]."""
+
+
+class _Rebuild(threading.Thread):
+    """Fits G from a copy of the window and sets up a new planner, off the planning thread."""
+
+    def __init__(self, u: np.ndarray, y: np.ndarray, hyper: Hyperparameters, ridge: float):
+        super().__init__(daemon=True)
+        self.u, self.y, self.hyper, self.ridge = u, y, hyper, ridge
+        self.planner: DDPCPlanner | None = None
+        self.error = ""
+        self.ms = 0.0
+
+    def run(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            model = DataDrivenModel.fit(self.u, self.y, self.hyper.t_ini, self.hyper.N,
+                                        ridge=self.ridge)
+            self.planner = DDPCPlanner(model, self.hyper)
+        except DdpcError as exc:
+            self.error = exc.message
+        self.ms = 1e3 * (time.perf_counter() - t0)
+
+
+class DdpcHook:
+    """DDPC planner hook (see the module docstring).
+
+    Args:
+        gait: The nominal step (phase-indexed references).
+        hyper: Hyperparameters (T_ini, N, dt must match ``model``).
+        model: G built offline, or None with ``online``.
+        online: Online update settings (None: G fixed).
+        active_from_step: Plan from this many touchdowns on (before: the nominal gait; the
+            initial double support and half step are not part of the periodic gait) [-].
+    """
+
+    source = "ddpc"
+
+    def __init__(self, gait: GaitReference, hyper: Hyperparameters,
+                 model: DataDrivenModel | None = None, online: OnlineSpec | None = None,
+                 active_from_step: int = 1):
+        if model is None and online is None:
+            raise DdpcError("DDPC needs a G model or the online update")
+        self.gait, self.hyper, self.online = gait, hyper, online
+        self.active_from_step = active_from_step
+        self.planner = DDPCPlanner(model, hyper) if model is not None else None
+        cap = max(hyper.t_ini, online.T if online else 0) + 1
+        self._u = np.zeros((cap, 4))
+        self._y = np.zeros((cap, 6))
+        self.n_samples = 0
+        self._last_sample_t = -np.inf
+        self._since_solve = 1
+        self._job: _Rebuild | None = None
+        self._next_rebuild = online.collect_until if online else np.inf
+        self._hb = hyper.cop_half_extent
+        self.seq = 0
+        self.stats = PlannerStats()
+
+    def _sample(self, s: ExoState) -> bool:
+        if s.t + 1e-9 < self._last_sample_t + self.hyper.dt:
+            return False
+        self._u[:-1], self._y[:-1] = self._u[1:], self._y[1:]
+        self._u[-1], self._y[-1] = s.mu, s.eta
+        self._last_sample_t = s.t
+        self.n_samples += 1
+        self._since_solve += 1
+        return True
+
+    def _online_step(self, t: float) -> None:
+        job, on = self._job, self.online
+        if job is not None and not job.is_alive():
+            self._job = None
+            self.stats.rebuild_ms.append(job.ms)
+            if job.planner is not None:
+                self.planner = job.planner  # atomic swap of G and its QP
+                self.stats.rebuilds += 1
+            else:
+                self.stats.rebuild_errors.append(f"t={t:.2f}s: {job.error}")
+        if on is None or self._job is not None or t < self._next_rebuild:
+            return
+        self._next_rebuild = t + on.rebuild_every
+        n = min(self.n_samples, on.T)
+        if n < on.T:
+            self.stats.rebuild_errors.append(f"t={t:.2f}s: only {n} of T={on.T} samples")
+            return
+        self._job = _Rebuild(self._u[-n:].copy(), self._y[-n:].copy(), self.hyper, on.ridge)
+        self._job.start()
+
+    def __call__(self, s: ExoState) -> PlanSegment | None:
+        c0 = time.perf_counter()
+        self._sample(s)
+        if self.online is not None:
+            self._online_step(s.t)
+        hp = self.hyper
+        if (self.planner is None or self.n_samples < hp.t_ini
+                or s.step_index < self.active_from_step):
+            return None
+        t0 = self._last_sample_t + hp.dt
+        tau0 = max(0.0, s.phase + (t0 - s.t) / self.gait.duration)
+        ref = ddpc_reference(self.gait, s.stance, tau0, hp.dt, hp.N)
+        hx, hy = self._hb
+        box = np.array([hx, hy, hx, hy])
+        res = self.planner.step(self._u[-hp.t_ini:], self._y[-hp.t_ini:], ref.r_eta, ref.r_mu,
+                                ref.r_mu - box, ref.r_mu + box, shift=self._since_solve,
+                                stamp=s.t)
+        self.stats.record(res, time.perf_counter() - c0)
+        if not res.ok:
+            return None
+        self._since_solve = 0
+        self.seq += 1
+        return res.to_segment(t0, self.seq, s.stance)
+
+    def close(self) -> None:
+        """Waits for a rebuild still running (end of a run)."""
+        if self._job is not None:
+            self._job.join()
+
+
+class LipHook:
+    """LIP-MPC baseline hook: the same references and interface as DDPC.
+
+    Args:
+        gait: The nominal step.
+        config: LIP-MPC settings (paper: z 0.8 m, dt 0.01 s, N 300).
+        sole: Sole and CoP margin.
+        active_from_step: As for :class:`DdpcHook` [-].
+    """
+
+    source = "lip"
+
+    def __init__(self, gait: GaitReference, config: LIPConfig | None = None,
+                 sole: SoleGeometry | None = None, active_from_step: int = 1):
+        self.gait, self.cfg = gait, config or LIPConfig()
+        self.active_from_step = active_from_step
+        self.mpc = LIPMPC(self.cfg)
+        self.half = (sole or SoleGeometry()).half_extent
+        self._prev: tuple[float, np.ndarray] | None = None
+        self._vel = np.zeros(2)
+        self.seq = 0
+        self.stats = PlannerStats()
+
+    def _velocity(self, s: ExoState) -> np.ndarray:
+        if self._prev is not None and s.t > self._prev[0]:
+            raw = (s.com[:2] - self._prev[1]) / (s.t - self._prev[0])
+            self._vel += 0.5 * (raw - self._vel)  # light low-pass of the difference
+        self._prev = (s.t, s.com[:2].copy())
+        return self._vel
+
+    def frame(self, stance: int, swing: np.ndarray, stances: np.ndarray) -> AnchorFrame:
+        """Feet along the horizon, the current stance sole at the origin."""
+        n = stances.size
+        ps = np.zeros((n, 2))
+        for k in range(1, n):  # a new stance foot lands where the last swing target was
+            ps[k] = ps[k - 1] + (swing[k - 1, :2] if stances[k] != stances[k - 1] else 0.0)
+        other = ps + swing[:, :2]
+        left = (stances == 0)[:, None]
+        return AnchorFrame(stances, np.where(left, ps, other), np.where(left, other, ps))
+
+    def __call__(self, s: ExoState) -> PlanSegment | None:
+        c0 = time.perf_counter()
+        vel = self._velocity(s)
+        if s.step_index < self.active_from_step:
+            return None
+        cfg = self.cfg
+        ref = ddpc_reference(self.gait, s.stance, s.phase, cfg.dt, cfg.N)
+        frame = self.frame(s.stance, ref.swing, ref.stance)
+        res = self.mpc.plan(lip_state_from(s, vel), frame, ref.r_eta, ref.r_mu, self.half,
+                            stamp=s.t)
+        self.stats.record(res, time.perf_counter() - c0)
+        if not res.ok:
+            return None
+        self.seq += 1
+        return res.to_segment(s.t + cfg.dt, self.seq, s.stance)
+
+    def close(self) -> None:
+        """Nothing runs in the background."""
