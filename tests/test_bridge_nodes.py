@@ -216,7 +216,7 @@ def test_command_without_device_times_out(session):
 
 
 def test_planner_settings_apply_between_cycles_and_are_acked(rig):
-    session, dev, client = rig
+    session, _dev, client = rig
     p = planner(session)
     try:
         res = client.configure_planner("set_horizon", n=7)
