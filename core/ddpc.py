@@ -2,14 +2,14 @@
 
 The data-driven model makes the planned CoM affine in the planned CoP,
 ``eta_N = G_p z + G_u mu_N`` with ``z = [mu_ini; eta_ini]``, so eta_N is eliminated and the QP
-runs over the CoP alone. With ``couple_cop`` (default) both CoP coordinates describe one
-point: mu_k = (c_k, c_k + d_k) with c_k the CoP relative to the left foot and d_k the foot
-offset p_L - p_R read from the CoP reference (r_mu_R - r_mu_L). The variables are then the
-2N values c (or 2*ceil(N/b) with move blocking), written ``mu_N = E v + e``::
+runs over the CoP alone, written as the reference plus a deviation, ``mu_N = r_mu + E v``.
+With ``couple_cop`` (default) both CoP coordinates describe one point: the deviation is the
+same in both frames, so mu_R - mu_L keeps the foot offset p_L - p_R of the (consistent)
+reference, and v holds 2 values per sample (or per block with move blocking)::
 
     min_v   sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2 + w ||s||^2
     s.t.    box(mu_lb, mu_ub) on v                   (support polygon, both foot frames)
-            eta_lb <= G_u (E v + e) + G_p z + s <= eta_ub   (CoM bounds, soft, k >= 1)
+            eta_lb <= G_u (r_mu + E v) + G_p z + s <= eta_ub   (CoM bounds, soft, k >= 1)
 
 Eliminating the coupling (instead of adding it as equality rows) halves the QP and keeps
 ADMM fast. Without coupling, v is the four CoP coordinates per block.
@@ -22,9 +22,10 @@ The first predicted output eta_0 has no feedthrough from mu (it is fixed by the 
 is never bounded; the other CoM bounds are softened by slack variables with a heavy
 quadratic penalty, so a disturbed state gives a plan that returns inside, not an infeasible QP.
 
-Move blocking (``move_block`` = b > 1) holds each CoP for b samples; each block uses the CoP
-box of its first sample. It shrinks the QP by b and costs plan quality, which the core
-benchmark measures against the unblocked plan.
+Move blocking (``move_block`` = b > 1) holds the CoP *deviation* for b samples, so the
+planned CoP still jumps with the reference at a foot switch inside a block; each block keeps
+the CoP inside the boxes of all its samples. It shrinks the QP by b and costs plan quality,
+which the core benchmark measures against the unblocked plan.
 """
 
 from __future__ import annotations
@@ -239,8 +240,7 @@ class DDPCPlanner:
         mu_lb = _block(mu_lb, (N, m), "mu_lb", allow_inf=True)
         mu_ub = _block(mu_ub, (N, m), "mu_ub", allow_inf=True)
         e = self._e
-        if self.hyper.couple_cop:
-            e[:, 2:] = r_mu[:, 2:] - r_mu[:, :2]  # foot offset d_k = p_L - p_R
+        e[:] = r_mu  # the plan is the reference plus the (blocked) deviation v
         zr, nz, ne = self._zr, z.size, N * p
         zr[:nz], zr[nz : nz + ne] = z, r_eta.ravel()
         zr[nz + ne : nz + ne + N * m], zr[nz + ne + N * m :] = e.ravel(), r_mu.ravel()
@@ -305,14 +305,25 @@ class DDPCPlanner:
     def _var_bounds(
         self, mu_lb: np.ndarray, mu_ub: np.ndarray, e: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Box on v from the CoP bounds at each block's first sample."""
+        """Box on the deviation v: per sample, then intersected over each block.
+
+        With coupling the deviation must keep the CoP in the boxes of both frames. A block whose
+        samples' boxes do not intersect takes the box of its first sample; with CoP references
+        at the stance sole centre this cannot happen (each box is the same around the
+        reference), and the benchmark reports any CoP-polygon violation of blocked plans.
+        """
+        lo, hi = mu_lb - e, mu_ub - e  # bounds on the deviation from the reference
+        if self.hyper.couple_cop:  # the deviation is the same in both frames
+            lo = np.maximum(lo[:, :2], lo[:, 2:])
+            hi = np.minimum(hi[:, :2], hi[:, 2:])
         k0 = self.block_starts
-        if not self.hyper.couple_cop:
-            return mu_lb[k0].ravel(), mu_ub[k0].ravel()
-        # c in the left box and c + d in the right box.
-        lo = np.maximum(mu_lb[k0, :2], mu_lb[k0, 2:] - e[k0, 2:])
-        hi = np.minimum(mu_ub[k0, :2], mu_ub[k0, 2:] - e[k0, 2:])
-        return lo.ravel(), hi.ravel()
+        if self.hyper.move_block == 1:
+            return lo.ravel(), hi.ravel()
+        blo = np.maximum.reduceat(lo, k0, axis=0)
+        bhi = np.minimum.reduceat(hi, k0, axis=0)
+        empty = (blo > bhi).any(axis=1)
+        blo[empty], bhi[empty] = lo[k0[empty]], hi[k0[empty]]
+        return blo.ravel(), bhi.ravel()
 
     def _eta_bound(self, given: np.ndarray | None, upper: int, name: str) -> np.ndarray:
         """Bounds on the bounded CoM rows: given (N, 6), or the hyperparameters' (upper=1)."""
@@ -326,8 +337,7 @@ class DDPCPlanner:
         nv, w = self.nv, self.w
         if self._last_x is None or self._last_y is None:
             x0 = np.zeros(self._qp.n)
-            x0[:nv] = r_mu[self.block_starts, :w].ravel()
-            return x0, np.zeros(self._qp.m)
+            return x0, np.zeros(self._qp.m)  # zero deviation: the reference
         sb = round(shift / self.hyper.move_block)
         se = round(shift / self.hyper.com_bound_stride)
         x, y, nc = self._last_x, self._last_y, self.eta_comps.size

@@ -222,7 +222,7 @@ def test_move_blocking_holds_the_cop_and_costs_quality(setup):
     blocked_planner = DDPCPlanner(model, PAPER_DEFAULTS.replace(move_block=4, **TIGHT))
     blocked = blocked_planner.step(*args)
     assert blocked.ok and blocked_planner.size.n_var < DDPCPlanner(model).size.n_var
-    held = blocked.mu[:, :2].reshape(5, 4, 2)
+    held = (blocked.mu - args[3])[:, :2].reshape(5, 4, 2)  # the deviation is held per block
     np.testing.assert_allclose(held, np.repeat(held[:, :1], 4, axis=1), atol=1e-9)
     assert blocked.cost >= full.cost - 1e-9
 
