@@ -308,6 +308,7 @@ class LowLevelController:
         F -= cfg.K_D * (v - qd_r)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
+        pin.jacobianCenterOfMass(model, data, False)  # data.com[0] at the measured q
         st = self.stance
         tau = self.tau
         tau[:] = F[6:]
@@ -337,15 +338,19 @@ class LowLevelController:
     def _other_foot_share(self, q: np.ndarray, st: int) -> float:
         """Static LIP share of the weight on the non-stance foot in double support [-]."""
         data = self.data
-        com = pin.centerOfMass(self.model, data, q, False)
+        com = data.com[0]
         p_st = data.oMf[self.sole_ids[st]].translation[:2]
         d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
         share = float((com[:2] - p_st) @ d / max(float(d @ d), 1e-9))
         return min(max(share, 0.0), 1.0)
 
     def outputs(self, q: np.ndarray) -> np.ndarray:
-        """(12,) measured task outputs in the current stance frame (after :meth:`update`)."""
-        data = self.data  # frame placements at q were updated by _torques
-        com = pin.centerOfMass(self.model, data, q, False)
+        """(12,) measured task outputs in the current stance frame.
+
+        Uses the kinematics :meth:`update` computed at the measured ``q``: call it right after
+        :meth:`update` with the same ``q``.
+        """
+        data = self.data  # frames and CoM at the measured q were updated by _torques
+        com = data.com[0]
         M_sw = data.oMf[self.sole_ids[1 - self.stance]]
         return actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)
