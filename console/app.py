@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import viser
 
 from console.session import ConsoleSession
-from console.ui_common import on_click, report
+from console.ui_common import on_click, report, set_md
 from console.ui_control import HyperPanel, WalkPanel, status_md
 from console.ui_plots import LivePlots
 from console.ui_setup import DataPanel, ModelPanel, ProfilePanel
@@ -97,8 +97,6 @@ class ConsoleApp:
         self.top_msg = gui.add_markdown("")
         on_click(self.estop, lambda c: report(self.top_msg, s.estop(), c))
         on_click(self.reset, lambda c: report(self.top_msg, s.reset_faults(), c))
-        self.guide = gui.add_markdown(guide_md(s))
-        self.status = gui.add_markdown("_waiting for the device..._")
         tabs = gui.add_tab_group()
         with tabs.add_tab("Walk", viser.Icon.WALK):
             self.walk = WalkPanel(gui, s)
@@ -110,6 +108,9 @@ class ConsoleApp:
             self.model = ModelPanel(gui, s)
         with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS):
             self.hyper = HyperPanel(gui, s)
+        # Below the tabs: their text changes several times a second and must not move them.
+        self.guide = gui.add_markdown(guide_md(s))
+        self.status = gui.add_markdown("_waiting for the device..._")
         self.follow = gui.add_checkbox("Camera follows the device", True)
         with gui.add_folder("Live plots"):
             self.plots = LivePlots(gui)
@@ -148,8 +149,8 @@ class ConsoleApp:
         if self.follow.value and snap.state is not None:
             for client in self.server.get_clients().values():
                 self.view.follow(client, snap.state)
-        self.status.content = status_md(snap.state, be.planner_status(), metrics)
-        self.guide.content = guide_md(self.session)
+        set_md(self.status, status_md(snap.state, be.planner_status(), metrics))
+        set_md(self.guide, guide_md(self.session))
         self.plots.flush()
         self.data.refresh()
         self.model.refresh()

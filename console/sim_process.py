@@ -37,7 +37,8 @@ class SimProcess:
 
     def tail(self, n: int = 2000) -> str:
         """The end of the node's log."""
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_bytes()[-n:].decode(errors="replace")
 
     def wait_up(self, ready: Callable[[], bool], timeout: float) -> None:

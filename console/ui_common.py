@@ -23,6 +23,12 @@ def report(gui_md: viser.GuiMarkdownHandle, result: ActionResult, client: Any = 
         )
 
 
+def set_md(handle: viser.GuiMarkdownHandle, text: str) -> None:
+    """Sets a markdown's content only when it changed (each assignment is sent to every tab)."""
+    if handle.content != text:
+        handle.content = text
+
+
 def on_click(button: viser.GuiButtonHandle, fn: Callable[[Any], None]) -> None:
     """Registers ``fn(client)`` as the click handler of ``button``."""
 

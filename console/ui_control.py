@@ -9,7 +9,7 @@ import viser
 from console.backend import CONTROLLERS, HyperValue, PlannerStatus
 from console.metrics import SessionMetrics
 from console.session import ActionResult, ConsoleSession, fault_names
-from console.ui_common import on_click, parse_floats, report
+from console.ui_common import on_click, parse_floats, report, set_md
 from core.errors import ConfigError
 from core.types import ExoState
 
@@ -88,9 +88,13 @@ class HyperPanel:
     def sync(self, keep_fields: bool = False) -> None:
         """Shows the backend's values (fields too, unless a rejected edit is kept visible)."""
         h = self._s.backend.hyper()
-        self.current.content = "Running: " + ", ".join(
-            f"{k}={','.join(f'{x:g}' for x in v) if isinstance(v, tuple) else v}"
-            for k, v in h.items()
+        set_md(
+            self.current,
+            "Running: "
+            + ", ".join(
+                f"{k}={','.join(f'{x:g}' for x in v) if isinstance(v, tuple) else v}"
+                for k, v in h.items()
+            ),
         )
         if not keep_fields:
             for key, value in h.items():
@@ -112,7 +116,7 @@ class WalkPanel:
 
     def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
         self._s = session
-        self.step_length = gui.add_number("Step length [m]", 0.15, step=0.01)
+        self.step_length = gui.add_number("Step length [m]", 0.12, step=0.01)
         self.step_duration = gui.add_number("Step duration [s]", 1.0, step=0.05)
         self.speed = gui.add_markdown("")
         self.start = gui.add_button("Start walking", color="green", icon=viser.Icon.WALK)

@@ -8,7 +8,7 @@ import viser
 
 from console.backend import DatasetInfo
 from console.session import ConsoleSession, describe_model
-from console.ui_common import on_click, parse_floats, report
+from console.ui_common import on_click, parse_floats, report, set_md
 
 
 def _profile_md(info: Any) -> str:
@@ -114,8 +114,10 @@ class DataPanel:
     def refresh(self) -> None:
         """Updates progress and, when it changed, the dataset list."""
         p = self._s.backend.collect_progress()
-        self.progress.value = 100.0 * p.done / p.total if p.total else 0.0
-        self.status.content = f"{'running' if p.running else 'idle'}: {p.message}"
+        value = 100.0 * p.done / p.total if p.total else 0.0
+        if self.progress.value != value:
+            self.progress.value = value
+        set_md(self.status, f"{'running' if p.running else 'idle'}: {p.message}")
         items = self._s.backend.datasets()
         if len(items) != self._n_seen:
             self._n_seen = len(items)

@@ -19,7 +19,9 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 
 
 @contextmanager
-def browser_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
+def browser_page(
+    url: str, width: int = 1280, height: int = 820, timeout_s: float = 60.0
+) -> Iterator:
     """A headless chromium page on ``url`` with the console's GUI loaded."""
     from playwright.sync_api import sync_playwright
 
@@ -30,6 +32,7 @@ def browser_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
         )  # fmt: skip
         try:
             page = ctx.new_page()
+            page.set_default_timeout(timeout_s * 1000)  # software GL on 2 shared cores is slow
             page.goto(url)
             yield page
         finally:

@@ -16,9 +16,9 @@ pytestmark = pytest.mark.browser
 
 
 def test_console_flow_on_fake_backend(tmp_path):
-    be = FakeBackend(speed=4.0, data_dir=tmp_path)
+    be = FakeBackend(speed=8.0, data_dir=tmp_path)
     rec = Recorder(RecorderConfig(tmp_path / "fake.rrd", "browser-fake"))
-    app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18600))
+    app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18600, view_hz=20.0, panel_hz=2.0))
     try:
         with browser_page(app.url) as page:
             operator_flow(page, be, "teen-150", "fake")
@@ -28,3 +28,23 @@ def test_console_flow_on_fake_backend(tmp_path):
         live = rec.close()
     assert recompute_metrics(tmp_path / "fake.rrd") == live
     assert live.estops == 1 and live.steps >= 2
+
+
+@pytest.mark.slow
+def test_console_flow_on_the_real_stack(tmp_path):
+    """The simulated exoskeleton, planner and bridge, paced at 2x real time."""
+    from console.stack_backend import StackBackend, StackConfig
+
+    be = StackBackend(StackConfig(data_dir=tmp_path, speed=2.0, episode_s=8.0))
+    rec = Recorder(RecorderConfig(tmp_path / "stack.rrd", "browser-stack"))
+    app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18620, view_hz=20.0, panel_hz=2.0))
+    try:
+        with browser_page(app.url) as page:
+            operator_flow(page, be, "user163_52kg", "stack", timeout=120.0)
+    finally:
+        app.close()
+        be.close()
+        live = rec.close()
+    assert recompute_metrics(tmp_path / "stack.rrd") == live
+    assert live.estops == 1 and live.steps >= 2 and live.falls == 0
+    assert [m.N for m in be.store.models()][-1] == 25  # G refitted for the new N
