@@ -67,6 +67,7 @@ class Recorder:
         if config.grpc_port is not None:
             sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=config.grpc_port))
         self._rec.set_sinks(*sinks, default_blueprint=live_blueprint())
+        self._log_series_names()
         self._queue: queue.Queue[_Batch | _Event | None] = queue.Queue()
         self._metrics = MetricsAccumulator()
         self._lock = threading.Lock()
@@ -74,6 +75,21 @@ class Recorder:
         self._t_last_ns = 0
         self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
         self._thread.start()
+
+    def _log_series_names(self) -> None:
+        """Static legend names of the multi-column scalar streams."""
+        xyz = ["x", "y", "z"]
+        names = {
+            ep.COM_LEFT: [f"CoM {a} rel. L" for a in xyz],
+            ep.COM_RIGHT: [f"CoM {a} rel. R" for a in xyz],
+            ep.REF_COM_LEFT: [f"ref CoM {a} rel. L" for a in xyz],
+            ep.REF_COM_RIGHT: [f"ref CoM {a} rel. R" for a in xyz],
+            ep.COP_LEFT: ["CoP x rel. L", "CoP y rel. L"],
+            ep.COP_RIGHT: ["CoP x rel. R", "CoP y rel. R"],
+            ep.COM_WORLD: [f"CoM {a} world" for a in xyz],
+        }
+        for path, labels in names.items():
+            self._rec.log(path, rr.SeriesLines(names=labels), static=True)
 
     # --- caller side (any thread, cheap) -------------------------------------------------
     def submit(

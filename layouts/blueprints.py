@@ -81,6 +81,8 @@ def replay_blueprint() -> rrb.Blueprint:
             column_shares=[2, 3, 2],
         ),
         rrb.TimePanel(state="expanded"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
     )
 
 
