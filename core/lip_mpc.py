@@ -28,10 +28,19 @@ import scipy.sparse as sp
 
 from core.errors import ConfigError, DataError
 from core.qp import OsqpQP, QpSize, QpSolution
+from core.reference import GaitReference, HorizonReference
 from core.result import PlanResult
 from core.types import ETA_DIM, LEFT, MU_DIM, RIGHT, ExoState
 
-__all__ = ["LIPMPC", "AnchorFrame", "LIPConfig", "LipSolution", "lip_matrices", "lip_state_from"]
+__all__ = [
+    "LIPMPC",
+    "AnchorFrame",
+    "LIPConfig",
+    "LipSolution",
+    "anchor_frame",
+    "lip_matrices",
+    "lip_state_from",
+]
 
 G = 9.81
 
@@ -329,3 +338,22 @@ def _arr(x: object, shape: tuple, name: str, allow_inf: bool = False) -> np.ndar
     if (np.isnan(a) if allow_inf else ~np.isfinite(a)).any():
         raise DataError(f"{name} contains non-finite values")
     return a
+
+
+def anchor_frame(ref: HorizonReference, gait: GaitReference) -> AnchorFrame:
+    """Feet along a reference horizon in the anchor frame (current stance sole at the origin).
+
+    Each new stance sole lands where the previous step's swing target is (swing at tau = 1).
+    """
+    st = np.asarray(ref.stance)
+    n = st.size
+    ps = np.zeros((n, 2))
+    for k in range(1, n):
+        ps[k] = ps[k - 1]
+        if st[k] != st[k - 1]:
+            ps[k] += gait.swing(int(st[k - 1]), 1.0)[:2]
+    other = ps + ref.swing[:, :2]
+    left = (st == LEFT)[:, None]
+    return AnchorFrame(
+        stance=st, feet_l=np.where(left, ps, other), feet_r=np.where(left, other, ps)
+    )

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.bezier import bezier_fit
 from core.lip_mpc import G, lip_matrices
+from core.reference import GaitReference
 
 __all__ = ["LTISystem", "PeriodicLipGait", "lip_walk_data", "random_lti", "simulate_lti"]
 
@@ -82,6 +84,33 @@ class PeriodicLipGait:
     def stance(self, t: np.ndarray) -> np.ndarray:
         """Stance foot (0 left, 1 right) at times t [s]."""
         return (np.floor(np.asarray(t) / self.duration).astype(int) % 2).astype(int)
+
+    def reference(self, degree: int = 7, swing_height: float = 0.045) -> GaitReference:
+        """The walk as a :class:`core.reference.GaitReference` (least-squares Bezier fit).
+
+        The swing sole moves from the last foothold to the next with a minimum-jerk blend and
+        a 16 h tau^2 (1 - tau)^2 lift; both are polynomials of degree <= 5, fitted exactly.
+        """
+        tau = np.linspace(0.0, 1.0, 201)
+        com, _, foot = self.evaluate(np.minimum(tau, 1 - 1e-12) * self.duration)
+        rel = np.c_[com - foot, np.full(tau.size, self.z)]
+        blend = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        sx = -self.length + 2 * self.length * blend
+        swing = np.c_[
+            sx, np.full(tau.size, -self.width), 16 * swing_height * tau**2 * (1 - tau) ** 2
+        ]
+        zeros = np.zeros((3, degree + 1))
+        return GaitReference(
+            step_length=self.length,
+            step_width=self.width,
+            duration=self.duration,
+            com_height=self.z,
+            alpha_com=bezier_fit(tau, rel, degree),
+            alpha_swing=bezier_fit(tau, swing, degree),
+            alpha_pelvis=zeros,
+            alpha_swing_rot=zeros,
+            name="periodic LIP walk (core.synthetic)",
+        )
 
 
 def lip_walk_data(
