@@ -164,3 +164,14 @@ def test_walk_plan_steady_step_matches_the_bezier_reference(model):
     com_plan = np.array([seg.com_at(float(t))[0] for t in taus])
     assert np.abs(ref.com(LEFT, taus) - com_plan).max() < 1e-4
     assert ref.step_length == exo.gait.step_length
+
+
+@pytest.mark.parametrize("x0", [None, np.array([0.02, 0.1, -0.3])])
+def test_block_recursion_equals_the_per_sample_loop(x0):
+    from sim.zmp_preview import plan_com_reference
+
+    cfg = PreviewConfig(com_height=0.8)
+    p = np.repeat(np.random.default_rng(0).uniform(-0.1, 0.1, 12), 1000)[:11987]
+    fast, ref = plan_com(p, cfg, x0), plan_com_reference(p, cfg, x0)
+    for name in ("pos", "vel", "acc", "zmp"):
+        assert np.abs(getattr(fast, name) - getattr(ref, name)).max() < 1e-11
