@@ -27,10 +27,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from core.errors import ConfigError, DataError
+from core.lip_frame import AnchorFrame, anchor_frame, lip_state_from
 from core.qp import OsqpQP, QpSize, QpSolution
-from core.reference import GaitReference, HorizonReference
 from core.result import PlanResult
-from core.types import ETA_DIM, LEFT, MU_DIM, RIGHT, ExoState
+from core.types import ETA_DIM, LEFT, MU_DIM
 
 __all__ = [
     "LIPMPC",
@@ -88,37 +88,6 @@ def lip_matrices(z_com: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     w = math.sqrt(G / z_com)
     ch, sh = math.cosh(w * dt), math.sinh(w * dt)
     return np.array([[ch, sh / w], [w * sh, ch]]), np.array([1.0 - ch, -w * sh])
-
-
-@dataclass(frozen=True)
-class AnchorFrame:
-    """Feet along the horizon in the anchor frame (stance sole at plan time = origin)."""
-
-    stance: np.ndarray
-    """(N,) stance foot of each point (LEFT/RIGHT)."""
-    feet_l: np.ndarray
-    """(N, 2) left sole centre at each point [m]."""
-    feet_r: np.ndarray
-    """(N, 2) right sole centre at each point [m]."""
-
-    @property
-    def stance_pos(self) -> np.ndarray:
-        """(N, 2) stance sole centre at each point [m]."""
-        return np.where((self.stance == LEFT)[:, None], self.feet_l, self.feet_r)
-
-
-def lip_state_from(state: ExoState, com_velocity: np.ndarray) -> np.ndarray:
-    """LIP state [c_x, c_y, v_x, v_y] from an ExoState and a CoM velocity estimate.
-
-    Args:
-        state: Current state; its eta gives the CoM relative to the stance foot.
-        com_velocity: (2,) or (3,) CoM velocity in the world frame [m/s].
-    """
-    v = np.asarray(com_velocity, dtype=float).reshape(-1)[:2]
-    if state.stance not in (LEFT, RIGHT) or v.shape != (2,) or not np.isfinite(v).all():
-        raise DataError("lip_state_from needs a LEFT/RIGHT stance and a finite (2,) velocity")
-    c = np.asarray(state.eta, dtype=float)[3 * state.stance : 3 * state.stance + 2]
-    return np.array([c[0], c[1], v[0], v[1]])
 
 
 @dataclass(frozen=True)
@@ -338,22 +307,3 @@ def _arr(x: object, shape: tuple, name: str, allow_inf: bool = False) -> np.ndar
     if (np.isnan(a) if allow_inf else ~np.isfinite(a)).any():
         raise DataError(f"{name} contains non-finite values")
     return a
-
-
-def anchor_frame(ref: HorizonReference, gait: GaitReference) -> AnchorFrame:
-    """Feet along a reference horizon in the anchor frame (current stance sole at the origin).
-
-    Each new stance sole lands where the previous step's swing target is (swing at tau = 1).
-    """
-    st = np.asarray(ref.stance)
-    n = st.size
-    ps = np.zeros((n, 2))
-    for k in range(1, n):
-        ps[k] = ps[k - 1]
-        if st[k] != st[k - 1]:
-            ps[k] += gait.swing(int(st[k - 1]), 1.0)[:2]
-    other = ps + ref.swing[:, :2]
-    left = (st == LEFT)[:, None]
-    return AnchorFrame(
-        stance=st, feet_l=np.where(left, ps, other), feet_r=np.where(left, other, ps)
-    )

@@ -26,10 +26,18 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import blas, lapack
 
 from core.errors import ConfigError, DataError, NotPersistentlyExciting
-from core.hankel import as_signal, numerical_rank
+from core.hankel import as_signal
+from core.lsq import (
+    HankelBlocks,
+    ModelDiagnostics,
+    diagnostics_from,
+    gram_upper,
+    solve_gram,
+    solve_svd,
+    split_hankel,
+)
 
 __all__ = [
     "DataDrivenModel",
@@ -42,61 +50,6 @@ __all__ = [
 ]
 
 FitMethod = Literal["auto", "cholesky", "svd"]
-
-
-@dataclass(frozen=True)
-class HankelBlocks:
-    """The partitioned Hankel data of a fit, stacked in one buffer W = [U_p; Y_p; U_f; Y_f]."""
-
-    W: np.ndarray
-    """((m+p)*(T_ini+N), cols) all rows, regressor rows first [m]."""
-    rows: int
-    """Number of regressor rows of Phi = [U_p; Y_p; U_f], (m+p)*T_ini + m*N [-]."""
-
-    @property
-    def phi(self) -> np.ndarray:
-        """Regressor Phi = [U_p; Y_p; U_f] (a view) [m]."""
-        return self.W[: self.rows]
-
-    @property
-    def yf(self) -> np.ndarray:
-        """Future outputs Y_f (a view) [m]."""
-        return self.W[self.rows :]
-
-
-def split_hankel(u: np.ndarray, y: np.ndarray, t_ini: int, horizon: int) -> HankelBlocks:
-    """Builds [U_p; Y_p; U_f; Y_f] from validated signals (paper section II-B).
-
-    Equal to slicing :func:`core.hankel.hankel_matrix` of u and y, written into one buffer
-    without intermediate copies.
-    """
-    (T, m), p = u.shape, y.shape[1]
-    depth = t_ini + horizon
-    cols = T - depth + 1
-    wu = np.lib.stride_tricks.sliding_window_view(u, (depth, m))[:, 0]  # (cols, L, m)
-    wy = np.lib.stride_tricks.sliding_window_view(y, (depth, p))[:, 0]
-    a, b = m * t_ini, (m + p) * t_ini
-    rows = b + m * horizon
-    W = np.empty((rows + p * horizon, cols))
-    W[:a] = wu[:, :t_ini].reshape(cols, a).T
-    W[a:b] = wy[:, :t_ini].reshape(cols, p * t_ini).T
-    W[b:rows] = wu[:, t_ini:].reshape(cols, m * horizon).T
-    W[rows:] = wy[:, t_ini:].reshape(cols, p * horizon).T
-    return HankelBlocks(W=W, rows=rows)
-
-
-@dataclass(frozen=True)
-class ModelDiagnostics:
-    """Rank and conditioning of the regressor Phi = [U_p; Y_p; U_f]."""
-
-    rank: int
-    """Numerical rank of Phi [-]."""
-    rows: int
-    """Rows of Phi, (m+p)*T_ini + m*N [-]."""
-    cond: float
-    """sigma_max / sigma_rank, conditioning of the retained part (inf if rank 0) [-]."""
-    singular_values: np.ndarray
-    """Singular values of Phi, descending [m]."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,7 +154,7 @@ class DataDrivenModel:
         used = "cholesky" if G is not None else "svd"
         diag: list = []
         if G is None:
-            G, d = _solve_svd(blocks, lam, rcond, m, t_ini, horizon)
+            G, d = solve_svd(blocks, lam, rcond, m, t_ini, horizon)
             diag.append(d)
         return cls(
             G=G,
@@ -269,7 +222,7 @@ class DataDrivenModel:
                 raise DataError("this model carries no Gram matrix; diagnostics need fit()")
             ev = np.linalg.eigvalsh(self.gram_upper, UPLO="U")[::-1]
             s = np.sqrt(np.clip(ev, 0.0, None))
-            self._diag.append(_diagnostics_from(s, (s.size, self.samples)))
+            self._diag.append(diagnostics_from(s, (s.size, self.samples)))
         return self._diag[0]
 
     @property
@@ -328,76 +281,3 @@ def _check_block(x: object, shape: tuple[int, int], name: str) -> np.ndarray:
     if not np.isfinite(arr).all():
         raise DataError(f"{name} contains NaN/inf; the prediction is undefined")
     return arr
-
-
-def gram_upper(phi: np.ndarray) -> np.ndarray:
-    """Phi Phi^T through one symmetric rank-k update; only the upper triangle is valid."""
-    return blas.dsyrk(1.0, phi.T, trans=1)  # phi.T is F-contiguous: no copy
-
-
-def solve_gram(
-    gram: np.ndarray, cross_t: np.ndarray, lam: float, chol_rcond: float
-) -> np.ndarray | None:
-    """G = cross_t^T (gram + lam I)^-1 via Cholesky; None when too ill-conditioned.
-
-    Args:
-        gram: Phi Phi^T (upper triangle used) [m^2].
-        cross_t: Phi Y_f^T, shape (rows, p*N) [m^2].
-        lam: Absolute ridge lambda [m^2].
-        chol_rcond: Smallest accepted reciprocal condition estimate [-].
-    """
-    M = np.array(gram, order="F")
-    if lam > 0:
-        M.flat[:: M.shape[0] + 1] += lam
-    up = np.abs(np.triu(M))  # 1-norm of the symmetric matrix from its upper triangle
-    anorm = float((up.sum(axis=0) + up.sum(axis=1) - np.diag(up)).max())
-    c, info = lapack.dpotrf(M, lower=0, clean=1, overwrite_a=1)
-    if info != 0:
-        return None
-    rc, info = lapack.dpocon(c, anorm)
-    if info != 0 or rc < chol_rcond:
-        return None
-    X, info = lapack.dpotrs(c, cross_t, lower=0)
-    if info != 0:
-        return None
-    return np.ascontiguousarray(X.T)
-
-
-def _solve_svd(
-    blocks: HankelBlocks, lam: float, rcond: float | None, m: int, t_ini: int, horizon: int
-) -> tuple[np.ndarray, ModelDiagnostics]:
-    """G via the truncated SVD pseudo-inverse (optionally ridge-damped)."""
-    phi = blocks.phi
-    U, s, Vt = np.linalg.svd(phi, full_matrices=False)
-    diag = _diagnostics_from(s, phi.shape, rcond)
-    _require_input_rank(phi, m, t_ini, horizon, rcond)
-    r = diag.rank
-    inv = s[:r] / (s[:r] ** 2 + lam)
-    G = (blocks.yf @ Vt[:r].T) * inv @ U[:, :r].T
-    return np.ascontiguousarray(G), diag
-
-
-def _require_input_rank(
-    phi: np.ndarray, m: int, t_ini: int, horizon: int, rcond: float | None
-) -> None:
-    """Raises NotPersistentlyExciting when the input rows [U_p; U_f] are rank-deficient."""
-    p_rows = phi.shape[0] - m * (t_ini + horizon)
-    rows_u = np.vstack([phi[: m * t_ini], phi[m * t_ini + p_rows :]])
-    s = np.linalg.svd(rows_u, compute_uv=False)
-    rank = numerical_rank(s, rows_u.shape, rcond)
-    if rank < rows_u.shape[0]:
-        raise NotPersistentlyExciting(
-            f"the input Hankel rows [U_p; U_f] have rank {rank} < {rows_u.shape[0]} = m*L: the "
-            "input is not persistently exciting; collect more data, excite the gait more "
-            "(vary step length/width and timing) or shorten T_ini + N",
-            rank=rank,
-            required=rows_u.shape[0],
-        )
-
-
-def _diagnostics_from(
-    s: np.ndarray, shape: tuple[int, int], rcond: float | None = None
-) -> ModelDiagnostics:
-    rank = numerical_rank(s, shape, rcond)
-    cond = float(s[0] / s[rank - 1]) if rank > 0 else float("inf")
-    return ModelDiagnostics(rank=rank, rows=shape[0], cond=cond, singular_values=s)

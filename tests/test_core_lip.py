@@ -101,3 +101,18 @@ def test_failure_is_typed():
     h = np.array([0.13, 0.05])
     sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
     assert not sol.ok and sol.qp.status == "maximum iterations reached"
+
+
+def test_anchor_frame_follows_the_footholds_across_switches():
+    gait = PeriodicLipGait()
+    ref_gait = gait.reference()
+    from core.lip_frame import anchor_frame
+    from core.reference import ddpc_reference
+
+    ref = ddpc_reference(ref_gait, LEFT, 0.5, 0.01, 300)  # 0.5 .. 3.49 s: three switches
+    frame = anchor_frame(ref, ref_gait)
+    t = 0.5 + 0.01 * np.arange(300)
+    _, _, foot = gait.evaluate(t - 1e-9)  # the reference keeps tau = 1 in the ending step
+    anchor = gait.evaluate(np.array([0.5]))[2][0]
+    np.testing.assert_allclose(frame.stance_pos, foot - anchor, atol=1e-9)
+    assert list(np.unique(frame.stance)) == [LEFT, RIGHT]
