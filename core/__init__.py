@@ -16,8 +16,10 @@ from core.hyper import HARDWARE_SET, PAPER_DEFAULTS, Hyperparameters
 from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_matrices, lip_state_from
 from core.model import DataDrivenModel, ModelDiagnostics
 from core.online import OnlineModel
+from core.planner_loop import CycleOutcome, Planner
 from core.polygon import SoleGeometry, cop_bounds, horizon_cop_bounds
 from core.result import PlanResult
+from core.sampler import GridSampler
 from core.types import ETA_DIM, LEFT, MU_DIM, RIGHT, ExoState, Fault, PlanSegment
 
 __all__ = [
@@ -31,6 +33,7 @@ __all__ = [
     "AnchorFrame",
     "BridgeError",
     "ConfigError",
+    "CycleOutcome",
     "DDPCPlanner",
     "DataDrivenModel",
     "DataError",
@@ -39,6 +42,7 @@ __all__ = [
     "ExoState",
     "Fault",
     "FaultError",
+    "GridSampler",
     "Hyperparameters",
     "LIPConfig",
     "ModelDiagnostics",
@@ -47,6 +51,7 @@ __all__ = [
     "OnlineModel",
     "PlanResult",
     "PlanSegment",
+    "Planner",
     "SoleGeometry",
     "SolverError",
     "check_excitation",
