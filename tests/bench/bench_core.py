@@ -86,7 +86,14 @@ def bench_online(quick: bool) -> tuple[list[Timing], dict]:
         naive = time_calls(
             lambda hp=hp, mu=mu, eta=eta: _naive_pinv(mu[: hp.T], eta[: hp.T], hp), reps
         )
+        refit = time_calls(
+            lambda hp=hp, mu=mu, eta=eta, lam=online.lam: DataDrivenModel.fit(
+                mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, lam=lam
+            ),
+            reps,
+        )
         rows.append(summarize(f"online update ({name})", "ours rank-1 x2", _sizes(hp), out))
+        rows.append(summarize(f"online update ({name})", "ours batch refit", _sizes(hp), refit))
         rows.append(summarize(f"online update ({name})", "naive pinv refit", _sizes(hp), naive))
         extra[f"online {name}"] = f"after {n_up} updates ||G - G_batch|| / ||G_batch|| = {rel:.1e}"
     return rows, extra
@@ -227,7 +234,7 @@ def bench_lip(quick: bool) -> tuple[list[Timing], dict]:
     gait = PeriodicLipGait()
     h = np.array([0.13, 0.05])
     steps = 40 if quick else 200
-    times, its = [], []
+    times, its, problems = [], [], []
     for i in range(steps):
         t0 = 0.2 + i * cfg.dt
         c0, v0, f0 = gait.evaluate(np.array([t0]))
@@ -236,11 +243,21 @@ def bench_lip(quick: bool) -> tuple[list[Timing], dict]:
         _, _, foot = gait.evaluate(tt - cfg.dt)
         a = f0[0]
         x0 = np.r_[c0[0] - a + [0.003, -0.002], v0[0]]
+        args = (x0, r_com - a, foot - a, foot - a - h, foot - a + h)
+        problems.append(args)
         s = time.perf_counter()
-        sol = mpc.solve(x0, r_com - a, foot - a, foot - a - h, foot - a + h, shift=1)
+        sol = mpc.solve(*args, shift=1)
         times.append((time.perf_counter() - s) * 1e3)
         its.append(sol.qp.iterations)
     rows = [summarize("LIP-MPC step N=300", "ours OSQP sparse", f"{mpc.size}", np.array(times[5:]))]
+    naive = []
+    for args in problems[: (5 if quick else 20)]:
+        s = time.perf_counter()
+        LIPMPC(cfg).solve(*args)  # set up from scratch, cold start
+        naive.append((time.perf_counter() - s) * 1e3)
+    rows.append(
+        summarize("LIP-MPC step N=300", "naive setup every step", f"{mpc.size}", np.array(naive))
+    )
     return rows, {"LIP": f"iters median {np.median(its):.0f} max {max(its)}"}
 
 
