@@ -116,64 +116,16 @@ class DDPCPlanner:
 
     # ----------------------------------------------------------------- setup (once)
     def _build(self) -> None:
-        hp, N, m, p = self.hyper, self.N, self.m, self.p
+        hp, N, m = self.hyper, self.N, self.m
         b = hp.move_block
         self.nb = -(-N // b)
         self.block_starts = np.arange(self.nb) * b
         self.w = 2 if hp.couple_cop else m  # variables per block
-        E = coupling_matrix(N, b) if hp.couple_cop else blocking_matrix(N, m, b)
-        self._E = E
-        Gu, Gp = self.model.G_u, self.model.G_past
-        GuE = Gu @ E
-        Qb = np.kron(np.eye(N), hp.Q_matrix)
-        Rb = np.kron(np.eye(N), hp.R_matrix)
-        H = GuE.T @ Qb @ GuE + E.T @ Rb @ E
-        F = 2.0 * GuE.T @ Qb
-        # q_v = F (G_p z + G_u e - r_eta) + 2 E'Rb (e - r_mu): one product of K with
-        # [z; r_eta; e; r_mu] builds it.
-        self._K = np.ascontiguousarray(
-            np.hstack([F @ Gp, -F, F @ Gu + 2.0 * E.T @ Rb, -2.0 * E.T @ Rb])
-        )
-        self._Gp = np.ascontiguousarray(Gp)
-        self._Gu = np.ascontiguousarray(Gu)
-        self._zr = np.zeros(self._K.shape[1])
-        self._e = np.zeros((N, m))
-        # CoM-bound rows: steps k >= 1 on the stride, components with a finite bound.
-        lb, ub = np.asarray(hp.com_lb), np.asarray(hp.com_ub)
-        self.eta_steps = np.arange(1, N, hp.com_bound_stride)
-        self.eta_comps = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
-        self.eta_idx = (self.eta_steps[:, None] * p + self.eta_comps[None, :]).ravel()
-        ne, nv = self.eta_idx.size, self.w * self.nb
-        self.nv, self.ne = nv, ne
-        n_steps = self.eta_steps.size
-        self._eta_default = (
-            np.tile(lb[self.eta_comps], n_steps),
-            np.tile(ub[self.eta_comps], n_steps),
-        )
-        Pv = dense_csc(2.0 * H, upper=True)
-        self.ns = ne if hp.com_soft else 0  # slack variables
-        self._slack_scale = 1.0
-        if ne and not hp.com_soft:
-            P = Pv
-            A = sp.vstack([sp.identity(nv, format="csc"), dense_csc(GuE[self.eta_idx])], "csc")
-        elif ne:
-            # Slack in scaled units sigma = sqrt(w) s: cost sigma^2, column 1/sqrt(w). Keeps
-            # the heavy penalty out of P's diagonal, which ADMM converges much better with.
-            self._slack_scale = 1.0 / np.sqrt(hp.com_slack_weight)
-            Ps = sp.identity(ne, format="csc") * 2.0
-            P = sp.block_diag([Pv, Ps], format="csc")
-            A = sp.bmat(
-                [
-                    [sp.identity(nv, format="csc"), None],
-                    [
-                        dense_csc(GuE[self.eta_idx]),
-                        sp.identity(ne, format="csc") * self._slack_scale,
-                    ],
-                ],
-                format="csc",
-            )
-        else:
-            P, A = Pv, sp.identity(nv, format="csc")
+        self._E = coupling_matrix(N, b) if hp.couple_cop else blocking_matrix(N, m, b)
+        self.nv = self.w * self.nb
+        H, GuE = self._cost_terms()
+        self._eta_rows()
+        P, A = self._assemble(H, GuE)
         settings = {
             "eps_abs": hp.eps_abs,
             "eps_rel": hp.eps_rel,
@@ -183,10 +135,63 @@ class DDPCPlanner:
         }
         if hp.time_limit > 0:
             settings["time_limit"] = hp.time_limit
-        self._qp = make_qp(hp.solver, P.tocsc(), A.tocsc(), nv, **settings)
+        self._qp = make_qp(hp.solver, P, A, self.nv, **settings)
         self._q = np.zeros(self._qp.n)
         self._l = np.empty(self._qp.m)
         self._u = np.empty(self._qp.m)
+
+    def _cost_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        """Hessian H of v, G_u E, and the matrix K that builds q from [z; r_eta; e; r_mu]."""
+        hp, N, E = self.hyper, self.N, self._E
+        Gu, Gp = self.model.G_u, self.model.G_past
+        GuE = Gu @ E
+        Qb = np.kron(np.eye(N), hp.Q_matrix)
+        Rb = np.kron(np.eye(N), hp.R_matrix)
+        H = GuE.T @ Qb @ GuE + E.T @ Rb @ E
+        F = 2.0 * GuE.T @ Qb
+        # q_v = F (G_p z + G_u e - r_eta) + 2 E'Rb (e - r_mu)
+        self._K = np.ascontiguousarray(
+            np.hstack([F @ Gp, -F, F @ Gu + 2.0 * E.T @ Rb, -2.0 * E.T @ Rb])
+        )
+        self._Gp = np.ascontiguousarray(Gp)
+        self._Gu = np.ascontiguousarray(Gu)
+        self._zr = np.zeros(self._K.shape[1])
+        self._e = np.zeros((N, self.m))
+        return H, GuE
+
+    def _eta_rows(self) -> None:
+        """CoM-bound rows: points k >= 1 on the stride, components with a finite bound."""
+        hp = self.hyper
+        lb, ub = np.asarray(hp.com_lb), np.asarray(hp.com_ub)
+        self.eta_steps = np.arange(1, self.N, hp.com_bound_stride)
+        self.eta_comps = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
+        self.eta_idx = (self.eta_steps[:, None] * self.p + self.eta_comps[None, :]).ravel()
+        self.ne = self.eta_idx.size
+        self.ns = self.ne if hp.com_soft else 0  # slack variables
+        n_steps = self.eta_steps.size
+        self._eta_default = (
+            np.tile(lb[self.eta_comps], n_steps),
+            np.tile(ub[self.eta_comps], n_steps),
+        )
+
+    def _assemble(self, H: np.ndarray, GuE: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+        """P and A of the condensed QP, dense blocks stored with their full pattern."""
+        nv, ne = self.nv, self.ne
+        Pv = dense_csc(2.0 * H, upper=True)
+        eye_v = sp.identity(nv, format="csc")
+        self._slack_scale = 1.0
+        if not ne:
+            return Pv, eye_v
+        rows = dense_csc(GuE[self.eta_idx])
+        if not self.hyper.com_soft:
+            return Pv, sp.vstack([eye_v, rows], format="csc")
+        # Slack in scaled units sigma = sqrt(w) s: cost sigma^2, column 1/sqrt(w). Keeps the
+        # heavy penalty out of P's diagonal, which ADMM converges much better with.
+        self._slack_scale = 1.0 / np.sqrt(self.hyper.com_slack_weight)
+        P = sp.block_diag([Pv, sp.identity(ne, format="csc") * 2.0], format="csc")
+        slack = sp.identity(ne, format="csc") * self._slack_scale
+        A = sp.bmat([[eye_v, None], [rows, slack]], format="csc")
+        return P, A
 
     @property
     def size(self) -> QpSize:
