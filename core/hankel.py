@@ -149,19 +149,22 @@ class ExcitationReport:
 def check_excitation(
     u: object,
     depth: int,
-    state_dim: int = 0,
+    state_dim: int | None = None,
     rtol: float | None = None,
     raise_on_failure: bool = True,
+    y: object | None = None,
 ) -> ExcitationReport:
     """Checks that ``u`` is persistently exciting of order ``depth + state_dim``.
 
     Args:
         u: Input samples, shape (T, m).
         depth: Trajectory length L = T_ini + N to be spanned [samples].
-        state_dim: State dimension n (e.g. from :func:`estimate_order`) [-].
+        state_dim: State dimension n [-]; None: estimated from ``y`` with
+            :func:`estimate_order` (depth L), or 0 without ``y``.
         rtol: Relative singular-value tolerance for the rank (default max(shape)*eps).
         raise_on_failure: Raise :class:`NotPersistentlyExciting` instead of returning a
             failing report.
+        y: Output samples, shape (T, p), for the state-dimension estimate.
 
     Returns:
         The report (rank, required rank, sizes).
@@ -172,6 +175,8 @@ def check_excitation(
         DataError: Malformed input.
     """
     arr = as_signal(u, "u")
+    if state_dim is None:
+        state_dim = estimate_order(arr, y, depth, rtol) if y is not None else 0
     if state_dim < 0:
         raise DataError(f"state_dim must be >= 0, got {state_dim}", state_dim=state_dim)
     order = depth + state_dim

@@ -68,3 +68,12 @@ def test_order_estimate_of_a_known_lti_system():
     u = rng.standard_normal((400, 2))
     y = simulate_lti(sys, u, rng.standard_normal(5))
     assert estimate_order(u, y, depth=12) == 5
+
+
+def test_excitation_with_estimated_state_dimension():
+    sys = random_lti(4, 2, 2, seed=5)
+    rng = np.random.default_rng(6)
+    u = rng.standard_normal((300, 2))
+    y = simulate_lti(sys, u, rng.standard_normal(4))
+    rep = check_excitation(u, depth=20, y=y)
+    assert rep.state_dim == 4 and rep.required == 2 * 24 and rep.ok
