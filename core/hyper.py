@@ -92,7 +92,7 @@ class Hyperparameters:
     ridge: float = 1e-8
     """Relative ridge of the G fit (see core.model) [-]."""
     solver: str = "osqp"
-    """QP solver: "osqp" (default) or "daqp" (dense dual active set, optional extra)."""
+    """QP solver: "osqp" (default) or "daqp" (dense dual active set, optional extra) [-]."""
     osqp_scaling: int = 1
     """OSQP Ruiz scaling iterations (1 measured best on these dense condensed QPs) [-]."""
     check_termination: int = 5

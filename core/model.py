@@ -79,6 +79,7 @@ class DataDrivenModel:
     gram_upper: np.ndarray | None = field(default=None, repr=False)
     """Phi Phi^T without ridge, upper triangle only (the rest is undefined) [m^2]."""
     _diag: list = field(default_factory=list, repr=False)
+    """Cache of the diagnostics (computed on first use) [-]."""
 
     def __post_init__(self) -> None:
         G = np.asarray(self.G, dtype=float)
