@@ -10,15 +10,8 @@ Per tick:
    planner's :class:`core.types.PlanSegment` picked at the controller's own clock.
 3. Newton-Raphson IK (:mod:`sim.ik`) to ``q_d``; ``qd_d = J^-1 y_dot``; ``qdd_d`` a filtered
    difference reset at each switch.
-4. Passivity-based law on the 18 generalized coordinates::
-
-       qd_r  = qd_d - Lambda (q - q_d),   qdd_r = qdd_d - Lambda (qd - qd_d)
-       F     = M qdd_r + C qd_r + g - K_D (qd - qd_r)
-
-   projected through the stance contact: ``f = J_cb^-T F_b``, ``tau = F_j - J_cj^T f`` (in
-   double support the base force is split between the soles by the CoM position, the static
-   LIP ratio). Joint-target, velocity and torque limits are applied last; a non-finite torque is
-   rejected (the last finite one is held and the fault reported).
+4. The passivity-based law projected through the stance contact (:mod:`sim.passivity`),
+   limits applied last, non-finite torques rejected.
 """
 
 from __future__ import annotations
@@ -27,12 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv as _dgesv
 
-from core.errors import ConfigError, SolverError
+from core.errors import ConfigError
 from core.types import LEFT, PlanSegment
 from sim.gait import DOUBLE, SINGLE, GaitConfig, Segment, WalkPlan
 from sim.ik import IKConfig, WholeBodyIK
+from sim.passivity import PassivityLaw, RobotDescription
 from sim.tasks import (
     TaskTargets,
     actual_outputs,
@@ -41,8 +34,6 @@ from sim.tasks import (
     task_velocities,
     world_targets,
 )
-
-LOCAL = pin.ReferenceFrame.LOCAL
 
 
 @dataclass(frozen=True)
@@ -76,24 +67,6 @@ class ControllerConfig:
             raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
 
 
-@dataclass(frozen=True)
-class RobotDescription:
-    """What the controller needs to know about the robot (from the nominal model)."""
-
-    pin_model: pin.Model
-    """Floating-base Pinocchio model (nq 19, nv 18)."""
-    sole_frames: tuple[str, str]
-    """Frame names of the LEFT and RIGHT sole centres."""
-    q_lower: np.ndarray
-    """(12,) joint position lower limits [rad]."""
-    q_upper: np.ndarray
-    """(12,) joint position upper limits [rad]."""
-    qd_limit: np.ndarray
-    """(12,) joint velocity limits [rad/s]."""
-    tau_limit: np.ndarray
-    """(12,) joint torque limits [N m]."""
-
-
 def standing_segment(stance: int, com_rel: np.ndarray) -> Segment:
     """A double-support segment that holds the CoM at ``com_rel`` (stance frame) forever."""
     com = np.tile(np.asarray(com_rel, dtype=float), (2, 1))
@@ -123,13 +96,7 @@ class LowLevelController:
         self.qd_d = np.zeros(18)
         self.qd_d_prev = np.zeros(18)
         self.qdd_d = np.zeros(18)
-        self.tau = np.zeros(12)
-        self.tau_last_good = np.zeros(12)
-        self._tau_lim = np.minimum(robot.tau_limit, config.torque_limit)
-        self._neg_tau_lim = -self._tau_lim
-        self._neg_qd_lim = -np.asarray(robot.qd_limit, dtype=float)
-        self.nonfinite = False
-        self.limited = False
+        self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
         self.last_step: Segment | None = None
@@ -288,61 +255,24 @@ class LowLevelController:
         a = self.cfg.dt / (self.cfg.qdd_filter + self.cfg.dt)
         self.qdd_d += a * ((self.qd_d - self.qd_d_prev) / self.cfg.dt - self.qdd_d)
         self.qd_d_prev[:] = self.qd_d
-        return self._torques(q, v, res.q)
+        return self.law.torques(
+            q, v, res.q, self.qd_d, self.qdd_d, self.stance, self.segment.kind == DOUBLE
+        )
 
-    def _torques(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray) -> np.ndarray:
-        model, data, cfg, rb = self.model, self.data, self.cfg, self.robot
-        np.maximum(q_d[7:], rb.q_lower, out=q_d[7:])
-        np.minimum(q_d[7:], rb.q_upper, out=q_d[7:])
-        qd_d = self.qd_d
-        np.maximum(qd_d[6:], self._neg_qd_lim, out=qd_d[6:])
-        np.minimum(qd_d[6:], rb.qd_limit, out=qd_d[6:])
-        e = pin.difference(model, q_d, q)
-        qd_r = qd_d - cfg.Lambda * e
-        qdd_r = self.qdd_d - cfg.Lambda * (v - qd_d)
-        M = pin.crba(model, data, q)  # full symmetric matrix in pinocchio 3+
-        C = pin.computeCoriolisMatrix(model, data, q, v)
-        F = M @ qdd_r
-        F += C @ qd_r
-        F += pin.computeGeneralizedGravity(model, data, q)
-        F -= cfg.K_D * (v - qd_r)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        pin.jacobianCenterOfMass(model, data, False)  # data.com[0] at the measured q
-        st = self.stance
-        tau = self.tau
-        tau[:] = F[6:]
-        if self.segment.kind == SINGLE:
-            weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
-        else:
-            w_o = self._other_foot_share(q, st)
-            weights = ((st, 1.0 - w_o), (1 - st, w_o))
-        for foot, w in weights:
-            if w <= 0.0:
-                continue
-            J = pin.getFrameJacobian(model, data, self.sole_ids[foot], LOCAL)
-            _, _, f, info = _dgesv(J[:, :6].T, w * F[:6])
-            if info != 0:
-                raise SolverError("stance contact Jacobian is singular", info=info)
-            tau -= J[:, 6:].T @ f
-        self.limited = bool((np.abs(tau) > self._tau_lim).any())
-        np.maximum(tau, self._neg_tau_lim, out=tau)
-        np.minimum(tau, self._tau_lim, out=tau)
-        self.nonfinite = not bool(np.isfinite(tau).all())
-        if self.nonfinite:
-            tau[:] = self.tau_last_good
-        else:
-            self.tau_last_good[:] = tau
-        return tau
+    @property
+    def nonfinite(self) -> bool:
+        """The last torque was non-finite and was rejected (the last finite one held)."""
+        return self.law.nonfinite
 
-    def _other_foot_share(self, q: np.ndarray, st: int) -> float:
-        """Static LIP share of the weight on the non-stance foot in double support [-]."""
-        data = self.data
-        com = data.com[0]
-        p_st = data.oMf[self.sole_ids[st]].translation[:2]
-        d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
-        share = float((com[:2] - p_st) @ d / max(float(d @ d), 1e-9))
-        return min(max(share, 0.0), 1.0)
+    @property
+    def limited(self) -> bool:
+        """The last torque hit the clip."""
+        return self.law.limited
+
+    @property
+    def tau_last_good(self) -> np.ndarray:
+        """(12,) the last finite torque [N m]."""
+        return self.law.tau_last_good
 
     def outputs(self, q: np.ndarray) -> np.ndarray:
         """(12,) measured task outputs in the current stance frame.
@@ -350,7 +280,7 @@ class LowLevelController:
         Uses the kinematics :meth:`update` computed at the measured ``q``: call it right after
         :meth:`update` with the same ``q``.
         """
-        data = self.data  # frames and CoM at the measured q were updated by _torques
+        data = self.law.data  # frames and CoM at the measured q, updated by the law
         com = data.com[0]
         M_sw = data.oMf[self.sole_ids[1 - self.stance]]
         return actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)

@@ -1,0 +1,148 @@
+"""Passivity-based joint tracking projected through the stance contact (paper IV-C).
+
+On the 18 generalized coordinates of the floating-base model (Slotine-Li form)::
+
+    qd_r  = qd_d - Lambda (q - q_d),   qdd_r = qdd_d - Lambda (qd - qd_d)
+    F     = M qdd_r + C(q, qd) qd_r + g - K_D (qd - qd_r)
+
+The base rows of ``F`` cannot be actuated: they are carried by the stance contact wrench
+``f = J_cb^-T F_b`` and the joints get ``tau = F_j - J_cj^T f`` (LOCAL sole Jacobians split in
+base and joint columns). In double support the base force is shared between the soles by the
+CoM position along the line between them (the static LIP ratio). Joint-target and velocity
+limits are applied to the targets, the torque clip last; a non-finite torque is rejected and
+the last finite one held. Work buffers are allocated once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
+
+from core.errors import SolverError
+
+LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """What the controller needs to know about the robot (from the nominal model)."""
+
+    pin_model: pin.Model
+    """Floating-base Pinocchio model (nq 19, nv 18)."""
+    sole_frames: tuple[str, str]
+    """Frame names of the LEFT and RIGHT sole centres."""
+    q_lower: np.ndarray
+    """(12,) joint position lower limits [rad]."""
+    q_upper: np.ndarray
+    """(12,) joint position upper limits [rad]."""
+    qd_limit: np.ndarray
+    """(12,) joint velocity limits [rad/s]."""
+    tau_limit: np.ndarray
+    """(12,) joint torque limits [N m]."""
+
+
+class PassivityLaw:
+    """The torque law with its own Pinocchio data (kinematics at the measured state).
+
+    Args:
+        robot: Model and limits.
+        Lambda: Position-error rate [1/s].
+        K_D: Damping on every generalized coordinate [N m s/rad, N s/m].
+        torque_limit: Clip applied last, on top of the model's limits [N m].
+    """
+
+    def __init__(self, robot: RobotDescription, Lambda: float, K_D: float, torque_limit: float):
+        self.robot, self.Lambda, self.K_D = robot, float(Lambda), float(K_D)
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        """Pinocchio data at the last measured q: frames, joint Jacobians and CoM."""
+        self.sole_ids = tuple(self.model.getFrameId(n) for n in robot.sole_frames)
+        self.tau = np.zeros(12)
+        self.tau_last_good = np.zeros(12)
+        self._tau_lim = np.minimum(robot.tau_limit, torque_limit)
+        self._neg_tau_lim = -self._tau_lim
+        self._neg_qd_lim = -np.asarray(robot.qd_limit, dtype=float)
+        self.nonfinite = False
+        """The last torque was non-finite and was replaced by the last finite one."""
+        self.limited = False
+        """The last torque hit the clip."""
+
+    def torques(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_d: np.ndarray,
+        qd_d: np.ndarray,
+        qdd_d: np.ndarray,
+        stance: int,
+        double_support: bool,
+    ) -> np.ndarray:
+        """Joint torques (12,) [N m] (a reused buffer).
+
+        Args:
+            q, v: Measured configuration (19,) and velocity (18,), Pinocchio convention.
+            q_d, qd_d, qdd_d: Targets (19,), (18,), (18,); joint parts are clipped in place.
+            stance: Stance foot (LEFT/RIGHT).
+            double_support: Share the base force between both soles.
+
+        Raises:
+            SolverError: a contact Jacobian is singular.
+        """
+        model, data, rb = self.model, self.data, self.robot
+        np.maximum(q_d[7:], rb.q_lower, out=q_d[7:])
+        np.minimum(q_d[7:], rb.q_upper, out=q_d[7:])
+        np.maximum(qd_d[6:], self._neg_qd_lim, out=qd_d[6:])
+        np.minimum(qd_d[6:], rb.qd_limit, out=qd_d[6:])
+        e = pin.difference(model, q_d, q)
+        qd_r = qd_d - self.Lambda * e
+        qdd_r = qdd_d - self.Lambda * (v - qd_d)
+        M = pin.crba(model, data, q)  # full symmetric matrix in pinocchio 3+
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        F = M @ qdd_r
+        F += C @ qd_r
+        F += pin.computeGeneralizedGravity(model, data, q)
+        F -= self.K_D * (v - qd_r)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        pin.jacobianCenterOfMass(model, data, False)  # data.com[0] at the measured q
+        tau = self._project(F, stance, double_support)
+        self.limited = bool((np.abs(tau) > self._tau_lim).any())
+        np.maximum(tau, self._neg_tau_lim, out=tau)
+        np.minimum(tau, self._tau_lim, out=tau)
+        self.nonfinite = not bool(np.isfinite(tau).all())
+        if self.nonfinite:
+            tau[:] = self.tau_last_good
+        else:
+            self.tau_last_good[:] = tau
+        return tau
+
+    def _project(self, F: np.ndarray, st: int, double_support: bool) -> np.ndarray:
+        """``tau = F_j - sum_feet J_cj^T f`` with ``f = J_cb^-T (w F_b)`` (w: weight share)."""
+        tau = self.tau
+        tau[:] = F[6:]
+        if not double_support:
+            weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
+        else:
+            w_o = self._other_foot_share(st)
+            weights = ((st, 1.0 - w_o), (1 - st, w_o))
+        for foot, w in weights:
+            if w <= 0.0:
+                continue
+            J = pin.getFrameJacobian(self.model, self.data, self.sole_ids[foot], LOCAL)
+            _, _, f, info = _dgesv(J[:, :6].T, w * F[:6])
+            if info != 0:
+                raise SolverError("stance contact Jacobian is singular", info=info)
+            tau -= J[:, 6:].T @ f
+        return tau
+
+    def _other_foot_share(self, st: int) -> float:
+        """Static LIP share of the weight on the non-stance foot in double support [-]."""
+        data = self.data
+        com = data.com[0]
+        p_st = data.oMf[self.sole_ids[st]].translation[:2]
+        d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
+        share = float((com[:2] - p_st) @ d / max(float(d @ d), 1e-9))
+        return min(max(share, 0.0), 1.0)
