@@ -123,7 +123,7 @@ def _walk(seconds: float, instrument: bool):
         _instrument(exo.plant, "_fill", "measurement (state refresh)", samples)
         _instrument(exo.ctl.ik, "solve", "IK (Newton solve)", samples)
         _instrument(exo.ctl.ik, "velocities", "IK (task velocities)", samples)
-        _instrument(exo.ctl, "_torques", "control law (passivity+contact)", samples)
+        _instrument(exo.ctl.law, "torques", "control law (passivity+contact)", samples)
         _instrument(exo.ctl, "outputs", "kinematics (task outputs)", samples)
         _instrument(exo, "tick", "whole tick", samples)
     metrics = walk_session(exo, SessionConfig(duration=seconds))
