@@ -4,7 +4,10 @@ a stop event set by SIGINT/SIGTERM."""
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import signal
+import sys
 import threading
 
 from bridge.session import DEFAULT_PORT, SessionConfig
@@ -80,8 +83,22 @@ def stop_on_signals() -> threading.Event:
     stop = threading.Event()
 
     def handler(signum: int, frame: object) -> None:
+        if not stop.is_set():
+            logging.getLogger("bridge.cli").info("signal %d: shutting down", signum)
         stop.set()
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     return stop
+
+
+def exit_now(code: int) -> None:
+    """Ends the process at once after a clean shutdown (session closed, report written).
+
+    The interpreter's own teardown of MuJoCo, Pinocchio and Zenoh's runtime threads takes
+    1-2 s more on a loaded machine, past the 2 s shutdown budget; nothing is left to flush.
+    """
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -188,11 +188,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--zenoh-config", default=None, metavar="FILE")
     p.add_argument("--window", type=float, default=2.0, help="observation time [s]")
     p.add_argument("--min-rate", type=float, default=100.0, help="required state rate [Hz]")
+    p.add_argument(
+        "--max-heartbeat-gap",
+        type=float,
+        default=0.1,
+        help="largest allowed gap between device heartbeats [s]",
+    )
     a = p.parse_args(argv)
     connect = tuple(a.connect or ("tcp/127.0.0.1:7447",))
     cfg = SessionConfig(mode="client", connect=connect, config_file=a.zenoh_config)
     with open_session(cfg, wait=5.0) as session:
-        report = run_conformance(session, a.device_id, a.window, a.min_rate)
+        report = run_conformance(session, a.device_id, a.window, a.min_rate, a.max_heartbeat_gap)
     print(report.table())
     return 0 if report.passed else 1
 

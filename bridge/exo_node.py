@@ -368,9 +368,16 @@ class ExoNode:
         return self.planner.state(time.monotonic()).boot
 
     # -- running -----------------------------------------------------------------------------------
-    def run(self, stop: threading.Event, duration: float | None = None) -> None:
-        """Ticks the backend paced to the wall clock until ``stop`` is set (or ``duration`` of
-        device time [s] has passed)."""
+    def run(
+        self, stop: threading.Event, duration: float | None = None, from_walking: bool = False
+    ) -> None:
+        """Ticks the backend paced to the wall clock until ``stop`` is set.
+
+        Args:
+            stop: Set from any thread (or a signal handler) to end the loop.
+            duration: Also end after this much device time [s] (None: only on ``stop``).
+            from_walking: Count ``duration`` from the first walking tick instead of the start.
+        """
         period = self.backend.dt / self.config.speed
         t0 = time.perf_counter()
         start_t = None
@@ -379,8 +386,9 @@ class ExoNode:
             t_tick = time.perf_counter()
             st = self.step()
             self.tick_max = max(self.tick_max, time.perf_counter() - t_tick)
-            start_t = st.t if start_t is None else start_t
-            if duration is not None and st.t - start_t >= duration:
+            if start_t is None and (not from_walking or st.mode == "walking"):
+                start_t = st.t
+            if duration is not None and start_t is not None and st.t - start_t >= duration:
                 return
             k += 1
             if math.isinf(self.config.speed):

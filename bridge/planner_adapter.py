@@ -1,9 +1,11 @@
-"""Planners for the planner node: nominal here, LIP-MPC and DDPC from ``core``.
+"""Planners for the planner node: nominal, LIP-MPC and DDPC.
 
 ``nominal`` plans nothing: every cycle the node sends a nominal segment and the device's
 low-level controller tracks its own nominal gait (the paper's first baseline). ``lip`` and
-``ddpc`` are the planners of ``core.planner_loop`` (state history, references, QP); this module
-only builds them for a profile, step length, hyperparameters and data-driven model.
+``ddpc`` wrap the planner hooks of :mod:`experiments.hooks` (state sampling on the dt grid,
+the paper's references, the QPs of ``core``), the same objects ``ddpc walk``/``ddpc eval`` run
+in-process, so one planner serves both paths. This module only builds them; it holds no
+control math.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ from core.errors import ConfigError
 from core.types import ExoState, PlanSegment
 
 CONTROLLERS = ("nominal", "lip", "ddpc")
+DEFAULT_STEP_LENGTH = 0.12
+"""Step length of the nominal gait when none is given (the simulator's default) [m]."""
 
 
 class NominalPlanner:
-    """No planning: the device tracks its nominal gait (node sends nominal segments)."""
+    """No planning: the device tracks its nominal gait (the node sends nominal segments)."""
 
     source = "nominal"
     model_id = ""
@@ -29,6 +33,46 @@ class NominalPlanner:
         """Always None (see :meth:`bridge.planner_node.PlannerBackend.plan`)."""
         return None
 
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class HookPlanner:
+    """A ``walk_session`` planner hook (state -> segment or None) as a node backend.
+
+    Args:
+        hook: ``experiments.hooks.DdpcHook`` or ``LipHook``.
+        model_id: Name of the G snapshot in use ("" for none).
+    """
+
+    def __init__(self, hook: Any, model_id: str = "") -> None:
+        self.hook = hook
+        self.source = hook.source
+        self.model_id = model_id
+
+    def observe(self, state: ExoState) -> None:
+        """The hooks sample the states they are given at each planning cycle."""
+
+    def plan(self, state: ExoState) -> PlanSegment | None:
+        """One planning cycle; None before the hook's first step or after a failed QP."""
+        return self.hook(state)
+
+    def close(self) -> None:
+        """Waits for a background G rebuild still running."""
+        close = getattr(self.hook, "close", None)
+        if close is not None:
+            close()
+
+
+def _gait(profile: Any, step_length: float | None, duration: float):
+    from sim.gait_library import nominal_gait
+    from sim.model import build_model
+    from sim.profile import UserProfile, load_profile
+
+    prof = profile if isinstance(profile, UserProfile) else load_profile(profile or "default")
+    length = DEFAULT_STEP_LENGTH if step_length is None else step_length
+    return nominal_gait(build_model(prof), length, duration).reference
+
 
 def build_planner(
     controller: str,
@@ -37,31 +81,40 @@ def build_planner(
     model: Any = None,
     profile: Any = None,
     step_length: float | None = None,
+    duration: float = 1.0,
+    online: bool = False,
+    model_id: str = "",
 ) -> Any:
-    """A planner backend for ``controller`` ("nominal", "lip" or "ddpc").
+    """A planner backend for ``controller``.
 
     Args:
-        controller: Which planner.
-        hyper: ``core.hyper.Hyperparameters`` (None: the paper's defaults).
-        model: ``core.model.DataDrivenModel`` (required for ddpc).
+        controller: "nominal", "lip" or "ddpc".
+        hyper: ``core.hyper.Hyperparameters`` for DDPC (None: sized from ``model``).
+        model: ``core.model.DataDrivenModel`` (DDPC without ``online``).
         profile: ``sim.profile.UserProfile`` or profile name of the nominal gait.
-        step_length: Step length of the nominal gait [m] (None: the simulator's default).
+        step_length: Step length of the nominal gait [m].
+        duration: Step duration of the nominal gait [s].
+        online: DDPC learns G online (paper V-A: 5 s nominal, then T=250, rebuilt every 1.5 s).
+        model_id: Name of the G snapshot (status display).
     """
     if controller not in CONTROLLERS:
         raise ConfigError(f"unknown controller {controller!r}; use one of {CONTROLLERS}")
     if controller == "nominal":
         return NominalPlanner()
-    if controller == "ddpc" and model is None:
-        raise ConfigError("ddpc needs a data-driven model G: pass --model G_FILE ('ddpc fit')")
-    try:
-        from core import planner_loop
-    except ModuleNotFoundError as exc:
-        raise ConfigError(
-            f"the {controller} planner needs core.planner_loop, which this checkout lacks"
-        ) from exc
-    return planner_loop.build(
-        controller, hyper=hyper, model=model, profile=profile, step_length=step_length
-    )
+    from experiments.controllers import LIP_CONFIG, hyper_for
+    from experiments.hooks import DdpcHook, LipHook, OnlineSpec
+
+    gait = _gait(profile, step_length, duration)
+    if controller == "lip":
+        return HookPlanner(LipHook(gait, LIP_CONFIG))
+    if online:
+        on = OnlineSpec()
+        hp = hyper or hyper_for(10, 20, 0.02, on.T)
+        return HookPlanner(DdpcHook(gait, hp, None, on), "online")
+    if model is None:
+        raise ConfigError("ddpc needs a data-driven model G: pass --model G_FILE or --online")
+    hp = hyper or hyper_for(model.t_ini, model.horizon, 0.02, max(model.samples, 1))
+    return HookPlanner(DdpcHook(gait, hp, model), model_id)
 
 
 def make_planner(
@@ -69,13 +122,23 @@ def make_planner(
     model: str | None = None,
     profile: str | None = None,
     step_length: float | None = None,
+    online: bool = False,
 ) -> Any:
     """:func:`build_planner` from command-line values (``ddpc planner``)."""
-    g = None
+    g = hyper = None
     if model is not None:
-        from core.model import DataDrivenModel
+        from ddpc.store import DataStore
+        from experiments.controllers import hyper_for
 
-        g = DataDrivenModel.load(model) if hasattr(DataDrivenModel, "load") else None
-        if g is None:
-            raise ConfigError(f"cannot load model {model}: no loader in core.model")
-    return build_planner(controller, model=g, profile=profile, step_length=step_length)
+        snap = DataStore().load_snapshot(model)
+        g = snap.model
+        hyper = hyper_for(g.t_ini, g.horizon, snap.spec.dt, max(g.samples, 1))
+    return build_planner(
+        controller,
+        hyper=hyper,
+        model=g,
+        profile=profile,
+        step_length=step_length,
+        online=online,
+        model_id=model or "",
+    )

@@ -114,6 +114,7 @@ class PlannerNode:
         self._delayed: list[tuple[float, int, bytes]] = []
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
+        self._pulse_thread: threading.Thread | None = None
         self._hb_seq = 0
         self.io = NodeIO(session, self.keys, NODE_PLANNER, self.boot, self.codec, self.counters)
         self._configs: deque[s.PlannerCommandWire] = deque(maxlen=64)
@@ -164,22 +165,25 @@ class PlannerNode:
 
     # -- worker ------------------------------------------------------------------------------
     def start(self) -> None:
-        """Starts the worker thread."""
+        """Starts the worker (planning) and pulse (heartbeat, status, delayed plans) threads."""
         self._thread = threading.Thread(target=self._work, name="planner-node", daemon=True)
+        self._pulse_thread = threading.Thread(target=self._pulse, name="planner-pulse", daemon=True)
         self._thread.start()
+        self._pulse_thread.start()
 
     def _work(self) -> None:
-        next_hb = next_status = 0.0
         while not self._stop.is_set():
-            timeout = self.config.heartbeat_period / 2
-            if self._delayed:
-                timeout = min(timeout, max(0.0, self._delayed[0][0] - time.perf_counter()))
-            if self._wake.wait(timeout):
+            if self._wake.wait(0.05):
                 self._wake.clear()
                 while self._configs:
                     self._configure(self._configs.popleft())
                 self._replan()
-            self._flush_delayed()
+
+    def _pulse(self) -> None:
+        """Liveness apart from planning: a slow solve must not stop the heartbeat (plan
+        freshness is the device's staleness ladder's business)."""
+        next_hb = next_status = 0.0
+        while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_hb:
                 next_hb = now + self.config.heartbeat_period
@@ -187,6 +191,12 @@ class PlannerNode:
             if now >= next_status:
                 next_status = now + self.config.status_period
                 self._status()
+            self._flush_delayed()
+            wake = next_hb - time.monotonic()
+            with self._lock:
+                if self._delayed:
+                    wake = min(wake, self._delayed[0][0] - time.perf_counter())
+            self._stop.wait(max(wake, 0.0005))
 
     def _replan(self) -> None:
         st = None
@@ -222,9 +232,9 @@ class PlannerNode:
             return
         payload = self.codec.encode_plan(seg, self.config.device_id, self.boot, self.last_solve_ms)
         if self.config.delay > 0:
-            heapq.heappush(
-                self._delayed, (time.perf_counter() + self.config.delay, self._seq, payload)
-            )
+            with self._lock:
+                due = time.perf_counter() + self.config.delay
+                heapq.heappush(self._delayed, (due, self._seq, payload))
             return
         self._publish(payload)
 
@@ -245,8 +255,12 @@ class PlannerNode:
 
     def _flush_delayed(self) -> None:
         now = time.perf_counter()
-        while self._delayed and self._delayed[0][0] <= now:
-            self._publish(heapq.heappop(self._delayed)[2])
+        while True:
+            with self._lock:
+                if not self._delayed or self._delayed[0][0] > now:
+                    return
+                payload = heapq.heappop(self._delayed)[2]
+            self._publish(payload)
 
     def _publish(self, payload: bytes) -> None:
         self.io.put("plan", payload)
@@ -273,7 +287,8 @@ class PlannerNode:
         """Stops the worker (joins it) and undeclares the node's Zenoh entities."""
         self._stop.set()
         self._wake.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        for th in (self._thread, self._pulse_thread):
+            if th is not None:
+                th.join(timeout=2.0)
+        self._thread = self._pulse_thread = None
         self.io.close()

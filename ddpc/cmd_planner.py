@@ -28,6 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="G_FILE",
         help="data-driven model snapshot for ddpc (from 'ddpc fit')",
     )
+    p.add_argument(
+        "--online",
+        action="store_true",
+        help="ddpc: learn G online (5 s nominal, then T=250 rebuilt every 1.5 s)",
+    )
     p.add_argument("--profile", default=None, help="user profile of the nominal gait")
     p.add_argument("--step-length", type=float, default=None, help="step length [m]")
     p.add_argument(
@@ -49,6 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--report", default=None, metavar="FILE", help="write a JSON report (counters) at exit"
     )
+    p.add_argument(
+        "--slow-exit",
+        action="store_true",
+        help="return normally after shutdown instead of ending the process at once",
+    )
     add_session_arguments(p, listens=False)
 
 
@@ -60,16 +70,21 @@ def _planner(args: argparse.Namespace):
     from bridge.planner_adapter import make_planner
 
     return make_planner(
-        args.controller, model=args.model, profile=args.profile, step_length=args.step_length
+        args.controller,
+        model=args.model,
+        profile=args.profile,
+        step_length=args.step_length,
+        online=args.online,
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridge.cli_support import session_config, stop_on_signals
+    from bridge.cli_support import exit_now, session_config, stop_on_signals
     from bridge.planner_node import PlannerNode, PlannerNodeConfig
     from bridge.session import open_session
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    sys.setswitchinterval(0.0005)  # hand the GIL to Zenoh callbacks within 0.5 ms, not 5 ms
     stop = stop_on_signals()
     cfg = PlannerNodeConfig(
         device_id=args.device_id, delay=args.delay, drop=args.drop, seed=args.seed, codec=args.codec
@@ -87,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
                 pass
         finally:
             node.stop()
+            close = getattr(planner, "close", None)
+            if close is not None:
+                close()
             if args.report:
                 out = {
                     "boot": node.boot,
@@ -97,4 +115,7 @@ def run(args: argparse.Namespace) -> int:
                 tmp = Path(args.report).with_suffix(".tmp")
                 tmp.write_text(json.dumps(out))
                 tmp.replace(args.report)
+    logging.getLogger("ddpc").info("session closed")
+    if not args.slow_exit:
+        exit_now(0)
     return 0

@@ -40,7 +40,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--duration",
         type=float,
         default=None,
-        help="stop after this much device time [s] (default: until a signal)",
+        help="stop after this much device time [s] (with --autostart: of walking; "
+        "default: until a signal)",
     )
     p.add_argument(
         "--autostart",
@@ -69,6 +70,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=("msgpack", "json"),
         default="msgpack",
         help="wire codec (json: naive baseline for the benchmark)",
+    )
+    p.add_argument(
+        "--slow-exit",
+        action="store_true",
+        help="return normally after shutdown instead of ending the process at once",
     )
     add_session_arguments(p, listens=True)
 
@@ -126,11 +132,12 @@ def _report(path: str, node, wall_s: float) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridge.cli_support import session_config, stop_on_signals
+    from bridge.cli_support import exit_now, session_config, stop_on_signals
     from bridge.exo_node import ExoNode, ExoNodeConfig
     from bridge.session import open_session
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    sys.setswitchinterval(0.0005)  # hand the GIL to Zenoh callbacks within 0.5 ms, not 5 ms
     stop = stop_on_signals()
     backend = _backend(args)
     cfg = ExoNodeConfig(
@@ -149,10 +156,13 @@ def run(args: argparse.Namespace) -> int:
             if args.autostart:
                 threading.Thread(target=_autostart, args=(node, stop), daemon=True).start()
             print(f"ddpc sim: device {args.device_id} up (boot {node.boot})", file=sys.stderr)
-            node.run(stop, duration=args.duration)
+            node.run(stop, duration=args.duration, from_walking=args.autostart)
         finally:
             stop.set()
             node.close()
             if args.report:
                 _report(args.report, node, time.monotonic() - t0)
+    logging.getLogger("ddpc").info("session closed")
+    if not args.slow_exit:
+        exit_now(0)
     return 0

@@ -15,6 +15,9 @@ from bridge.session import SessionConfig, free_port, open_session
 from core.types import Fault
 
 ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT = ("--planner-timeout", "0.5")
+"""Planner heartbeat timeout of the device processes here: this shared 2-core machine starves
+processes for >100 ms under load; the 0.1 s default is tested in test_bridge_nodes.py."""
 
 
 def wait_until(pred, timeout=10.0):
@@ -108,7 +111,7 @@ def alive(client, node):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_nodes_exit_cleanly_within_2_s(net, sig):
     procs = net
-    sim = procs.spawn("sim", "--fake")
+    sim = procs.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     pl = procs.spawn("planner", "--fake")
     assert wait_until(lambda: alive(client, "device") and alive(client, "planner"))
@@ -120,7 +123,7 @@ def test_nodes_exit_cleanly_within_2_s(net, sig):
 
 def test_killed_planner_stands_the_device_and_a_restart_needs_reset(net):
     procs = net
-    procs.spawn("sim", "--fake")
+    procs.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     pl = procs.spawn("planner", "--fake")
     assert wait_until(lambda: alive(client, "planner"))
@@ -139,35 +142,68 @@ def test_killed_planner_stands_the_device_and_a_restart_needs_reset(net):
     assert client.latest_state().faults == 0
 
 
-@pytest.mark.parametrize(
-    "extra, counter", [(("--delay", "0.03"), None), (("--drop", "0.2"), "plan_dropped_injected")]
-)
-def test_fault_injection_options(net, extra, counter):
-    procs = net
-    procs.spawn("sim", "--fake")
+def test_dropped_plans_match_the_seeded_draw(net):
+    import random
+
+    net.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
-    procs.spawn("planner", "--fake", *extra)
+    net.spawn("planner", "--fake", "--drop", "0.2", "--seed", "5")
     assert wait_until(lambda: alive(client, "planner"))
     assert client.send("start").ok
     assert wait_until(lambda: client.latest_state().mode == "walking")
     time.sleep(1.0)
+    st, dev = client.latest_state(), client.status("device")
+    assert st.mode == "walking" and st.faults == 0, (dev.info, dev.counters)
+    pc = client.status("planner").counters
+    n, dropped = pc["plan_solved"], pc["plan_dropped_injected"]
+
+    def expected(k):
+        rng = random.Random(5)
+        return sum(rng.random() < 0.2 for _ in range(k))
+
+    assert dropped in (expected(n), expected(n - 1)), (n, dropped)
+    assert dev.counters["plan_seq_gap"] > 0 and dev.counters["plan_accepted"] > 0
+
+
+def test_delayed_plans_arrive_30_ms_after_their_state(net):
+    import zenoh
+
+    from bridge.codec import MsgpackCodec
+    from bridge.keys import DeviceKeys
+
+    net.spawn("sim", "--fake", *TIMEOUT)
+    client = net.client
+    net.spawn("planner", "--fake", "--delay", "0.03")
+    assert wait_until(lambda: alive(client, "planner"))
+    keys, codec = DeviceKeys(net.procs.device_id), MsgpackCodec()
+    seen_state, lags = {}, []
+
+    def on_state(sample: zenoh.Sample) -> None:
+        seen_state[codec.decode_state(sample.payload.to_bytes()).t] = time.perf_counter()
+
+    def on_plan(sample: zenoh.Sample) -> None:
+        stamp = codec.decode_plan(sample.payload.to_bytes()).segment.stamp
+        if stamp in seen_state:
+            lags.append(time.perf_counter() - seen_state[stamp])
+
+    subs = [
+        net.sess.declare_subscriber(keys.state, on_state),
+        net.sess.declare_subscriber(keys.plan, on_plan),
+    ]
+    try:
+        assert client.send("start").ok
+        assert wait_until(lambda: len(lags) >= 50)
+    finally:
+        for sub in subs:
+            sub.undeclare()
+    lag = sorted(lags)[len(lags) // 2]
+    assert 0.030 <= lag < 0.1, lag  # the injected delay plus transport, seen by a third node
     st = client.latest_state()
-    dev = client.status("device")
-    why = (st.mode, st.faults, dev.info, dev.counters)
-    assert st.mode == "walking" and st.faults == 0, why
-    age_ms = float(dev.info["plan_age_ms"])  # device time from the state to the plan's use
-    assert dev.info["rung"] in ("plan", "last"), why
-    if counter:
-        pc = client.status("planner").counters
-        assert 0.1 < pc[counter] / pc["plan_solved"] < 0.3, pc
-        assert dev.counters.get("plan_seq_gap", 0) > 0, why
-        assert age_ms < 25.0, why
-    else:
-        assert 30.0 <= age_ms < 60.0, why
+    assert st.mode == "walking" and st.faults == 0  # 30 ms late plans still serve
 
 
 def test_conformance_cli_against_a_device_process(net):
-    net.spawn("sim", "--fake")
+    net.spawn("sim", "--fake", *TIMEOUT)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = subprocess.run(
         [
@@ -180,6 +216,8 @@ def test_conformance_cli_against_a_device_process(net):
             f"tcp/127.0.0.1:{net.port}",
             "--window",
             "1.0",
+            "--max-heartbeat-gap",  # the CLI plumbing; the 0.1 s rule is tested in-process
+            "0.5",
         ],
         cwd=ROOT,
         env=env,

@@ -97,9 +97,13 @@ def test_standalone_sim_over_bridge_walks_like_in_process(pair):
     _assert_same_walk(rep["metrics"], _in_process())
 
 
-CONTROLLER = "nominal"
-"""Planner of the two-process cases (nominal: the device tracks its gait under the bridge's
-arming, staleness and heartbeat rules)."""
+PLANNER = ("--controller", "ddpc", "--online")
+"""Planner of the two-process cases: DDPC with the paper's online G (5 s on the nominal gait
+while collecting, then G from the last T=250 samples, rebuilt every 1.5 s)."""
+TIMEOUT = ("--planner-timeout", "0.3")
+"""Planner heartbeat timeout of these cases: 0.3 s rather than the 0.1 s default, because
+this shared 2-core machine starves processes for >100 ms under load (seen: 470 ms gaps at a
+load average of 8); detection at 0.1 s is tested with the stand-in nodes."""
 
 
 def _observer(pair: Pair):
@@ -122,16 +126,19 @@ def _wait(pred, timeout):
 
 
 def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0) -> dict:
-    pair.spawn("planner", "--controller", CONTROLLER, *planner_extra)
-    dev = pair.spawn("sim", "--autostart", "--duration", str(duration), report="d.json")
+    pair.spawn("planner", *PLANNER, *planner_extra)
+    dev = pair.spawn("sim", "--autostart", "--duration", str(duration), *TIMEOUT, report="d.json")
     assert dev.wait(timeout=duration + 60) == 0, dev.stderr.read()
     return pair.report("d.json")
 
 
 def test_two_processes_walk_like_in_process(pair):
+    from bridge.planner_adapter import build_planner
+
     rep = _walk_pair(pair)
     assert rep["faults"] == 0 and rep["counters"]["plan_accepted"] > 1000
-    _assert_same_walk(rep["metrics"], _in_process())
+    ref = _in_process(planner=build_planner("ddpc", online=True).plan)
+    _assert_same_walk(rep["metrics"], ref)
 
 
 @pytest.mark.parametrize(
@@ -156,8 +163,8 @@ def test_malformed_bursts_while_walking_are_counted(pair):
     from bridge.keys import DeviceKeys
     from core.types import PlanSegment
 
-    pair.spawn("planner", "--controller", CONTROLLER)
-    dev = pair.spawn("sim", "--autostart", "--duration", "6", report="d.json")
+    pair.spawn("planner", *PLANNER)
+    dev = pair.spawn("sim", "--autostart", "--duration", "8", *TIMEOUT, report="d.json")
     sess, client = _observer(pair)
     try:
         assert _wait(lambda: client.latest_state() and client.latest_state().mode == "walking", 30)
@@ -191,19 +198,25 @@ def test_malformed_bursts_while_walking_are_counted(pair):
 
 
 def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
-    pl = pair.spawn("planner", "--controller", CONTROLLER)
-    dev = pair.spawn("sim", "--report", "d.json")
+    pl = pair.spawn("planner", *PLANNER)
+    dev = pair.spawn("sim", *TIMEOUT, report="d.json")
     sess, client = _observer(pair)
     try:
         assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 30)
         assert client.send("start", timeout=5).ok
-        assert _wait(lambda: client.latest_state().step_index >= 3, 30)
+        assert _wait(
+            lambda: (
+                client.status("device").counters.get("plan_accepted", 0) > 0
+                and client.latest_state().step_index >= 6
+            ),
+            40,
+        )  # DDPC active from 5 s
         pl.kill()
-        assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 2)
+        assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 3)
         assert _wait(lambda: client.latest_state().mode == "standing", 10)
         st = client.latest_state()
         assert st.faults == Fault.PLANNER_LOST and st.com[2] > 0.7  # upright
-        pair.spawn("planner", "--controller", CONTROLLER)
+        pair.spawn("planner", *PLANNER)
         assert _wait(lambda: client.peer("planner").alive, 30)
         time.sleep(1.0)
         assert client.latest_state().mode == "standing"
