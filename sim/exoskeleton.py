@@ -67,6 +67,8 @@ class ExoConfig:
     """Step duration [s]."""
     fall: FallConfig = field(default_factory=FallConfig)
     """Fall detection."""
+    limit_persistence: float = 0.05
+    """Torque saturation lasting this long latches :attr:`Fault.LIMIT` [s]."""
 
 
 def _model(profile_or_model: ExoModel | UserProfile | str) -> ExoModel:
@@ -124,6 +126,8 @@ class SimulatedExoskeleton:
         self._pending: str | None = None
         self._last_seg: Any = None
         self.touchdowns: list[tuple[float, bool]] = []
+        """(achieved step length [m], full step) of every touchdown since construction."""
+        self._limited_ticks = 0
         self._meas = m = self.plant.measure()
         self.ctl.hold(m.q, m.t)
 
@@ -252,6 +256,9 @@ class SimulatedExoskeleton:
                 self._on_touchdown(m)
             if self.ctl.nonfinite:
                 self.faults |= Fault.NONFINITE
+            self._limited_ticks = self._limited_ticks + 1 if self.ctl.limited else 0
+            if self._limited_ticks * self.dt >= self.config.limit_persistence:
+                self.faults |= Fault.LIMIT
             if self.mode in WALKING_MODES and self.ctl.finished:
                 self.mode = "estop" if self.faults & Fault.ESTOP else "standing"
         self.plant.step(tau)

@@ -177,3 +177,10 @@ def test_nonfinite_torque_is_rejected(model):
     tau = exo.ctl.update(m.t, m.q, v, m.sole_normal)
     assert exo.ctl.nonfinite and np.all(np.isfinite(tau))
     assert tau == pytest.approx(good)
+
+
+def test_persistent_torque_saturation_latches_the_limit_fault(model):
+    exo = SimulatedExoskeleton(model, controller_config=ControllerConfig(torque_limit=5.0))
+    states = [exo.tick() for _ in range(60)]
+    assert not states[10].faults & Fault.LIMIT  # saturated, but not for 50 ms yet
+    assert states[-1].faults & Fault.LIMIT
