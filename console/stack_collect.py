@@ -3,7 +3,10 @@
 One episode per step length: set the step length, start, walk ``episode_s`` of device time,
 stop, wait for the stand. The device's own state stream (as the console receives it) is
 recorded in the ``sim.collect`` episode format, so ``ddpc fit`` and the console read the
-same files. Runs in its own thread; progress is a :class:`CollectProgress`.
+same files. The state publisher may drop states under load: short gaps (up to
+:data:`MAX_GAP_TICKS`) are filled by linear interpolation and counted in the episode's
+metadata (``gaps``, ``ticks_interpolated``, ``max_gap_ticks``); longer ones fail the episode.
+Runs in its own thread; progress is a :class:`CollectProgress`.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 from console.backend import CollectProgress
 from console.stack_data import DataStore
@@ -18,6 +22,9 @@ from core.errors import DdpcError, FaultError
 from core.types import ExoState
 from sim.collect import COLLECTION_KIND, FIELDS
 from sim.dataset import DatasetMeta, TickRecorder
+
+MAX_GAP_TICKS = 10
+"""Longest run of lost states that is interpolated (half a 20 ms sample) [ticks]."""
 
 Send = Callable[..., tuple[bool, str]]
 """send(kind, value=..) -> (ok, message): a device command through the bridge."""
@@ -53,8 +60,13 @@ class CollectionRun:
         self._rec: TickRecorder | None = None
         self._step0 = 0
         self._seq = -1
+        self._prev: ExoState | None = None
         self.gaps = 0
-        """States lost on the way during the current episode [-]."""
+        """Gaps in the state stream during the current episode [-]."""
+        self.filled = 0
+        """Ticks interpolated over those gaps [-]."""
+        self.max_gap = 0
+        """Longest gap [ticks]."""
         self._last: ExoState | None = None
         self.progress = CollectProgress(True, 0, len(self._lengths), "starting...")
         self.saved: list[str] = []
@@ -69,15 +81,35 @@ class CollectionRun:
                 self._last = states[-1]
             rec = self._rec
             if rec is None:
-                self._seq = states[-1].seq if states else self._seq
+                if states:
+                    self._seq, self._prev = states[-1].seq, states[-1]
                 return
             for s in states:
-                if self._seq >= 0 and s.seq != self._seq + 1:
-                    self.gaps += 1
-                self._seq = s.seq
-                rec.append(t=s.t, stance=s.stance, phase=s.phase,
-                           step_index=s.step_index - self._step0,
-                           walking=float(s.mode == "walking"), mu=s.mu, eta=s.eta)  # fmt: skip
+                missing = s.seq - self._seq - 1 if self._seq >= 0 and self._prev else 0
+                if missing > 0:
+                    self._fill(self._prev, s, missing)
+                self._seq, self._prev = s.seq, s
+                self._append(s)
+
+    def _append(self, s: ExoState, t=None, mu=None, eta=None) -> None:
+        self._rec.append(
+            t=s.t if t is None else t, stance=s.stance, phase=s.phase,
+            step_index=s.step_index - self._step0, walking=float(s.mode == "walking"),
+            mu=s.mu if mu is None else mu, eta=s.eta if eta is None else eta,
+        )  # fmt: skip
+
+    def _fill(self, a: ExoState, b: ExoState, missing: int) -> None:
+        """Ticks lost on the way (the state publisher drops under load): interpolated
+        linearly when short, else the episode is refused."""
+        self.gaps += 1
+        self.filled += missing
+        self.max_gap = max(self.max_gap, missing)
+        if missing > MAX_GAP_TICKS:
+            return  # refused at the end of the episode
+        for j in range(1, missing + 1):
+            w = j / (missing + 1)
+            self._append(a, t=(1 - w) * a.t + w * b.t, mu=(1 - w) * a.mu + w * b.mu,
+                         eta=(1 - w) * a.eta + w * b.eta)  # fmt: skip
 
     def cancel(self) -> None:
         """Stops after the current episode's stop command (e-stop, shutdown)."""
@@ -114,7 +146,7 @@ class CollectionRun:
         with self._lock:
             self._rec = TickRecorder(FIELDS, capacity=round(self._episode_s * 1000) + 4000)
             self._step0 = self._last.step_index if self._last is not None else 0
-            self.gaps = 0
+            self.gaps = self.filled = self.max_gap = 0
         self._command("start")
         t0 = self._wait(lambda s: s.mode == "walking", "walking", 30.0).t
         self._wait(lambda s: s.t - t0 >= self._episode_s, "the episode's end", self._wall_timeout)
@@ -122,13 +154,16 @@ class CollectionRun:
         self._wait(lambda s: s.mode in ("standing", "idle"), "the stand", 60.0)
         with self._lock:
             rec, self._rec = self._rec, None
-        if self.gaps:
+        if self.max_gap > MAX_GAP_TICKS:
             raise FaultError(
-                f"{self.gaps} gap(s) in the state stream during the walk at {length:.2f} m: the "
-                "episode is not on a uniform 1 kHz grid; lower the sim speed and collect again"
+                f"the state stream lost {self.max_gap} consecutive ticks during the walk at "
+                f"{length:.2f} m (more than {MAX_GAP_TICKS}): lower the sim speed and collect again"
             )
+        meta = self._meta(length)
+        extra = {**meta.extra, "gaps": self.gaps, "ticks_interpolated": self.filled,
+                 "max_gap_ticks": self.max_gap}  # fmt: skip
         path = self._store.episode_path(self._collection, i, length)
-        rec.save(path, self._meta(length))
+        rec.save(path, replace(meta, extra=extra))
         self.saved.append(f"{path.parent.name}/{path.stem}")
 
     def _run(self) -> None:

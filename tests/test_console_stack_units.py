@@ -163,15 +163,24 @@ def test_collection_over_commands_records_episodes(tmp_path):
         store.fit([d.id for d in infos], Hyperparameters())  # the fake walked with mu = 0
 
 
-def test_collection_fails_on_lost_states(tmp_path):
+@pytest.mark.parametrize("lost, ok", [(3, True), (11, False)])
+def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     dev, store = _Device(), DataStore(tmp_path)
     profile = load_profile("default")
     run = CollectionRun(dev.send, store, [0.10], 6.0, lambda L: episode_meta(profile, L, 1, 6))
     import time
 
+    from sim.dataset import read_dataset
+
     while run.running:
         states = dev.states(200)
-        run.tap(states[:100] + states[101:])  # one state lost on the way
+        run.tap(states[:100] + states[100 + lost :])  # states lost on the way
         time.sleep(0.002)
-    assert run.progress.failed and "gap" in run.progress.message
-    assert store.datasets() == []
+    assert run.progress.failed != ok, run.progress.message
+    if not ok:
+        assert "lost 11 consecutive ticks" in run.progress.message and store.datasets() == []
+        return
+    data = read_dataset(store.dataset_path(store.datasets()[0].id))
+    t = data.arrays["t"]
+    np.testing.assert_allclose(np.diff(t), 0.001, atol=1e-9)  # a uniform grid again
+    assert data.meta.extra["max_gap_ticks"] == lost and data.meta.extra["gaps"] >= 1
