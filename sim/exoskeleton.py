@@ -29,7 +29,15 @@ from core.errors import ConfigError, FaultError, SolverError
 from core.reference import GaitReference
 from core.types import ExoState, Fault, PlanSegment
 from sim.controller import ControllerConfig, LowLevelController, RobotDescription
-from sim.gait import SINGLE, GaitConfig, WalkPlan, plan_walk, stopping_schedule, walking_schedule
+from sim.gait import (
+    DOUBLE,
+    SINGLE,
+    GaitConfig,
+    WalkPlan,
+    plan_walk,
+    stopping_schedule,
+    walking_schedule,
+)
 from sim.gait_library import gait_config_for, nominal_gait
 from sim.model import ExoModel, build_model
 from sim.plant import Plant, PlantOptions
@@ -139,7 +147,12 @@ class SimulatedExoskeleton:
         elif kind in ("stop", "estop"):
             if kind == "estop":
                 self.faults |= Fault.ESTOP
-            if self.mode in ("walking", "stopping", "estop"):
+            if self.mode in WALKING_MODES and self.ctl.segment.kind == DOUBLE:
+                # Still in the initial double support: stand where the CoM is now.
+                m = self._meas
+                self.ctl.hold(m.q, m.t, self.ctl.stance)
+                self.mode = "estop" if kind == "estop" else "standing"
+            elif self.mode in WALKING_MODES:
                 self._pending = "stop"
                 self.mode = "estop" if kind == "estop" else "stopping"
             elif kind == "estop" and self.mode != "fallen":

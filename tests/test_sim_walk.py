@@ -112,3 +112,13 @@ def test_step_length_change_while_walking():
     lengths = [length for length, full in exo.touchdowns if full]
     assert lengths[0] == pytest.approx(0.10, abs=0.005)
     assert lengths[-1] == pytest.approx(0.15, abs=0.005)
+
+
+def test_stop_in_the_initial_double_support_stands_at_once():
+    exo = SimulatedExoskeleton(build_model(load_profile("default")))
+    exo.command("start")
+    _run_until(exo, 0.8)
+    exo.command("stop")
+    s = _run_until(exo, 2.5)
+    assert s.mode == "standing" and s.step_index == 0
+    assert min(s.force_l, s.force_r) > 0.05 * exo.model.weight
