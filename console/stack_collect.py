@@ -4,8 +4,9 @@ One episode per step length: set the step length, start, walk ``episode_s`` of d
 stop, wait for the stand. The device's own state stream (as the console receives it) is
 recorded in the ``sim.collect`` episode format, so ``ddpc fit`` and the console read the
 same files. The state publisher may drop states under load: short gaps (up to
-:data:`MAX_GAP_TICKS`) are filled by linear interpolation and counted in the episode's
-metadata (``gaps``, ``ticks_interpolated``, ``max_gap_ticks``); longer ones fail the episode.
+:data:`MAX_GAP_TICKS`, at most :data:`MAX_FILLED_FRACTION` of the episode) are filled by linear
+interpolation and counted in the episode's metadata (``gaps``, ``ticks_interpolated``,
+``max_gap_ticks``); more fails the episode.
 Runs in its own thread; progress is a :class:`CollectProgress`.
 """
 
@@ -23,8 +24,10 @@ from core.types import ExoState
 from sim.collect import COLLECTION_KIND, FIELDS
 from sim.dataset import DatasetMeta, TickRecorder
 
-MAX_GAP_TICKS = 10
-"""Longest run of lost states that is interpolated (half a 20 ms sample) [ticks]."""
+MAX_GAP_TICKS = 25
+"""Longest run of lost states that is interpolated (about one 20 ms sample) [ticks]."""
+MAX_FILLED_FRACTION = 0.05
+"""Largest share of an episode's ticks that may be interpolated [-]."""
 
 Send = Callable[..., tuple[bool, str]]
 """send(kind, value=..) -> (ok, message): a device command through the bridge."""
@@ -158,6 +161,11 @@ class CollectionRun:
             raise FaultError(
                 f"the state stream lost {self.max_gap} consecutive ticks during the walk at "
                 f"{length:.2f} m (more than {MAX_GAP_TICKS}): lower the sim speed and collect again"
+            )
+        if self.filled > MAX_FILLED_FRACTION * rec.n:
+            raise FaultError(
+                f"{self.filled} of {rec.n} ticks of the walk at {length:.2f} m were lost on the "
+                f"way (more than {MAX_FILLED_FRACTION:.0%}): lower the sim speed and collect again"
             )
         meta = self._meta(length)
         extra = {**meta.extra, "gaps": self.gaps, "ticks_interpolated": self.filled,

@@ -163,7 +163,7 @@ def test_collection_over_commands_records_episodes(tmp_path):
         store.fit([d.id for d in infos], Hyperparameters())  # the fake walked with mu = 0
 
 
-@pytest.mark.parametrize("lost, ok", [(3, True), (11, False)])
+@pytest.mark.parametrize("lost, ok", [(3, True), (20, False), (26, False)])
 def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     dev, store = _Device(), DataStore(tmp_path)
     profile = load_profile("default")
@@ -177,8 +177,9 @@ def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
         run.tap(states[:100] + states[100 + lost :])  # states lost on the way
         time.sleep(0.002)
     assert run.progress.failed != ok, run.progress.message
-    if not ok:
-        assert "lost 11 consecutive ticks" in run.progress.message and store.datasets() == []
+    if not ok:  # 26 in a row is too long; 20 of every 200 is too many
+        why = "lost 26 consecutive ticks" if lost == 26 else "lost on the way (more than 5%)"
+        assert why in run.progress.message and store.datasets() == []
         return
     data = read_dataset(store.dataset_path(store.datasets()[0].id))
     t = data.arrays["t"]
