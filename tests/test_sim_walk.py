@@ -122,3 +122,19 @@ def test_stop_in_the_initial_double_support_stands_at_once():
     s = _run_until(exo, 2.5)
     assert s.mode == "standing" and s.step_index == 0
     assert min(s.force_l, s.force_r) > 0.05 * exo.model.weight
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_randomized_plant_walks_with_the_nominal_controller(seed):
+    from sim.randomize import ModelRandomization
+
+    profile = load_profile("default")
+    nominal = build_model(profile)
+    plant_model = build_model(profile, ModelRandomization(seed=seed))
+    exo = SimulatedExoskeleton(plant_model, controller_model=nominal,
+                               config=ExoConfig(step_length=0.15))
+    assert exo.ctl.model is nominal.pin_model  # the controller keeps the nominal model
+    m = walk_session(exo, SessionConfig(duration=11.0))
+    assert not m.fell and m.steps == 9
+    assert m.step_length_mean == pytest.approx(0.15, abs=0.005)
