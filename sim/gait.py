@@ -291,7 +291,8 @@ def plan_walk(
         v = np.zeros((n + 1, 3))
         v[:, :2] = vel[idx]
         if k == 0 and start_com is not None and com0 is None:
-            _blend_start(rel, v, np.asarray(start_com, float) - st_xyz(st), cfg, spec.duration)
+            start_rel = np.asarray(start_com, float) - _ground_point(st)
+            _blend_start(rel, v, start_rel, cfg, spec.duration)
         segments.append(
             Segment(spec.kind, spec.stance, spec.duration, t0 + i0 * dt, st, other, target, rel, v)
         )
@@ -301,7 +302,7 @@ def plan_walk(
     return WalkPlan(cfg, tuple(segments), t, com, zmp, zref, vel, acc)
 
 
-def st_xyz(xy: np.ndarray) -> np.ndarray:
+def _ground_point(xy: np.ndarray) -> np.ndarray:
     """(3,) ground point under a foothold xy."""
     return np.array([xy[0], xy[1], 0.0])
 
