@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +33,16 @@ from core.polygon import SoleGeometry
 from core.reference import GaitReference, ddpc_reference
 from core.result import PlanResult
 from core.types import ExoState, PlanSegment
+
+
+def with_start(seg: PlanSegment, eta0: np.ndarray, mu0: np.ndarray) -> PlanSegment:
+    """The segment with the measured sample it starts from prepended at ``t0 - dt``.
+
+    A plan's first point lies one dt after its last measured sample; without the measured
+    point the controller, which replans every 10 ms, would never be inside a fresh segment.
+    """
+    return replace(seg, t0=seg.t0 - seg.dt, eta=np.vstack([eta0, seg.eta]),
+                   mu=np.vstack([mu0, seg.mu]))
 
 
 @dataclass
@@ -135,6 +145,8 @@ class DdpcHook:
             raise DdpcError("DDPC needs a G model or the online update")
         self.gait, self.hyper, self.online = gait, hyper, online
         self.active_from_step = active_from_step
+        self.start_from = "previous"
+        self._last_seg: PlanSegment | None = None
         self.planner = DDPCPlanner(model, hyper) if model is not None else None
         cap = max(hyper.t_ini, online.T if online else 0) + 1
         self._u = np.zeros((cap, 4))
@@ -200,7 +212,24 @@ class DdpcHook:
             return None
         self._since_solve = 0
         self.seq += 1
-        return res.to_segment(t0, self.seq, s.stance)
+        seg = res.to_segment(t0, self.seq, s.stance)
+        if self.start_from == "shift":
+            seg = replace(seg, t0=t0 - hp.dt)
+        else:
+            seg = with_start(seg, *self._start_point(s, t0 - hp.dt))
+        self._last_seg = seg
+        return seg
+
+    def _start_point(self, s: ExoState, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where a new plan starts at time ``t`` (its last measured sample's time)."""
+        if self.start_from == "measured":
+            return self._y[-1], self._u[-1]
+        last = self._last_seg
+        if last is not None and last.covers(t):
+            return last.sample(t)
+        tau = max(0.0, s.phase + (t - s.t) / self.gait.duration)
+        ref = ddpc_reference(self.gait, s.stance, tau, self.hyper.dt, 1)
+        return ref.r_eta[0], ref.r_mu[0]
 
     def close(self) -> None:
         """Waits for a rebuild still running (end of a run)."""
@@ -262,7 +291,7 @@ class LipHook:
         if not res.ok:
             return None
         self.seq += 1
-        return res.to_segment(s.t + cfg.dt, self.seq, s.stance)
+        return with_start(res.to_segment(s.t + cfg.dt, self.seq, s.stance), s.eta, s.mu)
 
     def close(self) -> None:
         """Nothing runs in the background."""

@@ -24,12 +24,17 @@ from core.errors import ConfigError, DdpcError
 
 def write_json(path: str | Path, obj: Any) -> Path:
     """Writes JSON atomically (temp file in the folder, fsync, rename)."""
+    return write_text(path, json.dumps(obj, indent=1, allow_nan=False))
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Writes text atomically (temp file in the folder, fsync, rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1, allow_nan=False)
+            f.write(text)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

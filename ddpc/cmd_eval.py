@@ -1,0 +1,62 @@
+"""``ddpc eval``: the paper's experiments, in parallel on the available cores."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+HELP = "run the paper's experiments (tracking, speeds, push, payload, limits): tables + figures"
+
+EXPERIMENTS = {
+    "tracking": "experiments.exp_tracking",
+    "speeds": "experiments.exp_speeds",
+    "push": "experiments.exp_push",
+    "payload": "experiments.exp_payload",
+    "limits": "experiments.exp_limits",
+}
+"""Experiment name -> module exposing ``run(EvalOptions) -> dict``."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which experiment")
+    p.add_argument("--models", type=int, default=5, help="randomized models (paper: 50)")
+    p.add_argument("--seed0", type=int, default=0, help="first model seed")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="run length [s] (default 11; push 20; payload 10)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default <data>/eval/<experiment>)")
+    p.add_argument("--fresh", action="store_true", help="ignore raw results already there")
+    p.add_argument("--quick", action="store_true", help="fewer cases (a quick look)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+DEFAULT_DURATION = {"push": 20.0, "payload": 10.0}
+"""Run lengths that differ from the paper's 11 s maximum [s]."""
+
+
+def run(args: argparse.Namespace) -> int:
+    import importlib
+
+    from ddpc.store import default_root
+    from experiments.common import EvalOptions
+
+    out = args.out or default_root() / "eval" / args.experiment
+    duration = args.duration or DEFAULT_DURATION.get(args.experiment, 11.0)
+    opts = EvalOptions(out=out, models=args.models, seed0=args.seed0, workers=args.workers,
+                       duration=duration, resume=not args.fresh, quick=args.quick,
+                       quiet=args.quiet)
+    t0 = time.perf_counter()
+    result = importlib.import_module(EXPERIMENTS[args.experiment]).run(opts)
+    tables = sorted(p.name for p in out.glob("*.md"))
+    figures = sorted(p.name for p in out.glob("*.png"))
+    for name in tables:
+        print((out / name).read_text())
+    for line in result.get("errors", []):
+        print(f"run failed: {line}")
+    print(json.dumps({"experiment": args.experiment, "out": str(out), "tables": tables,
+                      "figures": figures, "wall_s": round(time.perf_counter() - t0, 1),
+                      "stages": result.get("wall_s")}))
+    return 0

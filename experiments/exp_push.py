@@ -1,0 +1,54 @@
+"""``ddpc eval push`` (paper Fig. 6d): success rate under the growing push, online DDPC.
+
+At 0.13 m/s (0.13 m steps, 1 s), every randomized model is pushed on the torso along -x with
+5 N growing 3 N every 3 s from t = 0. Nominal gait vs DDPC with the online update: the first
+5 s walked on the nominal gait while collecting, then G from the last T = 250 samples,
+rebuilt every 1.5 s in a background thread. Success: upright at the end of the run.
+"""
+
+from __future__ import annotations
+
+from experiments.common import EvalOptions, execute
+from experiments.plots import grouped_bars
+from experiments.report import errors, group, mean_std, ok_runs, write_table
+from experiments.runs import RunSpec
+
+CONTROLLERS = ("nominal", "ddpc")
+
+
+def plan(opts: EvalOptions) -> list[RunSpec]:
+    """The runs (no offline G: DDPC learns online)."""
+    return [RunSpec(f"{c}_seed{s}", controller=c, model_seed=s, step_length=0.13,
+                    duration=opts.duration, push_paper=True, online=c == "ddpc",
+                    tags={"seed": s})
+            for s in opts.seeds for c in CONTROLLERS]
+
+
+def summarize(opts: EvalOptions, raw: dict) -> dict:
+    """Success rate, time before falling, rebuild statistics."""
+    rows = []
+    for (c,), rs in group(ok_runs(raw["runs"]), "controller").items():
+        tw, tw_sd, _ = mean_std(rs, "time_walked")
+        upright = sum(not r["fell"] for r in rs)
+        rows.append({"controller": "ddpc online" if c == "ddpc" else c, "models": len(rs),
+                     "upright": upright, "success_rate": upright / len(rs),
+                     "time_walked_mean": tw, "time_walked_std": tw_sd,
+                     "final_push_N": 5.0 + 3.0 * int(opts.duration // 3),
+                     "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
+                     "g_rebuilds_mean": mean_std(rs, "g_rebuilds")[0],
+                     "g_rebuild_ms_median": mean_std(rs, "g_rebuild_ms_median")[0],
+                     "planner_cycle_ms_p99": mean_std(rs, "planner_cycle_ms_p99")[0]})
+    cols = list(rows[0]) if rows else ["controller"]
+    write_table(opts.out, "push", rows, cols,
+                f"Growing push (5 N + 3 N / 3 s), {opts.models} models, {opts.duration:g} s")
+    if rows:
+        grouped_bars(opts.out / "fig6d_push_success.png", ["success rate"],
+                     {r["controller"]: ([r["success_rate"]], [0.0]) for r in rows},
+                     "", "fraction of models upright", "Growing push at 0.13 m/s (Fig. 6d)",
+                     ylim=(0, 1.05))
+    return {"rows": rows, "errors": errors(raw["runs"]), "wall_s": raw["wall_s"]}
+
+
+def run(opts: EvalOptions) -> dict:
+    """Plans, executes and summarizes."""
+    return summarize(opts, execute(opts, [], plan(opts)))

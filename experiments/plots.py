@@ -1,0 +1,61 @@
+"""PNG figures shaped like the paper's Fig. 6 (matplotlib, Agg backend, no display)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # after use("Agg")
+
+COLORS = {"nominal": "tab:blue", "lip": "tab:green", "ddpc": "tab:orange",
+          "ddpc G": "tab:orange", "ddpc G^w": "tab:red", "ddpc online": "tab:orange"}
+"""One colour per controller, as in the paper (nominal blue, DDPC orange)."""
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def errorbar_lines(path: Path, series: dict[str, tuple[list, list, list]], xlabel: str,
+                   ylabel: str, title: str, diagonal: bool = False, ylim=None) -> Path:
+    """Mean +- std against x, one line per series: {name: (x, mean, std)}."""
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    for i, (name, (x, m, s)) in enumerate(series.items()):
+        dx = 0.0006 * (i - (len(series) - 1) / 2) * (max(x) - min(x) if len(x) > 1 else 1)
+        ax.errorbar([v + dx for v in x], m, yerr=s, marker="o", ms=4, capsize=3, label=name,
+                    color=COLORS.get(name))
+    if diagonal:
+        lo = min(min(v[0]) for v in series.values())
+        hi = max(max(v[0]) for v in series.values())
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="desired")
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def grouped_bars(path: Path, groups: list[str], series: dict[str, tuple[list, list]],
+                 xlabel: str, ylabel: str, title: str, ylim=None) -> Path:
+    """Bars (mean, std) per group and series: {name: (means, stds)}."""
+    fig, ax = plt.subplots(figsize=(5.8, 3.8))
+    n = len(series)
+    width = 0.8 / max(n, 1)
+    for i, (name, (m, s)) in enumerate(series.items()):
+        xs = [g + (i - (n - 1) / 2) * width for g in range(len(groups))]
+        ax.bar(xs, m, width, yerr=s, capsize=3, label=name, color=COLORS.get(name))
+    ax.set_xticks(range(len(groups)), groups)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
