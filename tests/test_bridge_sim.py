@@ -97,9 +97,12 @@ def test_standalone_sim_over_bridge_walks_like_in_process(pair):
     _assert_same_walk(rep["metrics"], _in_process())
 
 
-PLANNER = ("--controller", "ddpc", "--online")
-"""Planner of the two-process cases: DDPC with the paper's online G (5 s on the nominal gait
-while collecting, then G from the last T=250 samples, rebuilt every 1.5 s)."""
+DDPC = ("--controller", "ddpc", "--online")
+"""DDPC with the paper's online G (5 s on the nominal gait while collecting, then G from the
+last T=250 samples, rebuilt every 1.5 s): no G file needed."""
+PLANNER = ("--controller", "nominal")
+"""Planner of the fault cases: nominal segments through the same arming, staleness and
+heartbeat rules, so the cases test the bridge, not the planners' tuning."""
 TIMEOUT = ("--planner-timeout", "0.3")
 """Planner heartbeat timeout of these cases: 0.3 s rather than the 0.1 s default, because
 this shared 2-core machine starves processes for >100 ms under load (seen: 470 ms gaps at a
@@ -125,8 +128,8 @@ def _wait(pred, timeout):
     return pred()
 
 
-def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0) -> dict:
-    pair.spawn("planner", *PLANNER, *planner_extra)
+def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0, planner=PLANNER) -> dict:
+    pair.spawn("planner", *planner, *planner_extra)
     dev = pair.spawn("sim", "--autostart", "--duration", str(duration), *TIMEOUT, report="d.json")
     assert dev.wait(timeout=duration + 60) == 0, dev.stderr.read()
     return pair.report("d.json")
@@ -135,9 +138,9 @@ def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0) -> dict:
 def test_two_processes_walk_like_in_process(pair):
     from bridge.planner_adapter import build_planner
 
-    rep = _walk_pair(pair)
-    assert rep["faults"] == 0 and rep["counters"]["plan_accepted"] > 1000
+    rep = _walk_pair(pair, planner=DDPC)
     ref = _in_process(planner=build_planner("ddpc", online=True).plan)
+    assert rep["faults"] == 0 and rep["counters"]["plan_accepted"] > 1000, (rep, ref)
     _assert_same_walk(rep["metrics"], ref)
 
 
@@ -204,14 +207,8 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
     try:
         assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 30)
         assert client.send("start", timeout=5).ok
-        assert _wait(
-            lambda: (
-                client.status("device").counters.get("plan_accepted", 0) > 0
-                and client.latest_state().step_index >= 6
-            ),
-            40,
-        )  # DDPC active from 5 s
-        pl.kill()
+        assert _wait(lambda: client.latest_state().step_index >= 4, 40)
+        pl.kill()  # no goodbye: its heartbeats just stop
         assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 3)
         assert _wait(lambda: client.latest_state().mode == "standing", 10)
         st = client.latest_state()
