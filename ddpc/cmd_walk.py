@@ -19,6 +19,8 @@ HELP = "run one closed-loop walk of the simulated exoskeleton and print JSON met
 
 CONTROLLERS: dict[str, str] = {
     "nominal": "ddpc.cmd_walk",
+    "lip": "experiments.walk_planners",
+    "ddpc": "experiments.walk_planners",
 }
 """Controller name -> module with ``make_planner(args, exo)``."""
 
@@ -46,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--step-length", type=float, default=0.12, help="step length [m]")
     p.add_argument("--step-duration", type=float, default=1.0, help="step duration [s]")
     p.add_argument("--duration", type=float, default=11.0, help="run length [s]")
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", "--model-seed", dest="seed", type=int, default=None,
                    help="randomize the plant's user model with this seed (controller stays "
                         "on the nominal model)")
     p.add_argument("--push", type=float, nargs=3, metavar=("START", "DURATION", "FORCE_X"),
@@ -117,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
     metrics = walk_session(exo, SessionConfig(duration=args.duration), planner, on_tick)
     out = {"controller": args.controller, "profile": profile.name,
            "step_length_target": args.step_length, **metrics.as_dict()}
+    if hasattr(planner, "stats"):  # planner hooks report their QP statistics
+        planner.close()
+        out.update(planner.stats.as_dict())
     if recorder is not None:
         _save(recorder, args, exo, profile, out)
     if not args.json:

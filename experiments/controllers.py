@@ -17,10 +17,10 @@ from sim.exoskeleton import SimulatedExoskeleton
 from sim.gait_library import nominal_gait
 from sim.walk_session import Planner
 
-LIP_CONFIG = LIPConfig(eps_abs=1e-4, eps_rel=1e-4)
+LIP_CONFIG = LIPConfig(eps_abs=1e-4, eps_rel=1e-4, max_iter=1000)
 """LIP-MPC of the experiments: the paper's z, dt, N; OSQP tolerances 1e-4 (0.1 mm) instead of
-the default 1e-5: the same walks (step length equal to 1e-6 m on the default profile at
-0.15 m) with about 4x less solver time and no 30 ms+ solves."""
+the default 1e-5 and at most 1000 iterations (a solve past that counts as a failure), so a
+run's solver time stays bounded (1e-5 gave 30-900 ms solves on this machine)."""
 
 
 @dataclass
