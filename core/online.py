@@ -33,12 +33,14 @@ class OnlineModel:
         y: Initial outputs, shape (T, p) [m].
         t_ini: Past window T_ini [samples].
         horizon: Prediction horizon N [samples].
-        ridge: Relative ridge of the initial fit; lambda is then frozen [-]. The default
-            1e-8 keeps the recursion stable on ill-conditioned data (rank-one downdates of
-            a nearly singular Gram matrix amplify rounding) without changing predictions
-            measurably.
+        ridge: Relative ridge of the initial fit; lambda is then frozen [-]. Rank-one
+            downdates of a nearly singular Gram matrix amplify rounding: on the LIP walking
+            data at T=800 (cond(Phi) 6e5) the drift from a batch refit after 150 updates is
+            2.5e-5 with ridge 1e-8 and 9e-7 with the default 1e-6, whose predictions are
+            as good (see tests/bench/bench_core.py).
         lam: Absolute ridge lambda instead of ``ridge`` [m^2].
-        refresh_every: Exact refit after this many updates (0: never) [-].
+        refresh_every: Exact refit of the window after this many updates (0: never), which
+            bounds the drift; 100 samples is 1.5-2 s, the paper's rebuild period [-].
 
     Raises:
         NotPersistentlyExciting: The initial window's Gram matrix is not invertible.
@@ -50,9 +52,9 @@ class OnlineModel:
         y: object,
         t_ini: int,
         horizon: int,
-        ridge: float = 1e-8,
+        ridge: float = 1e-6,
         lam: float | None = None,
-        refresh_every: int = 2000,
+        refresh_every: int = 100,
     ) -> None:
         ua, ya = as_signal(u, "u"), as_signal(y, "y")
         if refresh_every < 0:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from core import DataDrivenModel, DataError, NotPersistentlyExciting, OnlineModel
-from core.synthetic import random_lti, simulate_lti
+from core.synthetic import lip_walk_data, random_lti, simulate_lti
 
 
 def _stream(T, extra, t_ini, horizon, seed, noise=1e-3):
@@ -63,3 +63,14 @@ def test_noise_free_window_without_ridge_is_refused():
     with pytest.raises(NotPersistentlyExciting, match="ridge"):
         OnlineModel(u, y, 10, 20, ridge=0.0)
     assert OnlineModel(u, y, 10, 20, ridge=1e-6).lam > 0
+
+
+def test_online_equals_batch_on_ill_conditioned_walking_data():
+    # LIP walking record at the hardware size: cond(Phi) about 6e5
+    T, extra = 800, 150
+    mu, eta = lip_walk_data(T + extra, 0.015, seed=2)
+    online = OnlineModel(mu[:T], eta[:T], 20, 100, refresh_every=0)
+    for k in range(T, T + extra):
+        online.update(mu[k], eta[k])
+    batch = DataDrivenModel.fit(mu[extra:], eta[extra:], 20, 100, lam=online.lam)
+    assert np.linalg.norm(online.G - batch.G) / np.linalg.norm(batch.G) < 1e-6
