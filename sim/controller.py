@@ -35,6 +35,10 @@ from sim.tasks import (
     world_targets,
 )
 
+REANCHOR_ITERATIONS = 4
+"""Newton iterations on the tick after the stance frame was re-anchored (the targets jump by
+the difference between the planned and the landed foot pose) [-]."""
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -109,10 +113,12 @@ class LowLevelController:
         self.anchor = pin.SE3.Identity()
         self.swing_start = np.zeros(3)
         self.ik_residual = 0.0
+        self._reanchored = False
         self.touchdown = False
 
     # ----------------------------------------------------------------- state changes
     def _anchor_feet(self, q: np.ndarray, stance: int) -> None:
+        self._reanchored = True  # the IK's warm start no longer matches the stance frame
         pin.framesForwardKinematics(self.model, self.data, q)
         self.anchor = flatten(self.data.oMf[self.sole_ids[stance]])
         other = self.data.oMf[self.sole_ids[1 - stance]].translation
@@ -249,7 +255,11 @@ class LowLevelController:
         )
         M_sw, com_w, R_pelvis = world_targets(self.anchor, tgt.y)
         task_velocities(self.v_tasks, self.anchor, M_sw, tgt.yd)
-        res = self.ik.solve(self.stance, self.anchor, M_sw, com_w, R_pelvis, self.v_tasks)
+        n_iter = REANCHOR_ITERATIONS if self._reanchored else None
+        self._reanchored = False
+        res = self.ik.solve(
+            self.stance, self.anchor, M_sw, com_w, R_pelvis, self.v_tasks, n_iter
+        )
         self.ik_residual = res.residual
         self.qd_d[:] = self.ik.vel
         a = self.cfg.dt / (self.cfg.qdd_filter + self.cfg.dt)

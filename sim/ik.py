@@ -118,6 +118,7 @@ class WholeBodyIK:
         com: np.ndarray,
         R_pelvis: np.ndarray,
         v_tasks: np.ndarray | None = None,
+        iterations: int | None = None,
     ) -> IKResult:
         """Newton iterations from the warm start towards the targets (world frame).
 
@@ -125,17 +126,20 @@ class WholeBodyIK:
             stance, M_stance, M_swing, com, R_pelvis: The task targets.
             v_tasks: Optional (18,) task velocities (see :meth:`velocities`); when given,
                 :attr:`vel` is solved with the same factorization as the first Newton step.
+            iterations: Override of ``IKConfig.iterations`` for this call (e.g. to converge
+                after the stance frame was re-anchored).
 
         Raises:
             SolverError: the step or the final residual is too large or not finite (the
                 targets are out of reach or the Jacobian is singular).
         """
         cfg = self.cfg
+        n_iter = cfg.iterations if iterations is None else iterations
         it = 0
         e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
         if v_tasks is not None:
             self._rhs[:, 1] = v_tasks
-        while it < cfg.iterations and (e2 >= cfg.tolerance or (it == 0 and v_tasks is not None)):
+        while it < n_iter and (e2 >= cfg.tolerance or (it == 0 and v_tasks is not None)):
             self._rhs[:, 0] = self.err
             ncol = 2 if (it == 0 and v_tasks is not None) else 1
             _, _, x, info = _dgesv(self.J, self._rhs[:, :ncol])
@@ -152,7 +156,7 @@ class WholeBodyIK:
                 )
             self.q[:] = pin.integrate(self.model, self.q, dq)
             it += 1
-            if it < cfg.iterations or cfg.verify:
+            if it < n_iter or cfg.verify:
                 e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
         residual = float(np.sqrt(e2))
         if not residual <= cfg.max_residual:
