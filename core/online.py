@@ -36,11 +36,11 @@ class OnlineModel:
         ridge: Relative ridge of the initial fit; lambda is then frozen [-]. Rank-one
             downdates of a nearly singular Gram matrix amplify rounding: on the LIP walking
             data at T=800 (cond(Phi) 6e5) the drift from a batch refit after 150 updates is
-            2.5e-5 with ridge 1e-8 and 9e-7 with the default 1e-6, whose predictions are
-            as good (see tests/bench/bench_core.py).
+            2.5e-5 with ridge 1e-8 and 0.5-3e-6 with the default 1e-6 (below 1e-6 after 50),
+            whose predictions are as good.
         lam: Absolute ridge lambda instead of ``ridge`` [m^2].
         refresh_every: Exact refit of the window after this many updates (0: never), which
-            bounds the drift; 100 samples is 1.5-2 s, the paper's rebuild period [-].
+            bounds the drift; 50 samples is 0.75-1 s, about the paper's 1.5 s rebuild [-].
 
     Raises:
         NotPersistentlyExciting: The initial window's Gram matrix is not invertible.
@@ -54,7 +54,7 @@ class OnlineModel:
         horizon: int,
         ridge: float = 1e-6,
         lam: float | None = None,
-        refresh_every: int = 100,
+        refresh_every: int = 50,
     ) -> None:
         ua, ya = as_signal(u, "u"), as_signal(y, "y")
         if refresh_every < 0:

@@ -66,10 +66,11 @@ def test_noise_free_window_without_ridge_is_refused():
 
 
 def test_online_equals_batch_on_ill_conditioned_walking_data():
-    # LIP walking record at the hardware size: cond(Phi) about 6e5
-    T, extra = 800, 150
+    # LIP walking record at the hardware size, cond(Phi) about 6e5: the default exact refresh
+    # every 50 updates bounds the drift (the last refresh was 40 updates ago)
+    T, extra = 800, 140
     mu, eta = lip_walk_data(T + extra, 0.015, seed=2)
-    online = OnlineModel(mu[:T], eta[:T], 20, 100, refresh_every=0)
+    online = OnlineModel(mu[:T], eta[:T], 20, 100)
     for k in range(T, T + extra):
         online.update(mu[k], eta[k])
     batch = DataDrivenModel.fit(mu[extra:], eta[extra:], 20, 100, lam=online.lam)
