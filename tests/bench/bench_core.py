@@ -70,7 +70,7 @@ def bench_online(quick: bool) -> tuple[list[Timing], dict]:
     for name, hp in SETS.items():
         n_up = (60 if quick else 300) if name == "paper" else (30 if quick else 150)
         mu, eta = lip_walk_data(hp.T + n_up + 10, hp.dt, seed=2)
-        online = OnlineModel(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, refresh_every=0)
+        online = OnlineModel(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N)  # exact refresh every 50
         out = np.empty(n_up)
         for i in range(n_up):
             k = hp.T + i
@@ -92,7 +92,9 @@ def bench_online(quick: bool) -> tuple[list[Timing], dict]:
             ),
             reps,
         )
-        rows.append(summarize(f"online update ({name})", "ours rank-1 x2", _sizes(hp), out))
+        rows.append(
+            summarize(f"online update ({name})", "ours rank-1 x2, refresh/50", _sizes(hp), out)
+        )
         rows.append(summarize(f"online update ({name})", "ours batch refit", _sizes(hp), refit))
         rows.append(summarize(f"online update ({name})", "naive pinv refit", _sizes(hp), naive))
         extra[f"online {name}"] = f"after {n_up} updates ||G - G_batch|| / ||G_batch|| = {rel:.1e}"
