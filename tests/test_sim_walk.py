@@ -138,3 +138,15 @@ def test_randomized_plant_walks_with_the_nominal_controller(seed):
     m = walk_session(exo, SessionConfig(duration=11.0))
     assert not m.fell and m.steps == 9
     assert m.step_length_mean == pytest.approx(0.15, abs=0.005)
+
+
+@pytest.mark.slow
+def test_walks_with_a_2_ms_measurement_delay_and_sensor_noise():
+    from sim.plant import PlantOptions
+    from sim.plant_options import SensorNoise
+
+    noise = SensorNoise(joint_pos=1e-4, joint_vel=1e-2, base_orientation=1e-3, force=5.0)
+    exo = SimulatedExoskeleton(build_model(load_profile("default")),
+                               plant_options=PlantOptions(delay=0.002, noise=noise, seed=3))
+    m = walk_session(exo, SessionConfig(duration=11.0))
+    assert not m.fell and m.steps == 9
