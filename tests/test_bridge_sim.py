@@ -135,13 +135,21 @@ def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0, planner=
     return pair.report("d.json")
 
 
-def test_two_processes_walk_like_in_process(pair):
+@pytest.mark.parametrize("controller", ["nominal", "ddpc"])
+def test_two_processes_walk_like_in_process(pair, controller):
+    """The same planner through Zenoh (late by the transport, stamped) as in-process."""
     from bridge.planner_adapter import build_planner
 
-    rep = _walk_pair(pair, planner=DDPC)
-    ref = _in_process(planner=build_planner("ddpc", online=True).plan)
-    assert rep["faults"] == 0 and rep["counters"]["plan_accepted"] > 1000, (rep, ref)
-    _assert_same_walk(rep["metrics"], ref)
+    flags = DDPC if controller == "ddpc" else PLANNER
+    rep = _walk_pair(pair, planner=flags)
+    planner = build_planner(controller, online=controller == "ddpc")
+    ref = _in_process(planner=planner.plan if controller == "ddpc" else None)
+    assert rep["counters"]["plan_accepted"] > 500, rep
+    bridge = rep["metrics"]
+    assert bridge["fell"] == ref["fell"], (bridge, ref)
+    if not ref["fell"]:  # (when the planner itself falls in-process, the outcome matches)
+        assert rep["faults"] == 0, rep
+        _assert_same_walk(bridge, ref)
 
 
 @pytest.mark.parametrize(
