@@ -32,8 +32,8 @@ class GJob:
     """Collection step lengths (paper: 0.10-0.15 m) [m]."""
     step_duration: float = 1.0
     """Step duration of the collection walks [s]."""
-    episode_duration: float = 14.0
-    """Length of each collection walk [s]."""
+    episode_duration: float = 10.0
+    """Length of each collection walk [s] (about 375 samples at 0.02 s after the start)."""
     fit: FitSpec = field(default_factory=FitSpec)
     """Hyperparameters of the fit."""
 
