@@ -145,28 +145,12 @@ class SimulatedExoskeleton:
         if kind == "start":
             self._start()
         elif kind in ("stop", "estop"):
-            if kind == "estop":
-                self.faults |= Fault.ESTOP
-            if self.mode in WALKING_MODES and self.ctl.segment.kind == DOUBLE:
-                # Still in the initial double support: stand where the CoM is now.
-                m = self._meas
-                self.ctl.hold(m.q, m.t, self.ctl.stance)
-                self.mode = "estop" if kind == "estop" else "standing"
-            elif self.mode in WALKING_MODES:
-                self._pending = "stop"
-                self.mode = "estop" if kind == "estop" else "stopping"
-            elif kind == "estop" and self.mode != "fallen":
-                self.mode = "estop"
+            self._stop(estop=kind == "estop")
         elif kind == "reset":
             self._reset()
         elif kind in ("set_step_length", "set_speed"):
             value = float(kwargs["value"])
-            length = value * self.gait.duration if kind == "set_speed" else value
-            if not 0.0 <= length <= 0.25:
-                raise ConfigError(f"step length must lie in [0, 0.25] m, got {length:g}")
-            self.gait = replace(self.gait, step_length=length)
-            if self.mode == "walking":
-                self._pending = "replan"
+            self._set_step_length(value * self.gait.duration if kind == "set_speed" else value)
         elif kind == "push":
             direction = np.asarray(kwargs.get("direction", (-1.0, 0.0, 0.0)), float)
             norm = float(np.linalg.norm(direction))
@@ -180,6 +164,29 @@ class SimulatedExoskeleton:
             self._build(_model(str(kwargs["name"])), None, None)
         else:
             raise ConfigError(f"unknown command {kind!r}")
+
+    def _stop(self, estop: bool) -> None:
+        """Finish the step, close, stand (``estop`` also latches :attr:`Fault.ESTOP`)."""
+        if estop:
+            self.faults |= Fault.ESTOP
+        if self.mode in WALKING_MODES and self.ctl.segment.kind == DOUBLE:
+            # In double support (before the first step): stand where the CoM is now.
+            m = self._meas
+            self.ctl.hold(m.q, m.t, self.ctl.stance)
+            self.mode = "estop" if estop else "standing"
+        elif self.mode in WALKING_MODES:
+            self._pending = "stop"
+            self.mode = "estop" if estop else "stopping"
+        elif estop and self.mode != "fallen":
+            self.mode = "estop"
+
+    def _set_step_length(self, length: float) -> None:
+        """New step length [m] from the next step on (or for the next walk)."""
+        if not 0.0 <= length <= 0.25:
+            raise ConfigError(f"step length must lie in [0, 0.25] m, got {length:g}")
+        self.gait = replace(self.gait, step_length=length)
+        if self.mode == "walking":
+            self._pending = "replan"
 
     def apply_push(self, force: np.ndarray, duration: float = 0.1, start: float | None = None):
         """Pushes the torso with ``force`` (3,) [N, world] for ``duration`` [s] from ``start``
