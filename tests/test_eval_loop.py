@@ -183,3 +183,20 @@ def test_ddpc_hook_plans_near_the_reference_in_nominal_walking(g_file):
 
     walk_session(exo, SessionConfig(duration=6.0), spy)
     assert len(dev) > 200 and np.median(dev) < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "known: DDPC in the loop falls about 1.3 s after it starts planning on our simulator "
+    "(G from nominal-gait data has about a third of the LIP's CoP-to-CoM gain, so the QP "
+    "cannot pull a CoM deviation back; see the report / docs/eval). Strict: a fix makes "
+    "this test fail until the marker is removed."))
+def test_ddpc_closed_loop_walks_11s_at_015(g_file):
+    from ddpc.store import DataStore
+
+    snap = DataStore().load_snapshot(g_file)
+    exo, gait = _exo_and_gait(0.15)
+    hook = DdpcHook(gait, Hyperparameters(T=300), snap.model)
+    m = walk_session(exo, SessionConfig(duration=11.0), hook)
+    assert not m.fell and hook.stats.failures == 0
+    assert abs(m.step_length_mean - 0.15) <= 0.005
