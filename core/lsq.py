@@ -83,7 +83,11 @@ def gram_upper(phi: np.ndarray) -> np.ndarray:
 
 
 def solve_gram(
-    gram: np.ndarray, cross_t: np.ndarray, lam: float, chol_rcond: float
+    gram: np.ndarray,
+    cross_t: np.ndarray,
+    lam: float,
+    chol_rcond: float,
+    lower_is_zero: bool = False,
 ) -> np.ndarray | None:
     """G = cross_t^T (gram + lam I)^-1 via Cholesky; None when too ill-conditioned.
 
@@ -92,11 +96,14 @@ def solve_gram(
         cross_t: Phi Y_f^T, shape (rows, p*N) [m^2].
         lam: Absolute ridge lambda [m^2].
         chol_rcond: Smallest accepted reciprocal condition estimate [-].
+        lower_is_zero: The strictly lower triangle of ``gram`` is zero (as from
+            :func:`gram_upper`), which saves a copy when computing its norm.
     """
     M = np.array(gram, order="F")
     if lam > 0:
         M.flat[:: M.shape[0] + 1] += lam
-    up = np.abs(np.triu(M))  # 1-norm of the symmetric matrix from its upper triangle
+    # 1-norm of the symmetric matrix from its upper triangle
+    up = np.abs(M) if lower_is_zero else np.abs(np.triu(M))
     anorm = float((up.sum(axis=0) + up.sum(axis=1) - np.diag(up)).max())
     c, info = lapack.dpotrf(M, lower=0, clean=1, overwrite_a=1)
     if info != 0:

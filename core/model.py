@@ -145,7 +145,7 @@ class DataDrivenModel:
         G = None
         if method in ("auto", "cholesky"):
             cross_t = (blocks.yf @ blocks.phi.T).T  # Phi Y_f^T, F-contiguous
-            G = solve_gram(gram, cross_t, lam, chol_rcond)
+            G = solve_gram(gram, cross_t, lam, chol_rcond, lower_is_zero=True)
             if G is None and method == "cholesky":
                 raise ConfigError(
                     "the Gram matrix is too ill-conditioned for the Cholesky route (the data "

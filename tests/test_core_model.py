@@ -122,3 +122,12 @@ def test_predict_checks_shapes():
         model.predict(u[:4], y[:4], u[:5])
     with pytest.raises(DataError, match="NaN"):
         model.predict(u[:4], np.full((4, 2), np.inf), u[:6])
+
+
+def test_gram_upper_matches_the_product_and_leaves_the_lower_triangle_zero():
+    from core.lsq import gram_upper
+
+    phi = np.random.default_rng(3).standard_normal((7, 20))
+    g = gram_upper(phi)
+    np.testing.assert_allclose(np.triu(g), np.triu(phi @ phi.T), rtol=1e-13)
+    assert not np.tril(g, -1).any()  # solve_gram(lower_is_zero=True) relies on it

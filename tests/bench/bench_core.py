@@ -31,6 +31,23 @@ except ImportError:
 SETS = {"paper": PAPER_DEFAULTS, "hardware": HARDWARE_SET}
 
 
+def _timed(fn, reps: int, warmup: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and thread-CPU time of ``reps`` calls [ms]. On a shared machine the CPU time
+    shows the cost of the computation itself; the wall time adds waiting for a core."""
+    for _ in range(warmup):
+        fn()
+    wall, cpu = np.empty(reps), np.empty(reps)
+    for i in range(reps):
+        c0, t0 = time.thread_time(), time.perf_counter()
+        fn()
+        wall[i], cpu[i] = time.perf_counter() - t0, time.thread_time() - c0
+    return wall * 1e3, cpu * 1e3
+
+
+def _cpu_note(cpu: np.ndarray) -> str:
+    return f"thread CPU time median {np.median(cpu):.3f} ms, p99 {np.percentile(cpu, 99):.3f} ms"
+
+
 def _sizes(hp: Hyperparameters) -> str:
     rows = 10 * hp.t_ini + 4 * hp.N
     return (
@@ -48,7 +65,7 @@ def bench_fit(quick: bool) -> tuple[list[Timing], dict]:
     for name, hp in SETS.items():
         mu, eta = lip_walk_data(hp.T, hp.dt, seed=1)
         reps = (10 if quick else 60) if name == "paper" else (5 if quick else 20)
-        ours = time_calls(
+        ours, ours_cpu = _timed(
             lambda mu=mu, eta=eta, hp=hp: DataDrivenModel.fit(mu, eta, hp.t_ini, hp.N), reps
         )
         naive = time_calls(
@@ -60,7 +77,8 @@ def bench_fit(quick: bool) -> tuple[list[Timing], dict]:
         rows.append(summarize(f"G fit ({name})", f"ours ({model.method})", _sizes(hp), ours))
         rows.append(summarize(f"G fit ({name})", "naive numpy pinv", _sizes(hp), naive))
         extra[f"fit {name}"] = (
-            f"||G - G_pinv|| / ||G_pinv|| = {rel:.1e}, cond(Phi) = {model.cond:.1e}"
+            f"||G - G_pinv|| / ||G_pinv|| = {rel:.1e}, cond(Phi) = {model.cond:.1e}; ours: "
+            + _cpu_note(ours_cpu)
         )
     return rows, extra
 
@@ -71,12 +89,13 @@ def bench_online(quick: bool) -> tuple[list[Timing], dict]:
         n_up = (60 if quick else 300) if name == "paper" else (30 if quick else 150)
         mu, eta = lip_walk_data(hp.T + n_up + 10, hp.dt, seed=2)
         online = OnlineModel(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N)  # exact refresh every 50
-        out = np.empty(n_up)
+        out, out_cpu = np.empty(n_up), np.empty(n_up)
         for i in range(n_up):
             k = hp.T + i
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             online.update(mu[k], eta[k])
             out[i] = (time.perf_counter() - t0) * 1e3
+            out_cpu[i] = (time.thread_time() - c0) * 1e3
         lo = n_up
         batch = DataDrivenModel.fit(
             mu[lo : lo + hp.T], eta[lo : lo + hp.T], hp.t_ini, hp.N, lam=online.lam
@@ -97,7 +116,10 @@ def bench_online(quick: bool) -> tuple[list[Timing], dict]:
         )
         rows.append(summarize(f"online update ({name})", "ours batch refit", _sizes(hp), refit))
         rows.append(summarize(f"online update ({name})", "naive pinv refit", _sizes(hp), naive))
-        extra[f"online {name}"] = f"after {n_up} updates ||G - G_batch|| / ||G_batch|| = {rel:.1e}"
+        extra[f"online {name}"] = (
+            f"after {n_up} updates ||G - G_batch|| / ||G_batch|| = {rel:.1e}; ours: "
+            + _cpu_note(out_cpu)
+        )
     return rows, extra
 
 
@@ -128,21 +150,22 @@ def _problems(hp: Hyperparameters, steps: int, seed: int = 0):
 
 
 def _run_planner(planner: DDPCPlanner, probs: list, warm: int = 5):
-    results, times = [], []
+    results, times, cpu = [], [], []
     for i, p in enumerate(probs):
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         res = planner.step(*p, shift=1)
-        dt = (time.perf_counter() - t0) * 1e3
+        dt, dc = (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3
         if i >= warm:
             times.append(dt)
+            cpu.append(dc)
             results.append(res)
-    return np.array(times), results
+    return np.array(times), np.array(cpu), results
 
 
-def _plan_stats(results: list) -> str:
+def _plan_stats(results: list, cpu: np.ndarray) -> str:
     its = [r.iterations for r in results]
     fails = sum(not r.ok for r in results)
-    return f"iters median {np.median(its):.0f} max {max(its)}, failures {fails}"
+    return f"iters median {np.median(its):.0f} max {max(its)}, failures {fails}; " + _cpu_note(cpu)
 
 
 def bench_ddpc(quick: bool) -> tuple[list[Timing], dict]:
@@ -157,9 +180,9 @@ def bench_ddpc(quick: bool) -> tuple[list[Timing], dict]:
     ref_results = None
     for label, h in variants:
         planner = DDPCPlanner(model, h)
-        t, res = _run_planner(planner, probs)
+        t, cpu, res = _run_planner(planner, probs)
         rows.append(summarize("DDPC step N=20 (paper)", label, f"{planner.size}", t))
-        extra[f"N=20 {label}"] = _plan_stats(res)
+        extra[f"N=20 {label}"] = _plan_stats(res, cpu)
         if ref_results is None:
             ref_results = res
         else:
@@ -185,17 +208,18 @@ def bench_ddpc(quick: bool) -> tuple[list[Timing], dict]:
     model, probs = _problems(hw, steps // 2)
     full_hp = hw.replace(move_block=1, com_bound_stride=1)
     full = DDPCPlanner(model, full_hp)
-    t_full, res_full = _run_planner(full, probs)
+    t_full, cpu_full, res_full = _run_planner(full, probs)
     rows.append(summarize("DDPC step N=100 (hardware)", "OSQP unblocked", f"{full.size}", t_full))
+    extra["N=100 OSQP unblocked"] = _plan_stats(res_full, cpu_full)
     hw_variants = [("OSQP blocked b=5 s=5", hw)]
     if HAVE_DAQP:
         hw_variants.append(("DAQP blocked b=5 s=5", hw.replace(solver="daqp")))
         hw_variants.append(("DAQP unblocked", full_hp.replace(solver="daqp")))
     for label, h in hw_variants:
         planner = DDPCPlanner(model, h)
-        t, res = _run_planner(planner, probs)
+        t, cpu, res = _run_planner(planner, probs)
         rows.append(summarize("DDPC step N=100 (hardware)", label, f"{planner.size}", t))
-        extra[f"N=100 {label}"] = _plan_stats(res) + _quality(res, res_full, probs[5:])
+        extra[f"N=100 {label}"] = _plan_stats(res, cpu) + _quality(res, res_full, probs[5:])
     n_naive = 5 if quick else 20
     naive_t = []
     for p in probs[:n_naive]:
@@ -236,7 +260,7 @@ def bench_lip(quick: bool) -> tuple[list[Timing], dict]:
     gait = PeriodicLipGait()
     h = np.array([0.13, 0.05])
     steps = 40 if quick else 200
-    times, its, problems = [], [], []
+    times, cpu, its, problems = [], [], [], []
     for i in range(steps):
         t0 = 0.2 + i * cfg.dt
         c0, v0, f0 = gait.evaluate(np.array([t0]))
@@ -247,9 +271,10 @@ def bench_lip(quick: bool) -> tuple[list[Timing], dict]:
         x0 = np.r_[c0[0] - a + [0.003, -0.002], v0[0]]
         args = (x0, r_com - a, foot - a, foot - a - h, foot - a + h)
         problems.append(args)
-        s = time.perf_counter()
+        c0, s = time.thread_time(), time.perf_counter()
         sol = mpc.solve(*args, shift=1)
         times.append((time.perf_counter() - s) * 1e3)
+        cpu.append((time.thread_time() - c0) * 1e3)
         its.append(sol.qp.iterations)
     rows = [summarize("LIP-MPC step N=300", "ours OSQP sparse", f"{mpc.size}", np.array(times[5:]))]
     naive = []
@@ -260,7 +285,8 @@ def bench_lip(quick: bool) -> tuple[list[Timing], dict]:
     rows.append(
         summarize("LIP-MPC step N=300", "naive setup every step", f"{mpc.size}", np.array(naive))
     )
-    return rows, {"LIP": f"iters median {np.median(its):.0f} max {max(its)}"}
+    note = f"iters median {np.median(its):.0f} max {max(its)}; " + _cpu_note(np.array(cpu[5:]))
+    return rows, {"LIP": note}
 
 
 def main(quick: bool = False, quiet: bool = False) -> dict:
