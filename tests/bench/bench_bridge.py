@@ -28,18 +28,31 @@ WARMUP = 50
 """Round trips dropped at the start (connection set-up) [-]."""
 
 
-def run_pair(codec: str, duration: float, tmp: Path) -> dict:
-    """Runs device + planner processes for ``duration`` [s]; returns the device/planner reports."""
+def run_pair(codec: str, duration: float, tmp: Path, fake: bool = True) -> dict:
+    """Runs device + planner processes for ``duration`` [s] of walking; returns the reports.
+
+    ``fake``: stand-in device and planner (the bridge alone); else the MuJoCo simulation and
+    the nominal planner (the bridge inside a busy 1 kHz physics process).
+    """
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    common = ["--port", str(port), "--codec", codec, "--fake", "--device-id", f"bench{port}"]
+    common = ["--port", str(port), "--codec", codec, "--device-id", f"bench{port}"]
+    dev_extra = ["--fake"] if fake else ["--planner-timeout", "0.5"]
+    pl_extra = ["--fake"] if fake else ["--controller", "nominal"]
     py = [sys.executable, "-m", "ddpc"]
-    rep_d, rep_p = tmp / f"dev-{codec}.json", tmp / f"pl-{codec}.json"
+    rep_d, rep_p = tmp / f"dev-{codec}-{fake}.json", tmp / f"pl-{codec}-{fake}.json"
+    pl = subprocess.Popen(
+        [*py, "planner", *common, *pl_extra, "--report", str(rep_p)],
+        env=env,
+        stderr=subprocess.DEVNULL,
+        cwd=ROOT,
+    )
     dev = subprocess.Popen(
         [
             *py,
             "sim",
             *common,
+            *dev_extra,
             "--duration",
             str(duration),
             "--autostart",
@@ -51,14 +64,8 @@ def run_pair(codec: str, duration: float, tmp: Path) -> dict:
         stderr=subprocess.DEVNULL,
         cwd=ROOT,
     )
-    pl = subprocess.Popen(
-        [*py, "planner", *common, "--report", str(rep_p)],
-        env=env,
-        stderr=subprocess.DEVNULL,
-        cwd=ROOT,
-    )
     try:
-        dev.wait(timeout=duration + 30)
+        dev.wait(timeout=duration + 90)
     finally:
         pl.send_signal(signal.SIGINT)
         pl.wait(timeout=10)
@@ -67,49 +74,58 @@ def run_pair(codec: str, duration: float, tmp: Path) -> dict:
     return {"device": json.loads(rep_d.read_text()), "planner": json.loads(rep_p.read_text())}
 
 
+def _figures(rep: dict) -> tuple[np.ndarray, dict]:
+    dc, pc = rep["device"]["counters"], rep["planner"]["counters"]
+    rt = np.asarray(rep["device"]["round_trip_ms"]["samples"])[WARMUP:]
+    return rt, {
+        "median_ms": float(np.median(rt)),
+        "p99_ms": float(np.percentile(rt, 99)),
+        "max_ms": float(rt.max()),
+        "n": int(rt.size),
+        "state_sent": dc.get("state_tx", 0),
+        "state_received": pc.get("state_rx", 0),
+        "state_gaps": pc.get("state_gap", 0),
+        "plan_sent": pc.get("plan_tx", 0),
+        "plan_received": dc.get("plan_rx", 0),
+        "plan_gaps": dc.get("plan_seq_gap", 0),
+        "replans_skipped": pc.get("replan_skipped", 0),
+        "lag_resyncs": dc.get("lag_resync", 0),
+    }
+
+
+CASES = (
+    ("msgpack", True, "msgspec msgpack"),
+    ("json", True, "naive stdlib json"),
+    ("msgpack", False, "msgpack, MuJoCo device"),
+)
+"""(codec, stand-in nodes, label); the physics case runs only without --quick."""
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     duration = 3.0 if quick else 10.0
     rows, out = [], {}
     with tempfile.TemporaryDirectory() as d:
-        for codec in ("msgpack", "json"):
-            rep = run_pair(codec, duration, Path(d))
-            dc, pc = rep["device"]["counters"], rep["planner"]["counters"]
-            rt = np.asarray(rep["device"]["round_trip_ms"]["samples"])[WARMUP:]
-            impl = "msgspec msgpack" if codec == "msgpack" else "naive stdlib json"
-            rows.append(
-                summarize(
-                    "state->plan round trip, 2 procs",
-                    impl,
-                    "state 1 kHz ~700 B, plan 100 Hz N=20",
-                    rt,
-                )
-            )
-            out[codec] = {
-                "median_ms": float(np.median(rt)),
-                "p99_ms": float(np.percentile(rt, 99)),
-                "max_ms": float(rt.max()),
-                "n": int(rt.size),
-                "state_sent": dc.get("state_tx", 0),
-                "state_received": pc.get("state_rx", 0),
-                "state_gaps": pc.get("state_gap", 0),
-                "plan_sent": pc.get("plan_tx", 0),
-                "plan_received": dc.get("plan_rx", 0),
-                "plan_gaps": dc.get("plan_seq_gap", 0),
-                "replans_skipped": pc.get("replan_skipped", 0),
-                "lag_resyncs": dc.get("lag_resync", 0),
-            }
+        for codec, fake, label in CASES:
+            if quick and not fake:
+                continue
+            rt, fig = _figures(run_pair(codec, duration, Path(d), fake))
+            size = "state 1 kHz ~700 B, plan 100 Hz N=20" if fake else "state 1 kHz, nominal"
+            rows.append(summarize("state->plan round trip, 2 procs", label, size, rt))
+            out[label] = fig
     if not quiet:
         notes = {}
-        for codec, r in out.items():
-            notes[codec] = (
-                f"states {r['state_received']}/{r['state_sent']} received, {r['state_gaps']} "
-                f"seq gaps; plans {r['plan_received']}/{r['plan_sent']} received, "
-                f"{r['plan_gaps']} seq gaps, {r['replans_skipped']} 10 ms slots skipped; "
-                f"max {r['max_ms']:.2f} ms"
+        for label, r in out.items():
+            notes[label] = (
+                f"state seq gaps {r['state_gaps']} of {r['state_received']} received; plan "
+                f"seq gaps {r['plan_gaps']} of {r['plan_received']}; {r['replans_skipped']} "
+                f"10 ms slots skipped; max {r['max_ms']:.2f} ms; {r['lag_resyncs']} pacing "
+                "resyncs"
             )
         notes["target"] = "p99 <= 3 ms, no loss on loopback"
         print_table(
-            f"bridge round trip ({duration:g} s per codec, first {WARMUP} dropped)", rows, notes
+            f"bridge round trip ({duration:g} s walking per case, first {WARMUP} dropped)",
+            rows,
+            notes,
         )
     return out
 
