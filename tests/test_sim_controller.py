@@ -184,3 +184,22 @@ def test_persistent_torque_saturation_latches_the_limit_fault(model):
     states = [exo.tick() for _ in range(60)]
     assert not states[10].faults & Fault.LIMIT  # saturated, but not for 50 ms yet
     assert states[-1].faults & Fault.LIMIT
+
+
+def test_push_and_profile_commands(model):
+    from core.errors import FaultError
+
+    exo = SimulatedExoskeleton(model)
+    exo.command("push", force=30.0, duration=0.05, direction=(0.0, 2.0, 0.0))
+    exo.tick()
+    assert exo._meas.push == pytest.approx([0.0, 30.0, 0.0])
+    for _ in range(60):
+        exo.tick()
+    assert exo._meas.push == pytest.approx([0.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="direction"):
+        exo.command("push", force=10.0, direction=(0.0, 0.0, 0.0))
+    exo.command("profile", name="user163_52kg")
+    assert exo.model.profile.name == "user163_52kg" and exo.tick().mode == "idle"
+    exo.command("start")
+    with pytest.raises(FaultError, match="profile"):
+        exo.command("profile", name="default")
