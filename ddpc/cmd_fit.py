@@ -45,6 +45,11 @@ def describe(summary: dict) -> str:
         f"regressor Phi: rank {summary['phi_rank']} / {summary['phi_rows']} rows, "
         f"cond {summary['cond']:.3g}",
     ]
+    a = summary.get("cop_authority")
+    if a:
+        lines.append(f"CoP authority: 1 cm of CoP held over the horizon moves the CoM by "
+                     f"x {1e3 * a['g_x']:+.2f} mm, y {1e3 * a['g_y']:+.2f} mm in G; "
+                     f"{1e3 * a['lip']:+.2f} mm in a LIP of {a['z']:g} m")
     if h is None:
         lines.append("held-out: none left (walk longer or lower T to score G)")
     else:

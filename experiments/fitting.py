@@ -105,6 +105,11 @@ class FitReport:
     holdout: PredictionError | None
     """Held-out prediction error (None when no held-out window is left)."""
 
+    @property
+    def authority(self) -> CopAuthority:
+        """CoM response of G to a CoP shift against the LIP's."""
+        return cop_authority(self.model, self.spec.dt)
+
     def summary(self) -> dict:
         """JSON-ready summary (diagnostics and errors, not G itself)."""
         h = self.holdout
@@ -113,6 +118,7 @@ class FitReport:
             "input_rows": self.input_rows, "phi_rank": self.phi_rank,
             "phi_rows": self.phi_rows, "cond": self.cond, "columns": self.columns,
             "samples_per_episode": list(self.samples_per_episode),
+            "cop_authority": self.authority.as_dict(),
             "holdout": None if h is None else {
                 "rms": h.rms, "rms_xy": h.rms_xy, "max_abs": h.max_abs,
                 "final_rms": h.final_rms, "windows": h.windows},
@@ -255,3 +261,50 @@ def prediction_error(model: DataDrivenModel, records: list[Samples]) -> Predicti
         final_rms=float(np.sqrt(np.mean(e3[-1] ** 2))),
         windows=int(err.shape[1]),
     )
+
+
+@dataclass(frozen=True)
+class CopAuthority:
+    """How far G moves the CoM for a held CoP shift, against the LIP (a plausibility check).
+
+    A CoP held 1 cm further along an axis (in both foot frames) over the horizon moves the
+    CoM, at the last horizon point, by ``g_x``/``g_y`` according to G and by ``lip`` for a
+    linear inverted pendulum of height ``z`` (the same for x and y). The last predicted CoM
+    has seen N-1 held intervals (the CoP of a sample acts after it), so the LIP value is
+    c((N-1) dt) = 0.01 (1 - cosh(omega (N-1) dt)), exact for a held CoP. For the CoM dynamics
+    the planner relies on, G should be near the LIP and of its sign (negative: the CoM is
+    pushed away from the CoP).
+    """
+
+    g_x: float
+    """CoM x change from G at the horizon end [m per 1 cm of CoP]."""
+    g_y: float
+    """CoM y change from G at the horizon end [m per 1 cm of CoP]."""
+    lip: float
+    """The same for the LIP [m per 1 cm of CoP]."""
+    z: float
+    """LIP height used [m]."""
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {"g_x": self.g_x, "g_y": self.g_y, "lip": self.lip, "z": self.z}
+
+
+def cop_authority(model: DataDrivenModel, dt: float, z: float = 0.82) -> CopAuthority:
+    """CoM response of G and of the LIP to a held 1 cm CoP shift (see :class:`CopAuthority`).
+
+    Raises:
+        DataError: The model is not the (mu in R^4, eta in R^6) representation.
+    """
+    if (model.m, model.p) != (4, 6):
+        raise DataError(f"cop_authority needs m=4, p=6, got m={model.m}, p={model.p}")
+    N = model.horizon
+    out = []
+    for axis in (0, 1):
+        du = np.zeros((N, 4))
+        du[:, axis] = du[:, 2 + axis] = 0.01
+        dy = (model.G_u @ du.ravel()).reshape(N, 6)
+        out.append(float(dy[-1, axis]))
+    w = math.sqrt(9.81 / z)
+    lip = 0.01 * (1.0 - math.cosh(w * (N - 1) * dt))  # c(t) for a held CoP step, from rest
+    return CopAuthority(out[0], out[1], lip, z)

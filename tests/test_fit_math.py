@@ -120,3 +120,36 @@ def test_grid_search_ranks_the_true_order_first_and_reports_failures():
     assert {r.windows for r in rows} == {2 * (900 - 300 - 9 + 1)} | {2 * (900 - 300 - 6 + 1)}
     bad = grid_search(loaded, TuneGrid(dt=(0.01,), T=(40,), t_ini=(10,), N=(20,)))
     assert bad[0].error and bad[0].score == float("inf")
+
+
+def test_cop_authority_of_a_g_fitted_on_lip_data_is_the_lips():
+    from core.lip_mpc import lip_matrices
+    from experiments.fitting import cop_authority
+
+    dt, z, T = 0.02, 0.82, 900
+    A, B = lip_matrices(z, dt)
+    rng = np.random.default_rng(3)
+    w = np.sqrt(9.81 / z)
+    noise = rng.normal(scale=0.01, size=(T, 2))
+    p_r = np.cumsum(rng.normal(scale=0.01, size=(T, 2)), axis=0)  # the right foot wanders
+    p = np.empty((T, 2))  # CoP rel. the left foot (at the origin): stabilising + noise
+    x = np.zeros((2, 2))
+    y = np.empty((T, 6))
+    for k in range(T):
+        c = x[:, 0]
+        y[k] = [c[0], c[1], z, c[0] - p_r[k, 0], c[1] - p_r[k, 1], z]
+        p[k] = c + 1.5 * x[:, 1] / w + noise[k]
+        for i in range(2):
+            x[i] = A @ x[i] + B * p[k, i]
+    u = np.hstack([p, p - p_r])
+    ep = Samples(u=u, y=y, t=np.arange(T) * dt, stance=np.zeros(T, int), dt=dt)
+    rep = fit_episodes([ep], FitSpec(T=600, t_ini=4, N=10, dt=dt, ridge=0.0))
+    assert rep.holdout.rms < 1e-9
+    a = cop_authority(rep.model, dt, z)
+    assert a.lip == pytest.approx(0.01 * (1 - np.cosh(np.sqrt(9.81 / z) * 9 * dt)))
+    # The CoP at the last horizon sample acts after it: G's last CoM has seen 9 held intervals.
+    c = np.zeros(2)
+    for _ in range(9):
+        c = A @ c + B * 0.01
+    assert a.g_x == pytest.approx(c[0], abs=1e-9) and a.g_y == pytest.approx(c[0], abs=1e-9)
+    assert a.lip == pytest.approx(c[0], abs=1e-12)
