@@ -11,87 +11,27 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import zenoh
 
 from bridge import schema as s
 from bridge.codec import DecodedPlan, MsgpackCodec, make_codec
+from bridge.exo_config import ExoBackend, ExoNodeConfig
 from bridge.keys import NODE_DEVICE, NODE_PLANNER, DeviceKeys
-from bridge.liveness import (
-    HEARTBEAT_PERIOD,
-    HEARTBEAT_TIMEOUT,
-    Counters,
-    HeartbeatMonitor,
-    new_boot_id,
-)
+from bridge.liveness import Counters, HeartbeatMonitor, new_boot_id
 from bridge.node_io import NodeIO
-from bridge.staleness import BLOCKING_FAULTS, GateConfig, PlanGate
-from core.errors import BridgeError, ConfigError, DdpcError, FaultError
-from core.types import ExoState, Fault, PlanSegment
+from bridge.pacing import Pacer
+from bridge.staleness import BLOCKING_FAULTS, PlanGate
+from core.errors import BridgeError, DdpcError, FaultError
+from core.types import ExoState, Fault
+
+__all__ = ["ExoBackend", "ExoNode", "ExoNodeConfig"]
 
 log = logging.getLogger("bridge.exo_node")
-
-
-class ExoBackend(Protocol):
-    """What the device node drives (SimulatedExoskeleton or a real device's adapter)."""
-
-    dt: float
-    """Control period [s]."""
-
-    def tick(self) -> ExoState:
-        """Advances one control period and returns the measured state."""
-
-    def submit_plan(self, plan: PlanSegment) -> None:
-        """Hands an accepted plan segment to the low-level controller."""
-
-    def command(self, kind: str, **kwargs: Any) -> None:
-        """Executes start/stop/estop/reset/set_speed/set_step_length/push/profile.
-
-        Raises a :class:`core.errors.DdpcError` subclass when refused.
-        """
-
-
-@dataclass(frozen=True)
-class ExoNodeConfig:
-    """Settings of the device node."""
-
-    device_id: str
-    """Device id; namespaces every key [-]."""
-    require_planner: bool = True
-    """Planner mode: walk only on valid plans and supervise the planner heartbeat [-]."""
-    state_decimation: int = 1
-    """Publish every k-th state (1 = every tick, 1 kHz for the sim) [-]."""
-    speed: float = 1.0
-    """Wall-clock pacing factor; 2.0 runs twice as fast as real time, inf unpaced [-]."""
-    max_lag: float = 0.05
-    """Behind the wall clock by more than this, the pacing re-synchronises (counted) [s]."""
-    heartbeat_period: float = HEARTBEAT_PERIOD
-    """Period of the device heartbeat [s]."""
-    status_period: float = 0.2
-    """Period of the status (counters) message [s]."""
-    planner_timeout: float = HEARTBEAT_TIMEOUT
-    """Planner heartbeat age beyond which it is lost: controlled stand, PLANNER_LOST [s]."""
-    gate: GateConfig = field(default_factory=GateConfig)
-    """Plan acceptance limits."""
-    codec: str = "msgpack"
-    """Wire codec: "msgpack" (default) or "json" (naive, benchmark only)."""
-    record_round_trips: bool = False
-    """Measure state-publish to plan-arrival wall time per plan (benchmark) [-]."""
-
-    def __post_init__(self) -> None:
-        if self.state_decimation < 1:
-            raise ConfigError(f"state_decimation must be >= 1, got {self.state_decimation}")
-        if not self.speed > 0:
-            raise ConfigError(f"speed factor must be > 0 (inf: unpaced), got {self.speed}")
-        for name in ("max_lag", "heartbeat_period", "status_period", "planner_timeout"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"ExoNodeConfig.{name} must be > 0 s")
 
 
 class ExoNode:
@@ -378,10 +318,8 @@ class ExoNode:
             duration: Also end after this much device time [s] (None: only on ``stop``).
             from_walking: Count ``duration`` from the first walking tick instead of the start.
         """
-        period = self.backend.dt / self.config.speed
-        t0 = time.perf_counter()
+        pacer = Pacer(self.backend.dt, self.config.speed, self.config.max_lag)
         start_t = None
-        k = 0
         while not stop.is_set():
             t_tick = time.perf_counter()
             st = self.step()
@@ -390,14 +328,7 @@ class ExoNode:
                 start_t = st.t
             if duration is not None and start_t is not None and st.t - start_t >= duration:
                 return
-            k += 1
-            if math.isinf(self.config.speed):
-                continue
-            ahead = t0 + k * period - time.perf_counter()
-            if ahead > 0:
-                time.sleep(ahead)
-            elif -ahead > self.config.max_lag:
-                t0 -= ahead
+            if pacer.wait_next():
                 self.counters.inc("lag_resync")
 
     def close(self) -> None:
