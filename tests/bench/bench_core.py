@@ -86,7 +86,8 @@ def bench_fit(quick: bool) -> tuple[list[Timing], dict]:
 def bench_online(quick: bool) -> tuple[list[Timing], dict]:
     rows, extra = [], {}
     for name, hp in SETS.items():
-        n_up = (60 if quick else 300) if name == "paper" else (30 if quick else 150)
+        # not a multiple of the refresh interval (50): the drift shown is 40 updates old
+        n_up = (90 if quick else 290) if name == "paper" else (40 if quick else 140)
         mu, eta = lip_walk_data(hp.T + n_up + 10, hp.dt, seed=2)
         online = OnlineModel(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N)  # exact refresh every 50
         out, out_cpu = np.empty(n_up), np.empty(n_up)
