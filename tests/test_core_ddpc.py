@@ -244,3 +244,18 @@ def test_segment_and_input_checks(setup):
         planner.step(*bad)
     with pytest.raises(ConfigError, match="T_ini"):
         DDPCPlanner(model, PAPER_DEFAULTS.replace(N=21, T=500))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_hardware_set_plans_n100(solver):
+    from core import HARDWARE_SET
+
+    hp = HARDWARE_SET.replace(solver=solver)
+    mu, eta = lip_walk_data(hp.T + 200, hp.dt, seed=5)
+    model = DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=hp.ridge)
+    planner = DDPCPlanner(model, hp)
+    assert planner.size.n_var == 2 * 20 + 4 * 20  # 20 held CoP deviations + 80 soft CoM rows
+    res = planner.step(*_problem(mu, eta, hp.T + 50, hp))
+    assert res.ok and res.mu.shape == (100, 4) and res.eta.shape == (100, 6)
+    held = (res.mu - _problem(mu, eta, hp.T + 50, hp)[3])[:, :2].reshape(20, 5, 2)
+    np.testing.assert_allclose(held, np.repeat(held[:, :1], 5, axis=1), atol=1e-9)
