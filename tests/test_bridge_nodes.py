@@ -229,3 +229,38 @@ def test_planner_settings_apply_between_cycles_and_are_acked(rig):
         assert p.counters.get("config_ok") == 1 and p.counters.get("config_refused") == 2
     finally:
         p.stop()
+
+
+class FailingAfter(FakePlanner):
+    """Plans normally, then every solve fails (planner alive, no plans)."""
+
+    def __init__(self, good: int):
+        super().__init__()
+        self.good = good
+
+    def plan(self, state):
+        from core.errors import SolverError
+
+        if self.good <= 0:
+            raise SolverError("max iterations reached", status="maximum iterations reached")
+        self.good -= 1
+        return super().plan(state)
+
+
+def test_failing_planner_walks_down_the_ladder_without_stopping(rig):
+    session, dev, client = rig
+    p = PlannerNode(session, FailingAfter(good=30), PlannerNodeConfig("d1"))
+    p.start()
+    try:
+        assert wait_until(lambda: dev.node.planner.state(time.monotonic()).alive)
+        assert client.send("start").ok
+        assert wait_until(lambda: dev.fake.mode == "walking")
+        rungs = set()
+        assert wait_until(lambda: rungs.add(dev.node.rung) or dev.node.rung == "nominal", 5)
+        assert {"plan", "last", "nominal"} <= rungs  # down the ladder, in that order of time
+        assert wait_until(lambda: dev.node.faults & Fault.QP_FAILURE)
+        assert dev.node.faults == Fault.STALE_PLAN | Fault.QP_FAILURE  # informational only
+        assert dev.fake.mode == "walking" and dev.node.counters.get("ladder_to_nominal") == 1
+        assert p.counters.get("solve_failed") > 0 and p.counters.get("plan_solved") == 30
+    finally:
+        p.stop()

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from bridge.session import free_port
-from tests.bench.common import print_table, summarize
+from tests.bench.common import print_table, summarize, time_calls
 
 ROOT = Path(__file__).resolve().parents[2]
 WARMUP = 50
@@ -101,9 +101,42 @@ CASES = (
 """(codec, stand-in nodes, label); the physics case runs only without --quick."""
 
 
+def codec_rows(repeats: int) -> list:
+    """Encode + validated decode of one state and one N=20 plan, per codec."""
+    from bridge.codec import JsonCodec, MsgpackCodec
+    from core.types import ExoState, PlanSegment
+
+    rng = np.random.default_rng(0)
+    st = ExoState(t=1.0, seq=1000, eta=rng.normal(size=6), q=rng.normal(size=12))
+    seg = PlanSegment(
+        t0=1.0, dt=0.02, eta=rng.normal(size=(20, 6)), mu=rng.normal(size=(20, 4)), source="ddpc"
+    )
+    rows = []
+    for codec, label in ((MsgpackCodec(), "msgspec msgpack"), (JsonCodec(), "naive stdlib json")):
+
+        def state_rt(c=codec):
+            c.decode_state(c.encode_state(st, "d"), "d")
+
+        def plan_rt(c=codec):
+            c.decode_plan(c.encode_plan(seg, "d", "b", 0.0), "d")
+
+        n_state = len(codec.encode_state(st, "d"))
+        n_plan = len(codec.encode_plan(seg, "d", "b", 0.0))
+        rows.append(
+            summarize("state encode+decode", label, f"{n_state} B", time_calls(state_rt, repeats))
+        )
+        rows.append(
+            summarize("plan N=20 encode+decode", label, f"{n_plan} B", time_calls(plan_rt, repeats))
+        )
+    return rows
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     duration = 3.0 if quick else 10.0
-    rows, out = [], {}
+    crows = codec_rows(200 if quick else 2000)
+    if not quiet:
+        print_table("bridge codec (one process)", crows)
+    rows, out = [], {"codec": [r.as_dict() for r in crows]}
     with tempfile.TemporaryDirectory() as d:
         for codec, fake, label in CASES:
             if quick and not fake:
@@ -115,6 +148,8 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
     if not quiet:
         notes = {}
         for label, r in out.items():
+            if label == "codec":
+                continue
             notes[label] = (
                 f"state seq gaps {r['state_gaps']} of {r['state_received']} received; plan "
                 f"seq gaps {r['plan_gaps']} of {r['plan_received']}; {r['replans_skipped']} "
