@@ -157,6 +157,7 @@ class DDPCPlanner:
         self._Gu = np.ascontiguousarray(Gu)
         self._zr = np.zeros(self._K.shape[1])
         self._e = np.zeros((N, self.m))
+        self._Q, self._R = hp.Q_matrix, hp.R_matrix
         return H, GuE
 
     def _eta_rows(self) -> None:
@@ -244,67 +245,78 @@ class DDPCPlanner:
         r_mu = _block(r_mu, (N, m), "r_mu")
         mu_lb = _block(mu_lb, (N, m), "mu_lb", allow_inf=True)
         mu_ub = _block(mu_ub, (N, m), "mu_ub", allow_inf=True)
-        e = self._e
-        e[:] = r_mu  # the plan is the reference plus the (blocked) deviation v
-        zr, nz, ne = self._zr, z.size, N * p
-        zr[:nz], zr[nz : nz + ne] = z, r_eta.ravel()
-        zr[nz + ne : nz + ne + N * m], zr[nz + ne + N * m :] = e.ravel(), r_mu.ravel()
-        q = self._q
-        np.dot(self._K, zr, out=q[: self.nv])
-        l, u, nv = self._l, self._u, self.nv
         if (mu_lb > mu_ub).any():
             raise DataError("mu_lb exceeds mu_ub somewhere: the CoP bounds are malformed")
-        lo, hi = self._var_bounds(mu_lb, mu_ub, e)
-        if (lo > hi).any():  # the two frames' boxes do not overlap at the reference offset
-            return PlanResult.failure(
-                "primal infeasible (CoP boxes disjoint at the reference foot offset)",
-                N,
-                self.hyper.dt,
-                self.source,
-                0,
-                0.0,
-                time.perf_counter() - t_start,
-                stamp,
-            )
-        l[:nv], u[:nv] = lo, hi
-        if self.ne:
-            free = self._Gp @ z + self._Gu @ e.ravel()
-            elb = self._eta_bound(eta_lb, 0, "eta_lb")
-            eub = self._eta_bound(eta_ub, 1, "eta_ub")
-            l[nv:] = elb - free[self.eta_idx]
-            u[nv:] = eub - free[self.eta_idx]
-        x0, y0 = self._warm_start(r_mu, shift)
-        sol = self._qp.solve(q, l, u, x0, y0)
+        self._e[:] = r_mu  # the plan is the reference plus the (blocked) deviation v
+        self._linear_term(z, r_eta, r_mu)
+        if not self._bounds(z, mu_lb, mu_ub, eta_lb, eta_ub):
+            # the two frames' boxes do not overlap at the reference foot offset
+            status = "primal infeasible (CoP boxes disjoint at the reference foot offset)"
+            return self._failure(status, 0, 0.0, t_start, stamp)
+        x0, y0 = self._warm_start(shift)
+        sol = self._qp.solve(self._q, self._l, self._u, x0, y0)
         if not sol.ok:
-            return PlanResult.failure(
-                sol.status,
-                N,
-                self.hyper.dt,
-                self.source,
-                sol.iterations,
-                sol.solve_time,
-                time.perf_counter() - t_start,
-                stamp,
-            )
+            return self._failure(sol.status, sol.iterations, sol.solve_time, t_start, stamp)
         self._last_x, self._last_y = sol.x.copy(), sol.y.copy()
-        mu = (self._E @ sol.x[:nv]).reshape(N, m) + e
-        eta = (self._Gp @ z + self.model.G_u @ mu.ravel()).reshape(N, p)
-        hp = self.hyper
+        mu = (self._E @ sol.x[: self.nv]).reshape(N, m) + self._e
+        eta = (self._Gp @ z + self._Gu @ mu.ravel()).reshape(N, p)
+        slack = np.abs(sol.x[self.nv :]).max() * self._slack_scale if self.ns else 0.0
         return PlanResult(
             status=sol.status,
             ok=True,
             mu=mu,
             eta=eta,
-            cost=plan_cost(eta, mu, r_eta, r_mu, hp.Q_matrix, hp.R_matrix),
+            cost=plan_cost(eta, mu, r_eta, r_mu, self._Q, self._R),
             iterations=sol.iterations,
             solve_time=sol.solve_time,
             step_time=time.perf_counter() - t_start,
             pri_res=sol.pri_res,
             dua_res=sol.dua_res,
-            slack_max=float(np.abs(sol.x[nv:]).max() * self._slack_scale) if self.ns else 0.0,
-            dt=hp.dt,
+            slack_max=float(slack),
+            dt=self.hyper.dt,
             source=self.source,
             stamp=stamp,
+        )
+
+    def _linear_term(self, z: np.ndarray, r_eta: np.ndarray, r_mu: np.ndarray) -> None:
+        """q = K [z; r_eta; e; r_mu] into the preallocated buffer (slack part stays 0)."""
+        zr, nz, ne, nm = self._zr, z.size, self.N * self.p, self.N * self.m
+        zr[:nz], zr[nz : nz + ne] = z, r_eta.ravel()
+        zr[nz + ne : nz + ne + nm], zr[nz + ne + nm :] = self._e.ravel(), r_mu.ravel()
+        np.dot(self._K, zr, out=self._q[: self.nv])
+
+    def _bounds(
+        self,
+        z: np.ndarray,
+        mu_lb: np.ndarray,
+        mu_ub: np.ndarray,
+        eta_lb: np.ndarray | None,
+        eta_ub: np.ndarray | None,
+    ) -> bool:
+        """Fills l and u; False when the CoP box of some block is empty."""
+        nv = self.nv
+        lo, hi = self._var_bounds(mu_lb, mu_ub, self._e)
+        if (lo > hi).any():
+            return False
+        self._l[:nv], self._u[:nv] = lo, hi
+        if self.ne:
+            free = (self._Gp @ z + self._Gu @ self._e.ravel())[self.eta_idx]
+            self._l[nv:] = self._eta_bound(eta_lb, 0, "eta_lb") - free
+            self._u[nv:] = self._eta_bound(eta_ub, 1, "eta_ub") - free
+        return True
+
+    def _failure(
+        self, status: str, iterations: int, solve_time: float, t_start: float, stamp: float
+    ) -> PlanResult:
+        return PlanResult.failure(
+            status,
+            self.N,
+            self.hyper.dt,
+            self.source,
+            iterations,
+            solve_time,
+            time.perf_counter() - t_start,
+            stamp,
         )
 
     def _var_bounds(
@@ -337,8 +349,8 @@ class DDPCPlanner:
         arr = _block(given, (self.N, self.p), name, allow_inf=True)
         return arr.ravel()[self.eta_idx]
 
-    def _warm_start(self, r_mu: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
-        """Shifted last accepted (x, y), or the reference CoP and zero duals."""
+    def _warm_start(self, shift: int) -> tuple[np.ndarray, np.ndarray]:
+        """Last accepted (x, y) shifted by whole blocks/strides, or zeros (the reference)."""
         nv, w = self.nv, self.w
         if self._last_x is None or self._last_y is None:
             x0 = np.zeros(self._qp.n)
