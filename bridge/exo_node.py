@@ -53,6 +53,8 @@ class ExoNode:
         self.gate = PlanGate(config.gate)
         self.planner = HeartbeatMonitor(config.planner_timeout)
         self.node_faults = 0
+        """Faults the node latched itself (PLANNER_LOST, STALE_PLAN, ...), until reset."""
+        self._fault_lock = threading.Lock()
         self._backend_faults = 0
         self.armed = False
         self.state: ExoState | None = None
@@ -89,11 +91,15 @@ class ExoNode:
             sent = self._pub_wall.get(plan.segment.stamp)
             if sent is not None:
                 self.round_trips_ms.append((now - sent) * 1e3)
+        if len(self._plans) == self._plans.maxlen:
+            self.counters.inc("plan_queue_overflow")  # the oldest queued plan is dropped
         self._plans.append(plan)
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
         cmd = self.io.decode("cmd", self.codec.decode_command, sample, self._on_reject)
         if cmd is not None:
+            if len(self._cmds) == self._cmds.maxlen:
+                self.counters.inc("cmd_queue_overflow")  # its sender gets no ack
             self._cmds.append(cmd)
 
     def submit_command(self, kind: str, value: float = 0.0, profile: str = "") -> None:
@@ -110,9 +116,14 @@ class ExoNode:
             )
         )
 
+    def _latch(self, bits: int) -> None:
+        """Latches fault bits (from any thread)."""
+        with self._fault_lock:
+            self.node_faults |= bits
+
     def _on_reject(self, reason: str) -> None:
         if reason == "nonfinite":
-            self.node_faults |= Fault.NONFINITE
+            self._latch(Fault.NONFINITE)
 
     def _on_planner_hb(self, sample: zenoh.Sample) -> None:
         hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, sample)
@@ -120,7 +131,7 @@ class ExoNode:
             return
         self.planner.beat(hb.boot, time.monotonic())
         if hb.faults & Fault.QP_FAILURE:
-            self.node_faults |= Fault.QP_FAILURE
+            self._latch(Fault.QP_FAILURE)
 
     # -- one control tick (loop thread) ------------------------------------------------------
     @property
@@ -188,7 +199,7 @@ class ExoNode:
         rung = self.gate.rung(self.t_now, lost)
         walking = self.state is not None and self.state.mode == "walking"
         if rung == "nominal" and walking and self.rung in ("plan", "last"):
-            self.node_faults |= Fault.STALE_PLAN
+            self._latch(Fault.STALE_PLAN)
             self.counters.inc("ladder_to_nominal")
         self.rung = rung
 
@@ -197,7 +208,7 @@ class ExoNode:
             return
         peer = self.planner.state(time.monotonic())
         if (peer.seen and not peer.alive) or peer.restarted:
-            self.node_faults |= Fault.PLANNER_LOST
+            self._latch(Fault.PLANNER_LOST)
             self.counters.inc("planner_lost")
             log.warning("planner lost (age %.3f s, restarted %s): stand", peer.age, peer.restarted)
             self.armed = False
@@ -250,7 +261,7 @@ class ExoNode:
         if kind in ("stop", "estop"):
             self.armed = False
             if kind == "estop":
-                self.node_faults |= Fault.ESTOP
+                self._latch(Fault.ESTOP)
                 self.gate.forget()
             self.backend.command(kind)
             return kind
@@ -259,7 +270,8 @@ class ExoNode:
             if mode in ("walking", "stopping"):
                 raise FaultError(f"reset refused while {mode}: stop, wait for standing, reset")
             self.backend.command("reset")
-            self.node_faults = 0
+            with self._fault_lock:
+                self.node_faults = 0
             self.planner.clear()
             self.gate.forget()
             self.armed = False

@@ -108,6 +108,7 @@ class PlannerNode:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._slot = -1
+        self._due = False
         self._rx_seq = -1
         self._planned_slot = -1
         self._seq = 0
@@ -161,6 +162,7 @@ class PlannerNode:
         slot = math.floor(st.t / self.config.replan_period + 1e-6)
         if slot != self._slot:
             self._slot = slot
+            self._due = True
             self._wake.set()
 
     # -- worker ------------------------------------------------------------------------------
@@ -177,7 +179,9 @@ class PlannerNode:
                 self._wake.clear()
                 while self._configs:
                     self._configure(self._configs.popleft())
-                self._replan()
+                if self._due:  # a new replanning slot (not just a setting)
+                    self._due = False
+                    self._replan()
 
     def _pulse(self) -> None:
         """Liveness apart from planning: a slow solve must not stop the heartbeat (plan
