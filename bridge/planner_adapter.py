@@ -16,8 +16,6 @@ from core.errors import ConfigError
 from core.types import ExoState, PlanSegment
 
 CONTROLLERS = ("nominal", "lip", "ddpc")
-DEFAULT_STEP_LENGTH = 0.12
-"""Step length of the nominal gait when none is given (the simulator's default) [m]."""
 
 
 class NominalPlanner:
@@ -70,8 +68,11 @@ def _gait(profile: Any, step_length: float | None, duration: float):
     from sim.profile import UserProfile, load_profile
 
     prof = profile if isinstance(profile, UserProfile) else load_profile(profile or "default")
-    length = DEFAULT_STEP_LENGTH if step_length is None else step_length
-    return nominal_gait(build_model(prof), length, duration).reference
+    if step_length is None:
+        from sim.exoskeleton import ExoConfig
+
+        step_length = ExoConfig().step_length  # the simulated device's default
+    return nominal_gait(build_model(prof), step_length, duration).reference
 
 
 def build_planner(
