@@ -39,52 +39,11 @@ from core.errors import ConfigError, DataError
 from core.hyper import PAPER_DEFAULTS, Hyperparameters
 from core.model import DataDrivenModel
 from core.qp import QpSize, dense_csc, make_qp
+from core.qp_terms import block_array, blocking_matrix, coupling_matrix, plan_cost, shift_rows
 from core.result import PlanResult
 from core.types import ETA_DIM, MU_DIM
 
 __all__ = ["DDPCPlanner", "blocking_matrix", "coupling_matrix", "plan_cost"]
-
-
-def blocking_matrix(N: int, m: int, block: int) -> np.ndarray:
-    """(m*N, m*ceil(N/block)) zero-order-hold matrix: mu_k = v_{k // block}."""
-    nb = -(-N // block)
-    B = np.zeros((N * m, nb * m))
-    for k in range(N):
-        j = k // block
-        B[k * m : (k + 1) * m, j * m : (j + 1) * m] = np.eye(m)
-    return B
-
-
-def coupling_matrix(N: int, block: int) -> np.ndarray:
-    """(4N, 2*ceil(N/block)) map from held left-frame CoP c_j to mu_k = (c_j, c_j) (+ e_k)."""
-    B2 = blocking_matrix(N, 2, block)
-    E = np.zeros((4 * N, B2.shape[1]))
-    for k in range(N):
-        E[4 * k : 4 * k + 2] = B2[2 * k : 2 * k + 2]
-        E[4 * k + 2 : 4 * k + 4] = B2[2 * k : 2 * k + 2]
-    return E
-
-
-def plan_cost(
-    eta: np.ndarray,
-    mu: np.ndarray,
-    r_eta: np.ndarray,
-    r_mu: np.ndarray,
-    Q: np.ndarray,
-    R: np.ndarray,
-) -> float:
-    """The eq. 6 objective sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2."""
-    de, dm = eta - r_eta, mu - r_mu
-    return float(np.einsum("ki,ij,kj->", de, Q, de) + np.einsum("ki,ij,kj->", dm, R, dm))
-
-
-def _shift_rows(x: np.ndarray, s: int) -> np.ndarray:
-    """Shifts a (groups, width) array by s groups, repeating the last group."""
-    if s <= 0:
-        return x
-    if s >= x.shape[0]:
-        return np.repeat(x[-1:], x.shape[0], axis=0)
-    return np.concatenate([x[s:], np.repeat(x[-1:], s, axis=0)])
 
 
 class DDPCPlanner:
@@ -241,10 +200,10 @@ class DDPCPlanner:
         t_start = time.perf_counter()
         N, m, p = self.N, self.m, self.p
         z = self.model.past_vector(u_ini, y_ini)
-        r_eta = _block(r_eta, (N, p), "r_eta")
-        r_mu = _block(r_mu, (N, m), "r_mu")
-        mu_lb = _block(mu_lb, (N, m), "mu_lb", allow_inf=True)
-        mu_ub = _block(mu_ub, (N, m), "mu_ub", allow_inf=True)
+        r_eta = block_array(r_eta, (N, p), "r_eta")
+        r_mu = block_array(r_mu, (N, m), "r_mu")
+        mu_lb = block_array(mu_lb, (N, m), "mu_lb", allow_inf=True)
+        mu_ub = block_array(mu_ub, (N, m), "mu_ub", allow_inf=True)
         if (mu_lb > mu_ub).any():
             raise DataError("mu_lb exceeds mu_ub somewhere: the CoP bounds are malformed")
         self._e[:] = r_mu  # the plan is the reference plus the (blocked) deviation v
@@ -346,7 +305,7 @@ class DDPCPlanner:
         """Bounds on the bounded CoM rows: given (N, 6), or the hyperparameters' (upper=1)."""
         if given is None:
             return self._eta_default[upper]
-        arr = _block(given, (self.N, self.p), name, allow_inf=True)
+        arr = block_array(given, (self.N, self.p), name, allow_inf=True)
         return arr.ravel()[self.eta_idx]
 
     def _warm_start(self, shift: int) -> tuple[np.ndarray, np.ndarray]:
@@ -358,21 +317,11 @@ class DDPCPlanner:
         sb = round(shift / self.hyper.move_block)
         se = round(shift / self.hyper.com_bound_stride)
         x, y, nc = self._last_x, self._last_y, self.eta_comps.size
-        x0 = _shift_rows(x[:nv].reshape(self.nb, w), sb).ravel()
-        y0 = _shift_rows(y[:nv].reshape(self.nb, w), sb).ravel()
+        x0 = shift_rows(x[:nv].reshape(self.nb, w), sb).ravel()
+        y0 = shift_rows(y[:nv].reshape(self.nb, w), sb).ravel()
         if not self.ne:
             return x0, y0
-        ys = _shift_rows(y[nv:].reshape(-1, nc), se).ravel()
+        ys = shift_rows(y[nv:].reshape(-1, nc), se).ravel()
         if self.ns:
-            x0 = np.concatenate([x0, _shift_rows(x[nv:].reshape(-1, nc), se).ravel()])
+            x0 = np.concatenate([x0, shift_rows(x[nv:].reshape(-1, nc), se).ravel()])
         return x0, np.concatenate([y0, ys])
-
-
-def _block(x: object, shape: tuple[int, int], name: str, allow_inf: bool = False) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != shape:
-        raise DataError(f"{name} must have shape {shape}, got {arr.shape}", shape=arr.shape)
-    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
-    if bad.any():
-        raise DataError(f"{name} contains {'NaN' if allow_inf else 'NaN/inf'} values")
-    return arr
