@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -69,6 +70,9 @@ class MetricsRecorder:
         self._cop_n = 0
         self._err = 0.0
         self._max_tau = 0.0
+        self._e = np.zeros(12)
+        self._mask = np.zeros(12)
+        self._mask[TRACKED] = 1.0
 
     def tick(
         self,
@@ -90,15 +94,17 @@ class MetricsRecorder:
             tau: (12,) commanded torques [N m].
         """
         self.duration += self.dt
-        self._max_tau = max(self._max_tau, float(np.abs(tau).max()))
+        self._max_tau = max(self._max_tau, float(tau.max()), -float(tau.min()))
         if not walking or self.fell:
             return
         self.time_walked += self.dt
         if single_support:
-            self._cop_sum += float(np.hypot(cop_rel_stance[0], cop_rel_stance[1]))
+            x, y = float(cop_rel_stance[0]), float(cop_rel_stance[1])
+            self._cop_sum += math.sqrt(x * x + y * y)
             self._cop_n += 1
-            e = y_act[TRACKED] - y_des[TRACKED]
-            self._err += float(e @ e) * self.dt
+            e = np.subtract(y_act, y_des, out=self._e)
+            np.multiply(e, e, out=e)
+            self._err += float(e @ self._mask) * self.dt
 
     def touchdown(self, step_length: float, full_step: bool) -> None:
         """Records a touchdown.

@@ -150,3 +150,29 @@ def test_walks_with_a_2_ms_measurement_delay_and_sensor_noise():
                                plant_options=PlantOptions(delay=0.002, noise=noise, seed=3))
     m = walk_session(exo, SessionConfig(duration=11.0))
     assert not m.fell and m.steps == 9
+
+
+def test_metrics_recorder_exact_values():
+    from sim.metrics import MetricsRecorder
+
+    rec = MetricsRecorder(0.001)
+    y_des = np.zeros(12)
+    y_act = np.zeros(12)
+    y_act[0] = 1.0  # CoM error: not in the tracking error
+    y_act[5] = 1.0  # pelvis yaw: not either
+    y_act[6] = 0.02  # swing x: counted
+    tau = np.array([-450.0] + [0.0] * 11)
+    for _ in range(1000):
+        rec.tick(True, True, np.array([0.03, 0.04]), y_act, y_des, tau)
+    rec.tick(False, False, np.zeros(2), y_act, y_des, tau)
+    rec.touchdown(0.06, False)
+    rec.touchdown(0.118, True)
+    rec.touchdown(0.122, True)
+    m = rec.result(wall_time=0.5)
+    assert m.time_walked == pytest.approx(1.0) and m.duration == pytest.approx(1.001)
+    assert m.cop_offset_mean == pytest.approx(0.05)
+    assert m.tracking_error == pytest.approx(0.02**2 * 1.0)
+    assert m.steps == 3 and m.step_length_mean == pytest.approx(0.12)
+    assert m.max_torque == 450.0 and m.real_time_factor == pytest.approx(2.002)
+    rec.fall()
+    assert rec.result(1.0).fell
