@@ -1,8 +1,9 @@
-"""The simulated exoskeleton node (``ddpc sim``) as a child process of the console.
+"""The device and planner nodes as child processes of the console.
 
-Run in its own process so the 1 kHz loop has a core of its own and never waits on the
-console's threads; it connects to the console's loopback Zenoh session. Its log goes to
-``<data>/logs/sim-<time>.log``; :meth:`SimProcess.stop` ends it (SIGTERM, then SIGKILL).
+Each runs in its own process so the 1 kHz loop and the QP never wait on the console's threads
+(nor on each other's); both connect to the console's loopback Zenoh session. Logs go to
+``<data>/logs/<name>-<time>.log``; :meth:`NodeProcess.stop` ends a node (SIGTERM, then
+SIGKILL after 10 s).
 """
 
 from __future__ import annotations
@@ -20,18 +21,14 @@ PLANNER_TIMEOUT = 0.3
 """Planner heartbeat age after which the device stands (PLANNER_LOST) [s]."""
 
 
-class SimProcess:
-    """``python -m ddpc sim`` connected to ``tcp/127.0.0.1:port``."""
+class NodeProcess:
+    """A child process with its log file in ``<data_dir>/logs``."""
 
-    def __init__(self, config: Any, port: int, profile: str) -> None:
-        logs = Path(config.data_dir) / "logs"
+    def __init__(self, name: str, cmd: list[str], data_dir: Path) -> None:
+        logs = Path(data_dir) / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        self.log_path = logs / time.strftime("sim-%Y%m%d-%H%M%S.log")
-        cmd = [
-            sys.executable, "-m", "ddpc", "sim", "--device-id", config.device_id,
-            "--speed", str(config.speed), "--profile", profile,
-            "--connect", f"tcp/127.0.0.1:{port}", "--planner-timeout", str(PLANNER_TIMEOUT),
-        ]  # fmt: skip
+        self.name = name
+        self.log_path = logs / time.strftime(f"{name}-%Y%m%d-%H%M%S.log")
         self._log = open(self.log_path, "wb")  # noqa: SIM115 (closed in stop())
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT)
 
@@ -49,12 +46,14 @@ class SimProcess:
                 return
             if self.proc.poll() is not None:
                 raise BridgeError(
-                    f"the simulated exoskeleton exited with {self.proc.returncode}; log "
+                    f"the {self.name} node exited with {self.proc.returncode}; log "
                     f"{self.log_path}:\n{self.tail()}"
                 )
             time.sleep(0.05)
         self.stop()
-        raise BridgeError(f"no device state within {timeout:g} s; log {self.log_path}")
+        raise BridgeError(
+            f"the {self.name} node is not up after {timeout:g} s; see {self.log_path}"
+        )
 
     def stop(self) -> int:
         """Ends the node and returns its exit code."""
@@ -67,3 +66,20 @@ class SimProcess:
                 self.proc.wait(timeout=5.0)
         self._log.close()
         return int(self.proc.returncode)
+
+
+def sim_node(config: Any, port: int, profile: str) -> NodeProcess:
+    """``python -m ddpc sim`` listening on ``tcp/127.0.0.1:port``."""
+    cmd = [
+        sys.executable, "-m", "ddpc", "sim", "--device-id", config.device_id,
+        "--speed", str(config.speed), "--profile", profile,
+        "--listen", f"tcp/127.0.0.1:{port}", "--planner-timeout", str(PLANNER_TIMEOUT),
+    ]  # fmt: skip
+    return NodeProcess("sim", cmd, config.data_dir)
+
+
+def planner_node(config: Any, port: int, sim_port: int) -> NodeProcess:
+    """``python -m console.planner_host`` listening on ``port``, connected to the sim."""
+    cmd = [sys.executable, "-m", "console.planner_host", "--port", str(port),
+           "--sim-port", str(sim_port), "--device-id", config.device_id]  # fmt: skip
+    return NodeProcess("planner", cmd, config.data_dir)

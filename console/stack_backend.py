@@ -1,23 +1,24 @@
-"""The real stack behind the console: the simulated exoskeleton node (a child process), the
-planner node and the bridge client on one embedded, loopback-only Zenoh session.
+"""The real stack behind the console: the simulated exoskeleton node and the planner node
+(two child processes) and the bridge client, on one embedded, loopback-only Zenoh session.
 
-The console reaches the device only through :class:`bridge.client.BridgeClient` (commands
-with acknowledgements, the state and plan streams, node status). The planner node runs in
-this process on a :class:`~console.planner_switch.SwitchingPlanner`, so an accepted G, a new
-hyperparameter set or another controller is swapped in between two planning cycles.
+The console reaches both only through :class:`bridge.client.BridgeClient`: device commands
+with acknowledgements, the state and plan streams, node status, and planner settings
+(:meth:`~bridge.client.BridgeClient.configure_planner`, answered by
+:class:`console.planner_host.ConfigurablePlanner`), which swaps an accepted G, a new
+hyperparameter set or another controller in between two planning cycles.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bridge.client import BridgeClient
-from bridge.planner_node import PlannerNode, PlannerNodeConfig
-from bridge.session import free_port, listener, open_session
+from bridge.session import SessionConfig, free_port, open_session
 from console.backend import (
     CONTROLLERS,
     CollectProgress,
@@ -28,9 +29,8 @@ from console.backend import (
     ProfileInfo,
 )
 from console.hyper_map import apply_changes, flat_hyper
-from console.planner_switch import SwitchingPlanner
-from console.planners import PlannerFactory, default_factory
-from console.sim_process import SimProcess
+from console.nodes import planner_node, sim_node
+from console.planner_host import encode_hyper
 from console.stack_collect import CollectionRun, episode_meta
 from console.stack_data import DataStore
 from console.stack_profiles import ProfileBook
@@ -72,23 +72,23 @@ class StackConfig:
 class StackBackend:
     """:class:`~console.backend.Backend` on the simulated exoskeleton and the planner."""
 
-    def __init__(self, config: StackConfig, factory: PlannerFactory = default_factory) -> None:
+    def __init__(self, config: StackConfig) -> None:
         self.config = cfg = config
         self._lock = threading.RLock()
         self.store = DataStore(cfg.data_dir)
         self.profiles_book = ProfileBook(self.store.profiles_dir)
         self._profile = self.profiles_book.info(cfg.profile or "default", 0.0)
-        self._factory = factory
         self._hyper = Hyperparameters()
         self._model_id = ""
         self._controller = "nominal"
         self._step_length = cfg.step_length
-        port = free_port()
-        self.session = open_session(listener(port))
-        self.sim = SimProcess(cfg, port, self.profiles_book.path(self._profile))
-        self.planner = SwitchingPlanner(self._build("nominal", self._hyper, None))
-        self.node = PlannerNode(self.session, self.planner, PlannerNodeConfig(cfg.device_id))
-        self.node.start()
+        # Zenoh peers do not route for each other: a full mesh on loopback (the sim and the
+        # planner listen, the planner connects to the sim, the console to both).
+        sim_port, planner_port = free_port(), free_port()
+        self.sim = sim_node(cfg, sim_port, self.profiles_book.path(self._profile))
+        self.planner = planner_node(cfg, planner_port, sim_port)
+        eps = (f"tcp/127.0.0.1:{sim_port}", f"tcp/127.0.0.1:{planner_port}")
+        self.session = open_session(SessionConfig(connect=eps), wait=10.0)
         self.client = BridgeClient(self.session, cfg.device_id)
         self._states: deque[ExoState] = deque(maxlen=20000)
         self._plans: deque[PlanSegment] = deque(maxlen=5000)
@@ -96,7 +96,12 @@ class StackBackend:
         self._stop = threading.Event()
         self._pump = threading.Thread(target=self._run_pump, name="stack-pump", daemon=True)
         self._pump.start()
-        self.sim.wait_up(lambda: self.client.latest_state() is not None, cfg.start_timeout)
+        try:
+            self.planner.wait_up(lambda: self.client.peer("planner").alive, cfg.start_timeout)
+            self.sim.wait_up(lambda: self.client.latest_state() is not None, cfg.start_timeout)
+        except Exception:
+            self.close()
+            raise
 
     # --- plumbing ------------------------------------------------------------------------
     def _run_pump(self) -> None:
@@ -110,10 +115,36 @@ class StackBackend:
                 self._states.extend(states)
                 self._plans.extend(p.segment for p in plans)
 
-    def _build(self, controller: str, hyper: Hyperparameters, model_id: str | None):
-        model = self.store.load_model(model_id) if model_id else None
-        profile = self.profiles_book.load(self._profile)
-        return self._factory(controller, hyper, model, profile, self._step_length)
+    def _apply(
+        self,
+        controller: str,
+        hyper: Hyperparameters,
+        model_id: str,
+        profile: ProfileInfo | None = None,
+        step_length: float | None = None,
+    ) -> None:
+        """Sends the whole planner description; returns once the planner runs it."""
+        profile = profile or self._profile
+        length = self._step_length if step_length is None else step_length
+        model = str(self.store.folder.model_path(model_id)) if model_id else ""
+        args = {
+            "controller": controller, **encode_hyper(hyper), "model": model,
+            "model_id": model_id, "profile": self.profiles_book.path(profile),
+            "step_length": float(length),
+        }  # fmt: skip
+        res = self.client.configure_planner("apply", timeout=10.0, **args)
+        if not res.acked:
+            raise FaultError(f"the planner did not answer: {res.message}")
+        if not res.ok:
+            raise ConfigError(res.message)
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end:
+            st = self.client.status("planner")
+            info = st.info if st is not None else {}
+            if info.get("controller") == controller and info.get("model_id", "") == model_id:
+                return
+            time.sleep(0.02)
+        raise FaultError(f"the planner did not switch to {controller}; see {self.planner.log_path}")
 
     def _send(self, kind: str, **kw) -> tuple[bool, str]:
         res = self.client.send(kind, **kw, timeout=5.0)
@@ -124,6 +155,15 @@ class StackBackend:
         if not ok:
             raise FaultError(f"the device refused {kind}: {msg}")
         return msg
+
+    def _settle(self, ticks: int = 500, timeout: float = 30.0) -> None:
+        """Waits until ``ticks`` more device states arrived (the node runs again)."""
+        mark = self.client.counters.get("state_rx") + ticks
+        end = time.monotonic() + timeout
+        while self.client.counters.get("state_rx") < mark:
+            if time.monotonic() > end:
+                raise FaultError(f"the device sent no states for {timeout:g} s after the command")
+            time.sleep(0.02)
 
     def _mode(self) -> str:
         st = self.client.latest_state()
@@ -153,10 +193,11 @@ class StackBackend:
         dev = self.client.status("device")
         info = st.info if st is not None else {}
         counters = st.counters if st is not None else {}
+        remote = info.get("controller", "?")
         dcount = dev.counters if dev is not None else {}
         stale = sum(v for k, v in dcount.items() if k.startswith("plan_rejected"))
         return PlannerStatus(
-            controller=self.planner.source,
+            controller=remote,
             solve_ms=float(info.get("solve_ms", 0.0)),
             solve_ms_max=float(info.get("solve_ms_max", 0.0)),
             plans=int(counters.get("plan_solved", 0)),
@@ -185,14 +226,11 @@ class StackBackend:
                 raise FaultError("the profile can only change while the device stands; stop first")
             info = self.profiles_book.info(name, payload_kg)
             path = self.profiles_book.path(info)  # writes the payload variant if needed
-            planner = self._factory(
-                self._controller if self._controller != "ddpc" else "nominal",
-                self._hyper, None, self.profiles_book.load(info), self._step_length,
-            )  # fmt: skip
+            controller = "nominal" if self._controller == "ddpc" else self._controller
             self._command("profile", profile=str(path))
-            self._profile = info
-            self.planner.swap(planner)
-            self._controller, self._model_id = planner.source, ""
+            self._settle()  # the device rebuilt its model: let it hear the planner again
+            self._apply(controller, self._hyper, "", profile=info)  # G was another user's
+            self._profile, self._controller, self._model_id = info, controller, ""
             return info
 
     # --- data and model ------------------------------------------------------------------
@@ -245,8 +283,7 @@ class StackBackend:
                     f"{rep.rank_required}); collect more varied data"
                 )
             hyper = self._hyper.replace(t_ini=rep.T_ini, N=rep.N, T=rep.T)
-            if self._controller == "ddpc":
-                self.planner.swap(self._build("ddpc", hyper, model_id))
+            self._apply(self._controller, hyper, model_id if self._controller == "ddpc" else "")
             self._hyper, self._model_id = hyper, model_id
             return replace(rep, active=True)
 
@@ -266,8 +303,7 @@ class StackBackend:
             if refit:  # G depends on T, T_ini, N, dt: rebuild it from the same data first
                 datasets = next(m for m in self.store.models() if m.id == model_id).datasets
                 model_id = self.store.fit(list(datasets), hyper).id
-            planner = self._build(self._controller, hyper, model_id or None)
-            self.planner.swap(planner)
+            self._apply(self._controller, hyper, model_id if self._controller == "ddpc" else "")
             self._hyper, self._model_id = hyper, model_id
             return flat_hyper(hyper)
 
@@ -277,7 +313,7 @@ class StackBackend:
         with self._lock:
             if name == "ddpc" and not self._model_id:
                 raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
-            self.planner.swap(self._build(name, self._hyper, self._model_id or None))
+            self._apply(name, self._hyper, self._model_id if name == "ddpc" else "")
             self._controller = name
 
     # --- walking -------------------------------------------------------------------------
@@ -291,14 +327,9 @@ class StackBackend:
             raise FaultError("a collection is running; wait for it to finish")
         with self._lock:
             if abs(step_length - self._step_length) > 1e-9:  # the planner's nominal gait too
-                old = self._step_length
+                model_id = self._model_id if self._controller == "ddpc" else ""
+                self._apply(self._controller, self._hyper, model_id, step_length=step_length)
                 self._step_length = float(step_length)
-                try:
-                    planner = self._build(self._controller, self._hyper, self._model_id or None)
-                except Exception:
-                    self._step_length = old
-                    raise
-                self.planner.swap(planner)
             self._command("set_step_length", value=float(step_length))  # collection changes it
         self._command("start")
 
@@ -321,8 +352,9 @@ class StackBackend:
 
     def close(self) -> None:
         self._stop.set()
-        self._pump.join(timeout=2.0)
-        self.client.close()
-        self.node.stop()
+        if self._pump.is_alive():
+            self._pump.join(timeout=2.0)
         self.sim.stop()
+        self.planner.stop()
+        self.client.close()
         self.session.close()

@@ -1,0 +1,182 @@
+"""The console's planner node: a planner process configured over the bridge.
+
+``python -m console.planner_host --port P`` runs :class:`bridge.planner_node.PlannerNode` on a
+:class:`ConfigurablePlanner`. The console sends one setting kind, ``apply``, through
+:meth:`bridge.client.BridgeClient.configure_planner` with the whole planner description
+(controller, hyperparameters, G snapshot file, profile, step length): it is validated at once
+(a refusal is acknowledged with the reason and changes nothing), then the planner is built
+off the planning thread and swapped in between two planning cycles, so control never waits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from console.hyper_map import apply_changes, flat_hyper
+from console.planner_switch import SwitchingPlanner
+from console.planners import default_factory
+from core.errors import ConfigError, DdpcError
+from core.hyper import Hyperparameters
+from core.model import DataDrivenModel
+from sim.profile import UserProfile, load_profile
+
+log = logging.getLogger("console.planner_host")
+
+
+def encode_hyper(h: Hyperparameters) -> dict[str, Any]:
+    """The console's hyperparameter fields as bridge config values (inf as a string)."""
+    out: dict[str, Any] = {}
+    for key, value in flat_hyper(h).items():
+        if isinstance(value, tuple):
+            out[key] = [x if math.isfinite(x) else repr(x) for x in value]
+        else:
+            out[key] = value
+    return out
+
+
+def decode_hyper(args: Mapping[str, Any]) -> Hyperparameters:
+    """Hyperparameters from :func:`encode_hyper` values (ConfigError names a bad field)."""
+    changes: dict[str, Any] = {}
+    for key, value in args.items():
+        if isinstance(value, list):
+            try:
+                value = tuple(float(x) for x in value)
+            except ValueError as exc:
+                raise ConfigError(f"{key} must be numbers, got {value}", field=key) from exc
+        changes[key] = value
+    return apply_changes(Hyperparameters(), changes)
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """Everything a planner is built from."""
+
+    controller: str
+    """nominal, lip or ddpc."""
+    hyper: Hyperparameters
+    """DDPC hyperparameters."""
+    model: DataDrivenModel | None
+    """G (ddpc only)."""
+    model_id: str
+    """Name of the G snapshot ("" for none)."""
+    profile: UserProfile
+    """Whose nominal gait."""
+    step_length: float
+    """Step length of the nominal gait [m]."""
+
+
+HYPER_KEYS = frozenset(flat_hyper(Hyperparameters()))
+"""Argument names that are hyperparameters."""
+
+
+def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
+    """Validates an ``apply`` setting (raises ConfigError/DataError naming what is wrong)."""
+    from ddpc.store import DataStore
+
+    known = HYPER_KEYS | {"controller", "model", "model_id", "profile", "step_length"}
+    unknown = sorted(set(args) - known)
+    if unknown:
+        raise ConfigError(f"unknown planner setting(s) {unknown}")
+    controller = str(args.get("controller", "nominal"))
+    if controller not in ("nominal", "lip", "ddpc"):
+        raise ConfigError(f"unknown controller {controller!r}; use nominal, lip or ddpc")
+    hyper = decode_hyper({k: v for k, v in args.items() if k in HYPER_KEYS})
+    model, path = None, str(args.get("model", ""))
+    if controller == "ddpc":
+        if not path:
+            raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
+        model = DataStore().load_snapshot(path).model
+        if (model.t_ini, model.horizon) != (hyper.t_ini, hyper.N):
+            raise ConfigError(
+                f"G has T_ini={model.t_ini}, N={model.horizon} but the hyperparameters say "
+                f"T_ini={hyper.t_ini}, N={hyper.N}; rebuild G for them"
+            )
+    length = float(args.get("step_length", 0.12))
+    if not 0.0 < length <= 0.25:
+        raise ConfigError(f"step length must lie in (0, 0.25] m, got {length}")
+    profile = load_profile(str(args.get("profile", "default")))
+    return PlannerSpec(controller, hyper, model, str(args.get("model_id", "")), profile, length)
+
+
+class ConfigurablePlanner(SwitchingPlanner):
+    """A :class:`SwitchingPlanner` that takes ``apply`` settings from the bridge."""
+
+    def __init__(self, factory=default_factory) -> None:
+        self._factory = factory
+        self._build_lock = threading.Lock()
+        self.last_error = ""
+        """Why the last build failed ("" when it did not)."""
+        nominal = factory("nominal", Hyperparameters(), None, load_profile("default"), 0.12)
+        super().__init__(nominal)
+
+    @property
+    def model_id(self) -> str:
+        """The G snapshot of the planner in use (status display)."""
+        return str(getattr(self.current, "model_id", ""))
+
+    def configure(self, kind: str, **args: Any) -> str:
+        """Validates now, builds in the background, swaps between planning cycles."""
+        if kind != "apply":
+            raise ConfigError(f"unknown planner setting kind {kind!r}; the console sends 'apply'")
+        spec = parse_apply(args)
+        threading.Thread(target=self._build, args=(spec,), daemon=True).start()
+        return f"accepted: {spec.controller} planner being built"
+
+    def _build(self, spec: PlannerSpec) -> None:
+        with self._build_lock:  # one build at a time; the last request wins by order
+            try:
+                planner = self._factory(
+                    spec.controller, spec.hyper, spec.model, spec.profile, spec.step_length
+                )
+                if spec.model_id and hasattr(planner, "model_id"):
+                    planner.model_id = spec.model_id
+            except DdpcError as exc:
+                self.last_error = exc.message
+                log.error("planner build failed: %s", exc.message)
+                return
+            old = self.current
+            self.swap(planner)
+            self.last_error = ""
+            close = getattr(old, "close", None)
+            if close is not None:
+                close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the planner node until SIGTERM/SIGINT."""
+    from bridge.cli_support import stop_on_signals
+    from bridge.planner_node import PlannerNode, PlannerNodeConfig
+    from bridge.session import SessionConfig, open_session
+
+    p = argparse.ArgumentParser(prog="python -m console.planner_host")
+    p.add_argument("--port", type=int, required=True, help="loopback port to listen on")
+    p.add_argument("--sim-port", type=int, required=True, help="the device node's port")
+    p.add_argument("--device-id", default="exo1")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    stop = stop_on_signals()
+    planner = ConfigurablePlanner()
+    cfg = SessionConfig(
+        listen=(f"tcp/127.0.0.1:{args.port}",), connect=(f"tcp/127.0.0.1:{args.sim_port}",)
+    )
+    with open_session(cfg, wait=10.0) as session:
+        node = PlannerNode(session, planner, PlannerNodeConfig(args.device_id))
+        node.start()
+        print(f"planner host for {args.device_id} up (boot {node.boot})", file=sys.stderr)
+        try:
+            while not stop.wait(0.05):
+                pass
+        finally:
+            node.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
