@@ -110,6 +110,9 @@ class Planner:
         self._prev_com: tuple[float, np.ndarray] | None = None
         self._alpha = velocity_filter
         self.seq = 0
+        self._fed = False
+        ratio = hyper.dt / hyper.planner_period
+        self._grid_from_cycles = abs(ratio - round(ratio)) < 1e-6 or mode != "ddpc"
 
     # ----------------------------------------------------------------- model swap
     def prepare(self, model: DataDrivenModel) -> DDPCPlanner:
@@ -131,6 +134,10 @@ class Planner:
     # ----------------------------------------------------------------- per tick
     def observe(self, state: ExoState) -> None:
         """Feeds one control tick (1 kHz): grid sampling and the CoM velocity estimate."""
+        self._fed = True
+        self._observe(state)
+
+    def _observe(self, state: ExoState) -> None:
         self.sampler.push(state.t, state.mu, state.eta)
         prev = self._prev_com
         if prev is not None and state.t > prev[0]:
@@ -154,8 +161,15 @@ class Planner:
         self.counters.cycles += 1
         if self.mode == "nominal":
             return self._nominal(state, c0)
-        if state.t > self.sampler.last_seen:  # also works when observe() is not fed
-            self.observe(state)
+        if state.t > self.sampler.last_seen:  # the cycle's own state, if observe() lags
+            if not self._fed and not self._grid_from_cycles:
+                raise ConfigError(
+                    f"dt={self.hyper.dt} s is not a multiple of the planner period "
+                    f"{self.hyper.planner_period} s: feed observe() at every control tick "
+                    "so the past window is sampled on the dt grid",
+                    field="dt",
+                )
+            self._observe(state)
         if self.mode == "lip":
             return self._run_lip(state, c0)
         return self._run_ddpc(state, c0)

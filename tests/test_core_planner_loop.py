@@ -84,3 +84,16 @@ def test_nominal_and_lip_modes():
     assert out.reason == "planned" and out.segment.source == "lip" and out.segment.n == 300
     with pytest.raises(ConfigError, match="unknown planner mode"):
         Planner(GAIT, mode="mpc")
+
+
+def test_cycles_alone_cannot_sample_a_grid_finer_than_the_planner_period(model):
+    from core import HARDWARE_SET
+
+    pl = Planner(GAIT, HARDWARE_SET, "ddpc", None)  # dt 0.015 s vs 0.01 s cycles
+    with pytest.raises(ConfigError, match="feed observe"):
+        pl.cycle(_states(0.0, 0.01)[0])
+    fed = Planner(GAIT, HARDWARE_SET, "ddpc", None)
+    for s in _states(0.0, 0.05):
+        fed.observe(s)
+    assert fed.cycle(s).reason == "warming_up"
+    np.testing.assert_allclose(fed.sampler.last_t, 0.045)
