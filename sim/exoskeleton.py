@@ -8,8 +8,12 @@ Modes (``ExoState.mode``):
 * ``stopping``: finishing the current step, a closing step, then double support;
 * ``standing``: the walk is over, holding the final posture;
 * ``estop``: like stopping (a controlled stop to stand) with :attr:`Fault.ESTOP` latched;
-* ``fallen``: the fall detector fired (CoM too low or trunk tilted too far); torques are zero
+* ``fallen``: the fall detector fired (CoM too low or trunk tilted too far), or the IK could
+  not reach its targets (the paper counts IK infeasibility as a failure); torques are zero
   and :attr:`Fault.FALL` is latched until ``reset`` (which also puts the device back up).
+
+Other latched faults: :attr:`Fault.NONFINITE` (a non-finite torque was rejected) and
+:attr:`Fault.LIMIT` (torque saturation lasting ``ExoConfig.limit_persistence``).
 
 Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
 ``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
