@@ -116,6 +116,15 @@ def run(args: argparse.Namespace) -> int:
                 faults=s.faults, y_des=exo.ctl.targets.y, y_act=exo.ctl.y_act,
             )
 
+    observe = getattr(planner, "observe", None)  # planner hooks that watch every tick
+    if observe is not None:
+        record = on_tick
+
+        def on_tick(s) -> None:
+            observe(s)
+            if record is not None:
+                record(s)
+
     metrics = walk_session(exo, SessionConfig(duration=args.duration), planner, on_tick)
     out = {"controller": args.controller, "profile": profile.name,
            "step_length_target": args.step_length, **metrics.as_dict()}

@@ -152,6 +152,8 @@ class DdpcHook:
         self._u = np.zeros((cap, 4))
         self._y = np.zeros((cap, 6))
         self.n_samples = 0
+        self._mu_sum = np.zeros(4)
+        self._mu_n = 0
         self._last_sample_t = -np.inf
         self._since_solve = 1
         self._job: _Rebuild | None = None
@@ -160,11 +162,20 @@ class DdpcHook:
         self.seq = 0
         self.stats = PlannerStats()
 
+    def observe(self, s: ExoState) -> None:
+        """Every control tick (``walk_session``'s ``on_tick``): accumulates the CoP so that a
+        sample holds its mean over the last dt, as the collection data does."""
+        self._mu_sum += s.mu
+        self._mu_n += 1
+
     def _sample(self, s: ExoState) -> bool:
         if s.t + 1e-9 < self._last_sample_t + self.hyper.dt:
             return False
         self._u[:-1], self._y[:-1] = self._u[1:], self._y[1:]
-        self._u[-1], self._y[-1] = s.mu, s.eta
+        self._u[-1] = self._mu_sum / self._mu_n if self._mu_n else s.mu
+        self._y[-1] = s.eta
+        self._mu_sum[:] = 0.0
+        self._mu_n = 0
         self._last_sample_t = s.t
         self.n_samples += 1
         self._since_solve += 1
@@ -292,6 +303,9 @@ class LipHook:
             return None
         self.seq += 1
         return with_start(res.to_segment(s.t + cfg.dt, self.seq, s.stance), s.eta, s.mu)
+
+    def observe(self, s: ExoState) -> None:
+        """Every control tick: nothing to accumulate (the LIP state is read when planning)."""
 
     def close(self) -> None:
         """Nothing runs in the background."""

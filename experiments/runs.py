@@ -170,6 +170,7 @@ def run_walk(spec: RunSpec) -> dict:
     t0 = time.perf_counter()
     exo = build_exo(spec)
     ctl = make_controller(spec, exo)
-    metrics = walk_session(exo, SessionConfig(duration=spec.duration), ctl.planner)
+    observe = getattr(ctl.planner, "observe", None)  # DDPC averages the CoP over each dt
+    metrics = walk_session(exo, SessionConfig(duration=spec.duration), ctl.planner, observe)
     return {**spec.as_dict(), **metrics.as_dict(), **ctl.stats(),
             "wall_s": round(time.perf_counter() - t0, 3)}

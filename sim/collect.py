@@ -212,6 +212,10 @@ class ResampleSpec:
     """Drop ticks before this many stance switches (double support, half first step) [-]."""
     walking_only: bool = True
     """Keep only ticks in the walking mode (drops the closing steps) [-]."""
+    cop_average: bool = True
+    """CoP sample = mean over the k ticks ending at the sample tick, not the tick alone:
+    the contact CoP jitters tick to tick, and point samples (noise in the regressor) shrink
+    G's CoP-to-CoM gain to a third of the pendulum's (see ``ddpc fit``'s CoP authority) [-]."""
 
 
 def ticks_per_sample(dt: float, tick_dt: float) -> int:
@@ -248,8 +252,15 @@ def resample(data: Dataset, spec: ResampleSpec | None = None, source: str = "") 
         raise DataError(f"{where}: the walking ticks are not contiguous (the walk stopped and "
                         "restarted); record one walk per episode")
     idx = idx[::k]
+    if spec.cop_average:
+        idx = idx[idx >= k - 1]
     if idx.size < 2:
         raise DataError(f"{where}: fewer than 2 samples at dt={spec.dt:g} s after dropping "
                         f"{spec.skip_steps} step(s); walk longer", samples=int(idx.size))
-    return Samples(u=a["mu"][idx], y=a["eta"][idx], t=a["t"][idx],
+    if spec.cop_average:
+        csum = np.vstack([np.zeros((1, a["mu"].shape[1])), np.cumsum(a["mu"], axis=0)])
+        u = (csum[idx + 1] - csum[idx + 1 - k]) / k
+    else:
+        u = a["mu"][idx]
+    return Samples(u=u, y=a["eta"][idx], t=a["t"][idx],
                    stance=a["stance"][idx].astype(int), dt=spec.dt, source=source)

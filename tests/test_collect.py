@@ -45,11 +45,15 @@ def test_episode_records_mu_eta_in_both_foot_frames(episodes):
 
 def test_resample_takes_every_kth_walking_tick(episodes):
     d = Dataset(episodes[0].meta, episodes[0].arrays)
-    s = resample(d, ResampleSpec(dt=0.02, skip_steps=1))
+    s = resample(d, ResampleSpec(dt=0.02, skip_steps=1, cop_average=False))
     a = d.arrays
     first = np.flatnonzero((a["step_index"] >= 1) & (a["walking"] > 0))[0]
     np.testing.assert_array_equal(s.u[0], a["mu"][first])
     np.testing.assert_array_equal(s.y[3], a["eta"][first + 60])
+    avg = resample(d, ResampleSpec(dt=0.02, skip_steps=1))  # CoP: mean of the last 20 ticks
+    np.testing.assert_allclose(avg.u[3], a["mu"][first + 41:first + 61].mean(axis=0),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(avg.y, s.y)
     np.testing.assert_allclose(np.diff(s.t), 0.02, atol=1e-9)
     assert s.n == len(range(first, np.flatnonzero(a["walking"] > 0)[-1] + 1, 20))
     with pytest.raises(DataError, match="not a whole multiple"):
