@@ -204,8 +204,8 @@ def test_malformed_bursts_while_walking_are_counted(pair):
     c = rep["counters"]
     assert c["plan_drop_malformed"] == 150 and c["plan_drop_version"] == 75
     assert c["plan_drop_nonfinite"] == 75 and c["cmd_drop_malformed"] == 225
-    assert not rep["metrics"]["fell"] and rep["mode"] == "walking"
-    assert rep["faults"] == Fault.NONFINITE  # informational latch, walking went on
+    assert not rep["metrics"]["fell"] and rep["mode"] == "walking", rep
+    assert rep["faults"] == Fault.NONFINITE, rep  # informational latch, walking went on
 
 
 def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
