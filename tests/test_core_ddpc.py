@@ -259,3 +259,23 @@ def test_hardware_set_plans_n100(solver):
     assert res.ok and res.mu.shape == (100, 4) and res.eta.shape == (100, 6)
     held = (res.mu - _problem(mu, eta, hp.T + 50, hp)[3])[:, :2].reshape(20, 5, 2)
     np.testing.assert_allclose(held, np.repeat(held[:, :1], 5, axis=1), atol=1e-9)
+
+
+def test_qp_backends_reject_misuse():
+    import scipy.sparse as sp
+
+    from core.qp import OsqpQP, make_qp
+
+    P = sp.identity(2, format="csc")
+    A = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    with pytest.raises(ConfigError, match="unknown QP solver"):
+        make_qp("gurobi", P, A, 0)
+    qp = OsqpQP(P, A)
+    z = np.zeros(2)
+    with pytest.raises(DataError, match="exceed upper bounds"):
+        qp.solve(z, np.array([1.0]), np.array([0.0]), z, np.zeros(1))
+    with pytest.raises(DataError, match="NaN"):
+        qp.solve(np.array([np.nan, 0.0]), np.zeros(1), np.ones(1), z, np.zeros(1))
+    if HAVE_DAQP:
+        with pytest.raises(ConfigError, match=r"\[I 0\]"):
+            make_qp("daqp", P, A, 1)  # A does not start with the identity rows

@@ -39,6 +39,7 @@ def test_full_weight_matrices_and_hashability():
         ({"com_lb": (1,) * 6, "com_ub": (0,) * 6}, "com_lb must be below"),
         ({"move_block": 30}, "move_block"),
         ({"ridge": -1.0}, "ridge"),
+        ({"solver": "cvxpy"}, "solver must be 'osqp' or 'daqp'"),
     ],
 )
 def test_validation_names_the_field(changes, match):
