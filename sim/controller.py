@@ -16,6 +16,7 @@ Per tick:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -100,6 +101,8 @@ class LowLevelController:
         self.qd_d = np.zeros(18)
         self.qd_d_prev = np.zeros(18)
         self.qdd_d = np.zeros(18)
+        self._dq = np.zeros(18)
+        self._filter_gain = config.dt / (config.qdd_filter + config.dt)
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
@@ -178,7 +181,8 @@ class LowLevelController:
 
     def _advance(self, t: float, q: np.ndarray, forces: np.ndarray) -> None:
         seg = self.segment
-        self.phase = min((t - self.t_seg) / seg.duration, 1.0) if np.isfinite(seg.duration) else 0.0
+        finite = math.isfinite(seg.duration)
+        self.phase = min((t - self.t_seg) / seg.duration, 1.0) if finite else 0.0
         self.touchdown = False
         if self.plan is None:
             return
@@ -262,8 +266,12 @@ class LowLevelController:
         )
         self.ik_residual = res.residual
         self.qd_d[:] = self.ik.vel
-        a = self.cfg.dt / (self.cfg.qdd_filter + self.cfg.dt)
-        self.qdd_d += a * ((self.qd_d - self.qd_d_prev) / self.cfg.dt - self.qdd_d)
+        # qdd_d += a ((qd_d - qd_d_prev) / dt - qdd_d), a first-order low-pass, in place.
+        d = np.subtract(self.qd_d, self.qd_d_prev, out=self._dq)
+        d *= 1.0 / self.cfg.dt
+        d -= self.qdd_d
+        d *= self._filter_gain
+        self.qdd_d += d
         self.qd_d_prev[:] = self.qd_d
         return self.law.torques(
             q, v, res.q, self.qd_d, self.qdd_d, self.stance, self.segment.kind == DOUBLE

@@ -22,6 +22,7 @@ Pure numerics: no files, no simulator.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -131,7 +132,7 @@ class Segment:
             (1.0 - a) * self.com_vel[i] + a * self.com_vel[i + 1],
         )
 
-    @property
+    @cached_property
     def swing_offset(self) -> np.ndarray:
         """(2,) swing target relative to the stance foothold [m] (the paper's lambda)."""
         return self.swing_target - self.stance_foot
