@@ -17,9 +17,6 @@ from typing import Any
 
 from core.errors import BridgeError
 
-PLANNER_TIMEOUT = 0.3
-"""Planner heartbeat age after which the device stands (PLANNER_LOST) [s]."""
-
 
 class NodeProcess:
     """A child process with its log file in ``<data_dir>/logs``."""
@@ -73,7 +70,7 @@ def sim_node(config: Any, port: int, profile: str) -> NodeProcess:
     cmd = [
         sys.executable, "-m", "ddpc", "sim", "--device-id", config.device_id,
         "--speed", str(config.speed), "--profile", profile,
-        "--listen", f"tcp/127.0.0.1:{port}", "--planner-timeout", str(PLANNER_TIMEOUT),
+        "--listen", f"tcp/127.0.0.1:{port}", "--planner-timeout", str(config.planner_timeout),
     ]  # fmt: skip
     return NodeProcess("sim", cmd, config.data_dir)
 

@@ -61,10 +61,16 @@ class StackConfig:
     """Initial step length [m] (the simulator's default)."""
     start_timeout: float = 90.0
     """Wall time allowed for the device node to come up [s]."""
+    planner_timeout: float = 0.5
+    """Planner heartbeat age after which the device stands and latches PLANNER_LOST [s]."""
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.speed <= 10.0:
             raise ConfigError(f"speed must lie in [0.1, 10] x real time, got {self.speed}")
+        if not 0.05 <= self.planner_timeout <= 5.0:
+            raise ConfigError(
+                f"planner_timeout must lie in [0.05, 5] s, got {self.planner_timeout}"
+            )
         if not self.episode_s >= 5.0:
             raise ConfigError(f"episode_s must be >= 5 s of walking, got {self.episode_s}")
 

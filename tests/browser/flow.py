@@ -24,14 +24,33 @@ def set_text(page, label: str, value: str) -> None:
     box.press("Enter")
 
 
-def operator_flow(page, be: Backend, profile: str, prefix: str, timeout: float = 60.0) -> None:
-    """Profile -> collect -> rebuild G -> accept -> bad/good N -> DDPC walk -> e-stop."""
+def operator_flow(
+    page, be: Backend, profile: str, prefix: str, timeout: float = 60.0, steps: int = 2
+) -> None:
+    """Profile -> collect -> rebuild G -> accept -> bad/good N -> DDPC walk -> e-stop.
+
+    On a failure the page is saved as ``<prefix>-failure.png`` before the error propagates.
+    """
+    try:
+        _flow(page, be, profile, prefix, timeout, steps)
+    except BaseException:
+        shot(page, f"{prefix}-failure")
+        raise
+
+
+def _ddpc_plan_seen(be: Backend, seen: list) -> bool:
+    st = be.latest_state()
+    seen.extend(p.source for p in [be.latest_plan()] if p is not None and p.stamp >= st.t - 0.1)
+    return "ddpc" in seen
+
+
+def _flow(page, be: Backend, profile: str, prefix: str, timeout: float, steps: int) -> None:
     page.get_by_role("button", name="E-STOP").wait_for(timeout=30000)
     shot(page, f"{prefix}-0-start")
 
     open_tab(page, "Profile")
     page.get_by_label("Profile", exact=True).click()
-    page.get_by_role("option", name=profile).click()
+    page.get_by_role("option", name=profile, exact=True).click()
     page.get_by_role("button", name="Apply profile").click()
     page.get_by_role("button", name="Confirm profile change").click()
     wait_for(lambda: be.active_profile().name == profile, f"profile {profile} applied")
@@ -39,9 +58,10 @@ def operator_flow(page, be: Backend, profile: str, prefix: str, timeout: float =
     open_tab(page, "Data")
     set_text(page, "Step lengths [m]", "0.10, 0.15")
     page.get_by_role("button", name="Run data collection").click()
-    wait_for(lambda: len(be.datasets()) >= 2 and not be.collect_progress().running,
-             "two collection walks recorded", timeout)  # fmt: skip
+    wait_for(lambda: be.collect_progress().total == 2, "the collection to start")
+    wait_for(lambda: not be.collect_progress().running, "the collection to end", timeout)
     assert not be.collect_progress().failed, be.collect_progress().message
+    assert len(be.datasets()) >= 2
     page.get_by_text(be.datasets()[-1].id).first.wait_for(timeout=10000)
     shot(page, f"{prefix}-1-collected")
 
@@ -66,14 +86,17 @@ def operator_flow(page, be: Backend, profile: str, prefix: str, timeout: float =
     page.get_by_role("button", name="Apply hyperparameters").click()
     wait_for(lambda: be.hyper()["N"] == n_new, f"N={n_new} applied")
     page.get_by_label("Controller", exact=True).click()
-    page.get_by_role("option", name="ddpc").click()
+    page.get_by_role("option", name="ddpc", exact=True).click()
     wait_for(lambda: be.planner_status().controller == "ddpc", "DDPC selected")
 
     open_tab(page, "Walk")
     page.get_by_role("button", name="Start walking").click()
     wait_for(lambda: be.latest_state().mode == "walking", "walking")
-    wait_for(lambda: be.latest_state().step_index >= 2, "two steps", timeout)
-    assert be.planner_status().controller == "ddpc"
+    seen: list[str] = []
+    wait_for(lambda: _ddpc_plan_seen(be, seen), "a DDPC plan on the bridge", timeout)
+    step0 = be.latest_state().step_index
+    wait_for(lambda: be.latest_state().step_index >= step0 + steps, f"{steps} steps", timeout)
+    assert be.planner_status().controller == "ddpc" and be.latest_state().mode == "walking"
     shot(page, f"{prefix}-4-ddpc-walking")
 
     page.get_by_role("button", name="E-STOP").click()
