@@ -24,8 +24,11 @@ from core.types import ExoState
 from sim.collect import COLLECTION_KIND, FIELDS
 from sim.dataset import DatasetMeta, TickRecorder
 
-MAX_GAP_TICKS = 25
-"""Longest run of lost states that is interpolated (about one 20 ms sample) [ticks]."""
+MAX_GAP_TICKS = 60
+"""Longest run of lost states that is interpolated [ticks]. A busy console process (the
+bridge decodes every state in Python) loses up to ~40 ms of states on a loaded 2-core
+machine; the CoM is smooth over that, the CoP is not across a stance switch, hence also the
+:data:`MAX_FILLED_FRACTION` bound and the counts in the metadata."""
 MAX_FILLED_FRACTION = 0.05
 """Largest share of an episode's ticks that may be interpolated [-]."""
 

@@ -89,8 +89,11 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     rng = np.random.default_rng(3)
     u = rng.normal(0.0, 1.0, (600, 4))
     y = simulate_lti(sys, u, np.zeros(4))
-    store = DataStore(tmp_path)  # held at 1 kHz ticks: the 20 ms grid sees exactly (u, y)
-    ds = _episode(store, np.repeat(u, 20, 0), np.repeat(y, 20, 0), 0.12, np.full(12000, 2.0))
+    store = DataStore(tmp_path)
+    # 1 kHz ticks holding each sample over the 20 ticks ending at its sample tick: the
+    # resampler (CoP averaged over the last dt, eta at the tick) sees exactly (u, y).
+    hold = np.minimum((np.arange(12000) + 19) // 20, 599)
+    ds = _episode(store, u[hold], y[hold], 0.12, np.full(12000, 2.0))
     assert [d.id for d in store.datasets()] == [ds] == ["c1/00_L0.120"]
     r = store.fit([ds], Hyperparameters())
     assert (r.id, r.rank, r.rank_required, r.T, r.N) == ("G001", 120, 120, 400, 20)
@@ -112,7 +115,7 @@ def test_fit_refuses_too_little_data(tmp_path):
                   np.full(4000, 2.0))  # fmt: skip
     from core.errors import DataError
 
-    with pytest.raises(DataError, match="200 samples"):
+    with pytest.raises(DataError, match=r"samples at dt=0.02 s but T=400 are needed"):
         store.fit([ds], Hyperparameters())
 
 
@@ -163,7 +166,7 @@ def test_collection_over_commands_records_episodes(tmp_path):
         store.fit([d.id for d in infos], Hyperparameters())  # the fake walked with mu = 0
 
 
-@pytest.mark.parametrize("lost, ok", [(3, True), (20, False), (26, False)])
+@pytest.mark.parametrize("lost, ok", [(3, True), (20, False), (61, False)])
 def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     dev, store = _Device(), DataStore(tmp_path)
     profile = load_profile("default")
@@ -177,8 +180,8 @@ def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
         run.tap(states[:100] + states[100 + lost :])  # states lost on the way
         time.sleep(0.002)
     assert run.progress.failed != ok, run.progress.message
-    if not ok:  # 26 in a row is too long; 20 of every 200 is too many
-        why = "lost 26 consecutive ticks" if lost == 26 else "lost on the way (more than 5%)"
+    if not ok:  # 61 in a row is too long; 20 of every 200 is too many
+        why = "lost 61 consecutive ticks" if lost == 61 else "lost on the way (more than 5%)"
         assert why in run.progress.message and store.datasets() == []
         return
     data = read_dataset(store.dataset_path(store.datasets()[0].id))

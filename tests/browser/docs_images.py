@@ -1,0 +1,71 @@
+"""Makes the README screenshots: the console on the real stack, then the replay of its session.
+
+``python -m tests.browser.docs_images [--out docs/img]``: starts the simulated stack, walks the
+nominal gait for a few steps with the console open in chromium, saves ``console.png``; then
+opens the session's .rrd in the Rerun web viewer with the replay layout, saves ``replay.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from console.app import ConsoleApp, ConsoleConfig
+from console.recorder import Recorder, RecorderConfig
+from console.session import ConsoleSession
+from console.stack_backend import StackBackend, StackConfig
+from console.viewer import ViewerConfig, WebViewer
+from layouts.blueprints import layout_path
+from tests.browser.harness import browser_page, wait_for
+
+
+def console_shot(data: Path, out: Path, walk_s: float) -> Path:
+    """Walks with the console open and saves its screenshot; returns the session .rrd."""
+    be = StackBackend(StackConfig(data_dir=data, speed=1.0, planner_timeout=2.0))
+    rrd = data / "sessions" / "docs.rrd"
+    rec = Recorder(RecorderConfig(rrd, "docs-session"))
+    app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18700))
+    try:
+        with browser_page(app.url, 1400, 860) as page:
+            page.get_by_role("button", name="E-STOP").wait_for()
+            page.get_by_role("button", name="Start walking").click()
+            wait_for(lambda: be.latest_state().mode == "walking", "walking")
+            time.sleep(walk_s)
+            page.get_by_role("button", name="Push").click()
+            time.sleep(1.5)
+            page.screenshot(path=str(out / "console.png"))
+            page.get_by_role("button", name="Stop walking").click()
+            wait_for(lambda: be.latest_state().mode == "standing", "standing", 30.0)
+    finally:
+        app.close()
+        be.close()
+        rec.close()
+    return rrd
+
+
+def replay_shot(rrd: Path, out: Path) -> None:
+    """Opens the recording in the web viewer with the replay layout and saves a screenshot."""
+    with (
+        WebViewer([rrd, layout_path("replay")], ViewerConfig(19880, 19095)) as viewer,
+        browser_page(viewer.url, 1400, 860) as page,
+    ):
+        time.sleep(25.0)  # the viewer loads the file and plays it to the end
+        page.screenshot(path=str(out / "replay.png"))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--out", type=Path, default=Path("docs/img"))
+    p.add_argument("--walk", type=float, default=8.0, help="walking time before the shot [s]")
+    args = p.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as d:
+        rrd = console_shot(Path(d), args.out, args.walk)
+        replay_shot(rrd, args.out)
+    print(f"wrote {args.out / 'console.png'} and {args.out / 'replay.png'}")
+
+
+if __name__ == "__main__":
+    main()
