@@ -92,6 +92,7 @@ class FakeBackend:
         self._pending_walks: list[float] = []
         self._status = PlannerStatus("nominal", 0.0, 0.0, 0, 0, 0)
         self._dir = Path(data_dir or tempfile.mkdtemp(prefix="exo-fake-"))
+        self._dir.mkdir(parents=True, exist_ok=True)
         self._mjcf = self._dir / "toy_exo.xml"
         self._mjcf.write_text(toy_mjcf())
         self._stop = threading.Event()

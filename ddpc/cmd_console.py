@@ -15,10 +15,15 @@ HELP = "start the simulated exoskeleton, the planner and the web console (127.0.
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="interface of the web console")
     p.add_argument("--port", type=int, default=8080, help="web console port (next free if busy)")
-    p.add_argument("--data", type=Path, default=Path("data"), help="data folder")
+    p.add_argument("--data", type=Path, default=None,
+                   help="data folder (default: $EXO_DDPC_DATA or ./data)")  # fmt: skip
     p.add_argument("--speed", type=float, default=1.0, help="sim speed factor x real time")
     p.add_argument("--profile", default=None, help="initial user profile")
     p.add_argument("--rerun-port", type=int, default=None, help="also serve Rerun gRPC here")
+    p.add_argument("--episode", type=float, default=12.0,
+                   help="walking time of each collection episode [s]")  # fmt: skip
+    p.add_argument("--planner-timeout", type=float, default=0.5,
+                   help="planner heartbeat age after which the device stands [s]")  # fmt: skip
     p.add_argument("--fake", action="store_true", help="toy backend (no MuJoCo/planner)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
 
@@ -30,7 +35,12 @@ def _backend(args: argparse.Namespace):
         return FakeBackend(speed=args.speed, data_dir=args.data / "fake")
     from console.stack_backend import StackBackend, StackConfig
 
-    return StackBackend(StackConfig(data_dir=args.data, speed=args.speed, profile=args.profile))
+    return StackBackend(
+        StackConfig(
+            data_dir=args.data, speed=args.speed, profile=args.profile,
+            episode_s=args.episode, planner_timeout=args.planner_timeout,
+        )
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"warning: the console is exposed on {args.host}; anyone there can drive it",
               file=sys.stderr)  # fmt: skip
+    from ddpc.store import default_root
+
+    args.data = Path(args.data) if args.data is not None else default_root()
     session_id = time.strftime("session-%Y%m%d-%H%M%S")
     rrd = args.data / "sessions" / f"{session_id}.rrd"
     backend = _backend(args)
