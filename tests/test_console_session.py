@@ -81,3 +81,24 @@ def test_collect_fit_accept_then_ddpc(session):
     assert session.accept_model(m.id).ok
     assert session.set_controller("ddpc").ok
     assert _wait(lambda: session.backend.planner_status().controller == "ddpc")
+
+
+def test_concurrent_clicks_are_serialised(session):
+    """Tabs clicking at once: every action completes, the final state is one of them."""
+    import threading
+
+    results = []
+
+    def click(n):
+        results.append(session.set_hyper({"N": n, "T_ini": 10}))
+        results.append(session.estop())
+        results.append(session.reset_faults())
+
+    threads = [threading.Thread(target=click, args=(n,)) for n in (21, 22, 23, 24, 25, 26)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=10)
+    assert len(results) == 18 and all(r.ok for r in results)
+    assert session.backend.hyper()["N"] in (21, 22, 23, 24, 25, 26)
+    assert sum(m.startswith("hyperparameters applied") for m in session.log) == 6
