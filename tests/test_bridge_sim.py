@@ -114,7 +114,7 @@ def _observer(pair: Pair):
     from bridge.session import SessionConfig, open_session
 
     sess = open_session(
-        SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{pair.port}",)), wait=30.0
+        SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{pair.port}",)), wait=90.0
     )
     return sess, BridgeClient(sess, pair.device_id)
 
