@@ -57,16 +57,8 @@ def test_bad_randomization(kwargs, needle):
         ModelRandomization(**kwargs)
 
 
-IK_SPIKE = pytest.mark.xfail(
-    strict=True,
-    reason="controller (sim/ik.py, commit 90f2611): at the first double- to single-support "
-    "switch the one-step IK residual jumps to ~0.037 even on the nominal model; on this "
-    "randomized plant it passes the 0.05 abort threshold at t = 1.501 s and the run stops",
-)
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 17, pytest.param(42, marks=IK_SPIKE)])
+@pytest.mark.parametrize("seed", [0, 17, 42])
 def test_randomized_plant_walks_with_the_nominal_controller(seed, tmp_path):
     from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
     from sim.walk_session import SessionConfig, walk_session
