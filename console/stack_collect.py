@@ -24,9 +24,9 @@ from core.types import ExoState
 from sim.collect import COLLECTION_KIND, FIELDS
 from sim.dataset import DatasetMeta, TickRecorder
 
-MAX_GAP_TICKS = 60
+MAX_GAP_TICKS = 100
 """Longest run of lost states that is interpolated [ticks]. A busy console process (the
-bridge decodes every state in Python) loses up to ~40 ms of states on a loaded 2-core
+bridge decodes every state in Python) loses up to ~70 ms of states on a loaded 2-core
 machine; the CoM is smooth over that, the CoP is not across a stance switch, hence also the
 :data:`MAX_FILLED_FRACTION` bound and the counts in the metadata."""
 MAX_FILLED_FRACTION = 0.05

@@ -43,7 +43,7 @@ def test_console_flow_on_the_real_stack(tmp_path):
     rec = Recorder(RecorderConfig(tmp_path / "stack.rrd", "browser-stack"))
     app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18620, view_hz=20.0, panel_hz=2.0))
     try:
-        with browser_page(app.url) as page:
+        with browser_page(app.url, 1100, 760) as page:  # less software rasterising
             # E-stop as soon as DDPC plans drive the walk: the console's part is the swap and the
             # stop; how far DDPC walks on the full simulator is the controller's (ddpc eval).
             operator_flow(page, be, "user163_52kg", "stack", timeout=120.0, steps=0)
