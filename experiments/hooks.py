@@ -152,6 +152,10 @@ class DdpcHook:
         self._u = np.zeros((cap, 4))
         self._y = np.zeros((cap, 6))
         self.n_samples = 0
+        self.active_samples = 0
+        """Samples taken from ``active_from_step`` on: the past window must hold only these
+        (G never saw the initial double support and half step; a window reaching into them
+        gave one-step prediction errors of 5-15 cm and a 5 cm plan jump at the first plan)."""
         self._mu_sum = np.zeros(4)
         self._mu_n = 0
         self._last_sample_t = -np.inf
@@ -178,6 +182,8 @@ class DdpcHook:
         self._mu_n = 0
         self._last_sample_t = s.t
         self.n_samples += 1
+        if s.step_index >= self.active_from_step:
+            self.active_samples += 1
         self._since_solve += 1
         return True
 
@@ -207,7 +213,7 @@ class DdpcHook:
         if self.online is not None:
             self._online_step(s.t)
         hp = self.hyper
-        if (self.planner is None or self.n_samples < hp.t_ini
+        if (self.planner is None or self.active_samples < hp.t_ini
                 or s.step_index < self.active_from_step):
             return None
         t0 = self._last_sample_t + hp.dt

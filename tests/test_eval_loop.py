@@ -122,8 +122,8 @@ def test_collect_fit_walk_round_trip_from_files(g_file, capsys):
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["controller"] == "ddpc"
-    # Plans start after the first touchdown (~2.5 s): about 50 QPs in the last half second.
-    assert 30 <= out["qp_solves"] <= 60 and out["qp_failures"] == 0
+    # Plans start T_ini samples (0.18 s) after the first touchdown (~2.5 s): about 30 QPs.
+    assert 15 <= out["qp_solves"] <= 60 and out["qp_failures"] == 0
     assert out["qp_solve_ms_median"] > 0 and out["qp_solve_ms_p99"] >= out["qp_solve_ms_median"]
 
 
