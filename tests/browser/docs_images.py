@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from console.app import ConsoleApp, ConsoleConfig
+from console.latency import freeze_heap
 from console.recorder import Recorder, RecorderConfig
 from console.session import ConsoleSession
 from console.stack_backend import StackBackend, StackConfig
@@ -27,6 +28,7 @@ def console_shot(data: Path, out: Path, walk_s: float) -> Path:
     rrd = data / "sessions" / "docs.rrd"
     rec = Recorder(RecorderConfig(rrd, "docs-session"))
     app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18700))
+    freeze_heap()
     try:
         with browser_page(app.url, 1400, 860) as page:
             page.get_by_role("button", name="E-STOP").wait_for()

@@ -6,6 +6,7 @@ import pytest
 
 from console.app import ConsoleApp, ConsoleConfig
 from console.fake_backend import FakeBackend
+from console.latency import freeze_heap
 from console.recorder import Recorder, RecorderConfig
 from console.replay import recompute_metrics
 from console.session import ConsoleSession
@@ -42,6 +43,7 @@ def test_console_flow_on_the_real_stack(tmp_path):
     be = StackBackend(StackConfig(data_dir=tmp_path, speed=1.0, episode_s=8.0, planner_timeout=2.0))
     rec = Recorder(RecorderConfig(tmp_path / "stack.rrd", "browser-stack"))
     app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18620, view_hz=20.0, panel_hz=2.0))
+    freeze_heap()  # as `ddpc console` does: no 100 ms full collections under the stream
     try:
         with browser_page(app.url, 1100, 760) as page:  # less software rasterising
             # E-stop as soon as DDPC plans drive the walk: the console's part is the swap and the
