@@ -1,8 +1,10 @@
 """``ddpc eval payload`` (paper V-B): extra weight, DDPC with G and G^w vs the nominal gait.
 
 Cases: the 1.63 m / 52 kg user with a 14 kg vest (the paper's), and the default user with a
-20 kg load behind the pelvis. The controller's model never has the payload. G is collected
-without it, G^w with it. Metric: the cumulative tracking error of the non-CoM, non-yaw outputs
+20 kg load behind the pelvis. The low-level controller's model includes the payload (on our
+simulator a payload it does not know stops the walk at its start: see ``eval limits``), so
+the mismatch is in the planner's data only: G is collected without the payload, G^w with
+it. Metric: the cumulative tracking error of the non-CoM, non-yaw outputs
 over the run (10 s), e = int ||y_act - y_des||^2 dt.
 """
 
@@ -36,6 +38,7 @@ def plan(opts: EvalOptions) -> tuple[list[GJob], list[RunSpec]]:
             jobs += [g, gw]
             base = RunSpec("", profile=profile, payloads=(load,), model_seed=seed,
                            step_length=0.12, duration=opts.duration,
+                           controller_knows_payload=True,
                            tags={"case": name, "seed": seed})
             specs += [base.with_(run_id=f"nominal_{tag}", tags={**base.tags, "variant": "nominal"}),
                       base.with_(run_id=f"ddpcG_{tag}", controller="ddpc", g_file=g.g_file,

@@ -79,6 +79,10 @@ class RunSpec:
     """G snapshot for "ddpc" (None: the planner collects on the fly) [-]."""
     online: bool = False
     """DDPC with the online update (first 5 s collected, T=250, G every 1.5 s) [-]."""
+    controller_knows_payload: bool = False
+    """Give the low-level controller a model with the extra payloads (default: it does not
+    know them; on our simulator an unknown payload of a few kg already stops the start of
+    the walk, see ``ddpc eval limits``) [-]."""
     tags: dict[str, Any] = field(default_factory=dict)
     """Experiment-specific labels for the tables (speed, axis, value...) [-]."""
 
@@ -150,8 +154,9 @@ def build_exo(spec: RunSpec) -> SimulatedExoskeleton:
     The controller's model has the profile's own payloads but not the run's extra ones: an
     extra payload is a mismatch, like a randomized model.
     """
-    nominal = build_model(load_profile(spec.profile))
     plant = build_model(plant_profile(spec), randomization_of(spec))
+    nominal = build_model(plant_profile(spec) if spec.controller_knows_payload
+                          else load_profile(spec.profile))
     return SimulatedExoskeleton(
         plant, controller_model=nominal,
         config=ExoConfig(step_length=spec.step_length, duration=spec.step_duration),
@@ -173,4 +178,4 @@ def run_walk(spec: RunSpec) -> dict:
     observe = getattr(ctl.planner, "observe", None)  # DDPC averages the CoP over each dt
     metrics = walk_session(exo, SessionConfig(duration=spec.duration), ctl.planner, observe)
     return {**spec.as_dict(), **metrics.as_dict(), **ctl.stats(),
-            "wall_s": round(time.perf_counter() - t0, 3)}
+            "run_duration": spec.duration, "wall_s": round(time.perf_counter() - t0, 3)}
