@@ -3,7 +3,7 @@
 Step length = speed x step duration, capped at 0.2 m (faster speeds at that duration are not
 run). G is collected per model and step duration at 0.10/0.12/0.15 m steps. Reported: the
 fraction of models that walk the whole run and the achieved speed (achieved step length over
-the step duration), mean and std over the models that took full steps.
+the step duration), mean and std over the models that walked the whole run.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
     """Table and figure."""
     rows = []
     for (d, v), rs in group(ok_runs(raw["runs"]), "step_duration", "speed").items():
-        sl, sd, n = mean_std(rs, "step_length_mean")
+        sl, sd, n = mean_std([r for r in rs if not r["fell"]], "step_length_mean")
         rows.append({"step_duration": d, "speed": v, "step_length": round(v * d, 4),
                      "models": len(rs), "walked_full": sum(not r["fell"] for r in rs),
                      "achieved_speed_mean": sl / d if n else None,

@@ -3,8 +3,9 @@
 For every randomized model (the controller keeps the nominal model) and every desired speed
 0.14-0.19 m/s at 1 s steps: nominal gait, LIP-MPC and DDPC (with a G collected on that model
 at 0.10/0.12/0.15 m steps, as in the paper). Achieved step length: mean over the full steps
-of each run, then mean and standard deviation over the models that took full steps; time
-before falling: mean and std over all models (11 s when a run did not fall).
+of each run, then mean and standard deviation over the models that walked the whole run (a
+falling run's last steps are not steps of the gait); time before falling: mean and std over
+all models (11 s when a run did not fall).
 """
 
 from __future__ import annotations
@@ -41,13 +42,14 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
     runs = ok_runs(raw["runs"])
     rows = []
     for (c, v), rs in group(runs, "controller", "step_length").items():
-        sl, sl_sd, n_sl = mean_std(rs, "step_length_mean")
+        walked = [r for r in rs if not r["fell"]]
+        sl, sl_sd, n_sl = mean_std(walked, "step_length_mean")
         tw, tw_sd, _ = mean_std(rs, "time_walked")
         falls = sum(bool(r["fell"]) for r in rs)
         rows.append({"controller": c, "speed": v, "desired_step": v, "models": len(rs),
                      "falls": falls, "achieved_step_mean": sl, "achieved_step_std": sl_sd,
-                     "models_with_steps": n_sl, "abs_error_mean": mean_std(
-                         [{"e": abs(r["step_length_mean"] - v)} for r in rs
+                     "models_walked": n_sl, "abs_error_mean": mean_std(
+                         [{"e": abs(r["step_length_mean"] - v)} for r in walked
                           if r.get("step_length_mean") is not None], "e")[0],
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
