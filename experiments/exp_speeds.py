@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from experiments.common import EvalOptions, execute
 from experiments.gprep import GJob
-from experiments.plots import errorbar_lines
+from experiments.plots import errorbar_lines, grouped_bars
 from experiments.report import errors, group, mean_std, ok_runs, write_table
 from experiments.runs import RunSpec
 
@@ -64,10 +64,20 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
             series[f"ddpc, {d:g} s steps"] = ([r["speed"] for r in rs],
                                               [r["achieved_speed_mean"] for r in rs],
                                               [r["achieved_speed_std"] for r in rs])
+    fig = opts.out / "fig6a_speeds.png"
     if series:
-        errorbar_lines(opts.out / "fig6a_speeds.png", series, "desired speed [m/s]",
-                       "achieved speed [m/s]", "DDPC at increasing speeds (Fig. 6a)",
-                       diagonal=True)
+        errorbar_lines(fig, series, "desired speed [m/s]", "achieved speed [m/s]",
+                       "DDPC at increasing speeds (Fig. 6a)", diagonal=True)
+    elif rows:  # no run walked the whole time: show that, not a stale figure
+        speeds = sorted({r["speed"] for r in rows})
+        grouped_bars(fig, [f"{v:.2f}" for v in speeds],
+                     {f"ddpc, {d:g} s steps": (
+                         [next((r["time_walked_mean"] for r in rs if r["speed"] == v), 0.0)
+                          for v in speeds], [0.0] * len(speeds))
+                      for (d,), rs in group(rows, "step_duration").items()},
+                     "desired speed [m/s]", "time walked [s]",
+                     f"DDPC at increasing speeds: no run walked {opts.duration:g} s (Fig. 6a)",
+                     ylim=(0, opts.duration * 1.1))
     return {"rows": rows, "errors": errors(raw["runs"]), "wall_s": raw["wall_s"]}
 
 
