@@ -29,7 +29,7 @@ MAX_GAP_TICKS = 100
 bridge decodes every state in Python) loses up to ~70 ms of states on a loaded 2-core
 machine; the CoM is smooth over that, the CoP is not across a stance switch, hence also the
 :data:`MAX_FILLED_FRACTION` bound and the counts in the metadata."""
-MAX_FILLED_FRACTION = 0.05
+MAX_FILLED_FRACTION = 0.10
 """Largest share of an episode's ticks that may be interpolated [-]."""
 
 Send = Callable[..., tuple[bool, str]]

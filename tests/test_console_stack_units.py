@@ -166,7 +166,7 @@ def test_collection_over_commands_records_episodes(tmp_path):
         store.fit([d.id for d in infos], Hyperparameters())  # the fake walked with mu = 0
 
 
-@pytest.mark.parametrize("lost, ok", [(3, True), (25, False), (101, False)])
+@pytest.mark.parametrize("lost, ok", [(3, True), (45, False), (101, False)])
 def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     dev, store = _Device(), DataStore(tmp_path)
     profile = load_profile("default")
@@ -178,13 +178,13 @@ def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     k = 0
     while run.running:
         states = dev.states(400)
-        every = lost <= 25 or k == 5  # a long gap happens once, short ones in every batch
+        every = lost <= 45 or k == 5  # a long gap happens once, short ones in every batch
         run.tap(states[:100] + states[100 + lost :] if every else states)  # lost on the way
         k += 1
         time.sleep(0.002)
     assert run.progress.failed != ok, run.progress.message
-    if not ok:  # 101 in a row is too long; 25 of every 400 is too many
-        why = "lost 101 consecutive ticks" if lost == 101 else "lost on the way (more than 5%)"
+    if not ok:  # 101 in a row is too long; 45 of every 400 is too many
+        why = "lost 101 consecutive ticks" if lost == 101 else "lost on the way (more than 10%)"
         assert why in run.progress.message and store.datasets() == []
         return
     data = read_dataset(store.dataset_path(store.datasets()[0].id))
