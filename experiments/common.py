@@ -83,5 +83,7 @@ def execute(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]) -> dict:
             "total_s": round(t2 - t0, 1), "g_jobs": len(jobs), "runs": len(specs),
             "workers": opts.workers, "models": opts.models, "quick": opts.quick}
     write_json(opts.out / "timing.json", wall)
-    return {"g": {k.removeprefix("g_"): v for k, v in g.items()}, "runs": list(runs.values()),
-            "wall_s": wall}
+    g_errors = [{"task": k, "error": f"G not built: {v['error']}"} for k, v in g.items()
+                if "error" in v]
+    return {"g": {k.removeprefix("g_"): v for k, v in g.items()},
+            "runs": [*g_errors, *runs.values()], "wall_s": wall}

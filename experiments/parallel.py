@@ -70,6 +70,7 @@ def _call(task: Task) -> tuple[str, dict]:
     except Exception as exc:  # a crashed run must not lose the others: report it
         result = {"error": f"{type(exc).__name__}: {exc}", "error_type": "crash",
                   "traceback": traceback.format_exc(limit=8)}
+    result.setdefault("task", task.name)
     result.setdefault("task_wall_s", round(time.perf_counter() - t0, 3))
     return task.name, result
 

@@ -76,7 +76,7 @@ def ok_runs(rows: list[dict]) -> list[dict]:
 
 def errors(rows: list[dict]) -> list[str]:
     """One line per failed run."""
-    return [f"{r.get('run_id', '?')}: {r['error']}" for r in rows if "error" in r]
+    return [f"{r.get('run_id', r.get('task', '?'))}: {r['error']}" for r in rows if "error" in r]
 
 
 def summary_rows(groups: dict[tuple, list[dict]], keys: tuple[str, ...],
