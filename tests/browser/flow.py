@@ -47,8 +47,9 @@ def operator_flow(
 
 
 def _ddpc_plan_seen(be: Backend, seen: list) -> bool:
-    st = be.latest_state()
-    seen.extend(p.source for p in [be.latest_plan()] if p is not None and p.stamp >= st.t - 0.1)
+    plan = be.latest_plan()
+    if plan is not None:
+        seen.append(plan.source)
     return "ddpc" in seen
 
 
@@ -102,7 +103,8 @@ def _flow(
     open_tab(page, "Walk")
     modes: set[str] = set()
     page.get_by_role("button", name="Start walking").click()
-    wait_for(lambda: modes.add(be.latest_state().mode) or "walking" in modes, "walking")
+    moved = {"walking", "fallen"} if allow_fall else {"walking"}
+    wait_for(lambda: modes.add(be.latest_state().mode) or bool(modes & moved), "walking")
     seen: list[str] = []
     wait_for(lambda: _ddpc_plan_seen(be, seen), "a DDPC plan on the bridge", timeout)
     step0 = be.latest_state().step_index
