@@ -73,6 +73,8 @@ class Recorder:
         self._lock = threading.Lock()
         self._plan: PlanSegment | None = None
         self._t_last_ns = 0
+        self._offset_ns = 0
+        self._logged = False
         self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
         self._thread.start()
 
@@ -161,8 +163,28 @@ class Recorder:
         if self._plan is not None and states:
             self._log_world(states[-1], self._plan)
 
+    def _session_ns(self, states: list[ExoState]) -> np.ndarray:
+        """Device times as a monotonic session clock [ns]: when the device's clock restarts
+        (a profile change rebuilds the simulator at t = 0) an offset keeps time increasing."""
+        ns = np.array([to_ns(s.t) for s in states], dtype=np.int64) + self._offset_ns
+        prev = self._t_last_ns if self._logged else None
+        base = ns if prev is None else np.concatenate([[prev], ns])
+        if np.all(np.diff(base) > 0):
+            return ns
+        for i in range(len(ns)):
+            if prev is not None and ns[i] <= prev:
+                shift = prev - int(ns[i]) + 1_000_000  # resume 1 ms after the last sample
+                self._offset_ns += shift
+                ns[i:] += shift
+                self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(prev, "ns"))
+                self._rec.log(ep.EVENTS, rr.TextLog(
+                    f"device clock restarted at t={states[i].t:.3f} s: session time goes on "
+                    f"(offset {self._offset_ns / 1e9:.3f} s)", level="INFO"))  # fmt: skip
+            prev = int(ns[i])
+        return ns
+
     def _log_states(self, states: list[ExoState], ref: np.ndarray) -> None:
-        ns = np.array([to_ns(s.t) for s in states], dtype=np.int64)
+        ns = self._session_ns(states)
         t = ns / 1e9
         eta = np.array([s.eta for s in states])
         mu = np.array([s.mu for s in states])
@@ -189,6 +211,7 @@ class Recorder:
         ):
             self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=values))
         self._t_last_ns = int(ns[-1])
+        self._logged = True
         with self._lock:
             self._metrics.add_batch(t, eta, ref, com[:, 0], mode, faults, steps)
 

@@ -92,3 +92,22 @@ def test_bad_files_are_rejected_clearly(tmp_path):
         read_session(other)
     with pytest.raises(ConfigError, match=r"\.rrd"):
         Recorder(RecorderConfig(tmp_path / "x.txt", "x"))
+
+
+def test_a_device_clock_restart_keeps_the_session_clock_monotonic(tmp_path):
+    """A profile change restarts the simulator at t=0: time goes on, metrics still match."""
+    path = tmp_path / "restart.rrd"
+    rec = Recorder(RecorderConfig(path, "restart"))
+    rng = np.random.default_rng(1)
+    first = _states(rng, 500, t0=5.0)
+    second = _states(rng, 500, t0=0.0)  # the new plant's clock
+    rec.submit(first[:300], [], None)
+    rec.submit(first[300:] + second[:200], [], None)  # the restart inside a batch
+    rec.submit(second[200:], [], None)
+    live = rec.close()
+    s = read_session(path)
+    assert np.all(np.diff(s.t) > 0) and len(s.t) == 1000
+    assert s.t[500] == pytest.approx(s.t[499] + 0.001, abs=1e-12)
+    assert any("device clock restarted" in e for e in s.events)
+    assert recompute_metrics(path) == live
+    assert live.duration_s == pytest.approx(0.999, abs=1e-9)
