@@ -16,6 +16,8 @@ def add_fit_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", type=int, default=20, help="prediction horizon N [samples]")
     p.add_argument("--dt", type=float, default=0.02, help="sample spacing [s]")
     p.add_argument("--ridge", type=float, default=1e-8, help="relative ridge of the fit [-]")
+    p.add_argument("--causal", action="store_true",
+                   help="fit G block lower-triangular (eta_k on mu before k only)")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,7 +33,8 @@ def spec_of(args: argparse.Namespace):
     """The FitSpec named by the options of :func:`add_fit_arguments`."""
     from experiments.fitting import FitSpec
 
-    return FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt, ridge=args.ridge)
+    return FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt, ridge=args.ridge,
+                   causal=args.causal)
 
 
 def describe(summary: dict) -> str:

@@ -42,6 +42,9 @@ class FitSpec:
     """Sample spacing [s]."""
     ridge: float = 1e-8
     """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]."""
+    causal: bool = False
+    """Fit G block lower-triangular (eta_k on mu up to k-1 only, :mod:`core.causal`) instead
+    of the plain pseudo-inverse [-]."""
 
     def __post_init__(self) -> None:
         for name in ("T", "t_ini", "N"):
@@ -61,7 +64,7 @@ class FitSpec:
     def as_dict(self) -> dict:
         """JSON-ready dict."""
         return {"T": self.T, "t_ini": self.t_ini, "N": self.N, "dt": self.dt,
-                "ridge": self.ridge}
+                "ridge": self.ridge, "causal": self.causal}
 
 
 @dataclass(frozen=True)
@@ -223,8 +226,13 @@ def fit_episodes(records: list[Samples], spec: FitSpec,
     rank = numerical_rank(s, phi.shape)
     gram = gram_upper(phi)
     lam = spec.ridge * float(np.trace(gram)) / rows
-    G = solve_gram(gram, np.asfortranarray(phi @ yf.T), lam, CHOL_RCOND)
-    method = "cholesky"
+    cross_t = np.asfortranarray(phi @ yf.T)
+    if spec.causal:
+        from core.causal import causal_from_gram
+
+        G, method = causal_from_gram(gram, cross_t, lam, m, p, spec.t_ini, spec.N), "causal"
+    else:
+        G, method = solve_gram(gram, cross_t, lam, CHOL_RCOND), "cholesky"
     if G is None:
         U, sv, Vt = np.linalg.svd(phi, full_matrices=False)
         inv = sv[:rank] / (sv[:rank] ** 2 + lam)

@@ -153,3 +153,16 @@ def test_cop_authority_of_a_g_fitted_on_lip_data_is_the_lips():
         c = A @ c + B * 0.01
     assert a.g_x == pytest.approx(c[0], abs=1e-9) and a.g_y == pytest.approx(c[0], abs=1e-9)
     assert a.lip == pytest.approx(c[0], abs=1e-12)
+
+
+def test_causal_fit_has_no_weight_on_later_cop_and_still_predicts_a_causal_system():
+    from core.causal import causality_violation
+
+    A, B, C, D = _lti(5)
+    D[:] = 0.0  # strictly causal system: eta_k does not depend on mu_k
+    eps = [_episode((A, B, C, D), 300, s) for s in (1, 2)]
+    plain = fit_episodes(eps, FitSpec(T=400, t_ini=6, N=8, ridge=0.0))
+    causal = fit_episodes(eps, FitSpec(T=400, t_ini=6, N=8, ridge=1e-10, causal=True))
+    assert causal.model.method == "causal"
+    assert causality_violation(causal.model.G, 4, 6, 6, 8) == 0.0
+    assert causal.holdout.rms < 1e-7 and plain.holdout.rms < 1e-9
