@@ -53,7 +53,7 @@ def replay_shot(rrd: Path, out: Path) -> None:
         WebViewer([rrd, layout_path("replay")], ViewerConfig(19880, 19095)) as viewer,
         browser_page(viewer.url, 1400, 860) as page,
     ):
-        time.sleep(25.0)  # the viewer loads the file and plays it to the end
+        time.sleep(70.0)  # the viewer streams the file in (slowly with software GL)
         page.screenshot(path=str(out / "replay.png"))
 
 
@@ -61,10 +61,14 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--out", type=Path, default=Path("docs/img"))
     p.add_argument("--walk", type=float, default=8.0, help="walking time before the shot [s]")
+    p.add_argument("--keep", action="store_true", help="keep the session as /tmp/docs-session.rrd")
     args = p.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as d:
         rrd = console_shot(Path(d), args.out, args.walk)
+        import shutil
+
+        shutil.copy(rrd, "/tmp/docs-session.rrd") if args.keep else None
         replay_shot(rrd, args.out)
     print(f"wrote {args.out / 'console.png'} and {args.out / 'replay.png'}")
 
