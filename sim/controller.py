@@ -6,8 +6,10 @@ Per tick:
    the swing sole's normal force passes ``switch_force`` (of body weight) with tau past
    ``switch_min_phase``; then the stance switches instantly and the new stance frame is
    re-anchored at the landed sole (flattened, yaw kept). Double-support segments end on time.
-2. Task outputs (:mod:`sim.tasks`) from the walk plan segment, the CoM xy optionally from a
-   planner's :class:`core.types.PlanSegment` picked at the controller's own clock.
+2. Task outputs (:mod:`sim.tasks`) from the walk plan segment. A planner's
+   :class:`core.types.PlanSegment` (picked at the controller's own clock) moves the CoM xy
+   only through its deviation from the nominal CoM, low-passed (critically damped, 2nd
+   order) and bounded (``plan_deviation_limit``) by :class:`sim.tasks.DeviationFilter`.
 3. Newton-Raphson IK (:mod:`sim.ik`) to ``q_d``; ``qd_d = J^-1 y_dot``; ``qdd_d`` a filtered
    difference reset at each switch.
 4. The passivity-based law projected through the stance contact (:mod:`sim.passivity`),
@@ -28,6 +30,7 @@ from sim.gait import DOUBLE, SINGLE, GaitConfig, Segment, WalkPlan
 from sim.ik import IKConfig, WholeBodyIK
 from sim.passivity import PassivityLaw, RobotDescription
 from sim.tasks import (
+    DeviationFilter,
     TaskTargets,
     actual_outputs,
     desired_outputs,
@@ -57,13 +60,20 @@ class ControllerConfig:
     """Phase before which touchdown is ignored [-]."""
     qdd_filter: float = 0.01
     """Time constant of the low-pass on the differenced qd_d [s]."""
+    plan_filter: float = 0.08
+    """Time constant of the critically damped low-pass on a planner's CoM deviation from the
+    nominal CoM (:class:`sim.tasks.DeviationFilter`) [s]."""
+    plan_deviation_limit: float = 0.02
+    """Safety bound on each axis of the planner's CoM xy deviation from the nominal CoM that
+    reaches the IK [m]: a plan never reaches the joints unchecked."""
     dt: float = 1e-3
     """Control period [s]."""
     ik: IKConfig = field(default_factory=IKConfig)
     """Inverse-kinematics settings."""
 
     def __post_init__(self) -> None:
-        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "dt"):
+        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "plan_filter",
+                     "plan_deviation_limit", "dt"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"ControllerConfig.{name} must be finite and > 0", field=name)
         if not 0.0 <= self.switch_min_phase < 1.0:
@@ -103,6 +113,9 @@ class LowLevelController:
         self.qdd_d = np.zeros(18)
         self._dq = np.zeros(18)
         self._filter_gain = config.dt / (config.qdd_filter + config.dt)
+        self.deviation = DeviationFilter(config.plan_filter, config.plan_deviation_limit,
+                                         config.dt)
+        """The planner's filtered, bounded CoM deviation from the nominal (stance frame)."""
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
@@ -151,6 +164,7 @@ class LowLevelController:
         self.segment = standing_segment(stance, com_rel)
         self.t_seg, self.phase = t, 0.0
         self.ik.reset(q)
+        self.deviation.reset()
         self._reset_filter()
 
     def follow(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
@@ -253,10 +267,14 @@ class LowLevelController:
             SolverError: the IK cannot reach the targets.
         """
         self._advance(t, q, forces)
-        com_xy, com_xy_vel = self._planner_com(plan, t)
+        com_xy, _ = self._planner_com(plan, t)
         tgt = desired_outputs(
-            self.targets, self.segment, self.phase, self.gait, self.swing_start, com_xy, com_xy_vel
+            self.targets, self.segment, self.phase, self.gait, self.swing_start
         )
+        dev = self.deviation
+        dev.update(None if com_xy is None else com_xy - tgt.y[0:2])
+        tgt.y[0:2] += dev.d
+        tgt.yd[0:2] += dev.d_dot
         M_sw, com_w, R_pelvis = world_targets(self.anchor, tgt.y)
         task_velocities(self.v_tasks, self.anchor, M_sw, tgt.yd)
         n_iter = REANCHOR_ITERATIONS if self._reanchored else None

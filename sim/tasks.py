@@ -133,3 +133,53 @@ def task_velocities(out: np.ndarray, anchor: pin.SE3, M_swing: pin.SE3, yd: np.n
     out[12:15] = R @ yd[0:3]
     out[15:18] = yd[3:6]
     return out
+
+
+class DeviationFilter:
+    """Critically damped 2nd-order low-pass, with a bound, on a planner's CoM deviation.
+
+    A planner's CoM xy reaches the IK only as its deviation ``d`` from the nominal CoM, through
+    ``d_dd = w^2 (d_plan - d) - 2 w d_dot`` (``w = 1 / time_constant``), integrated at the
+    control period, then clipped to ``|d| <= limit`` per axis (the velocity pointing further
+    out is zeroed at the bound). A 100 Hz replan that moves the plan by millimetres therefore
+    reaches the joints as a smooth, bounded change of the CoM target (a step of the target
+    would put its differenced acceleration into the inverse-dynamics feedforward and saturate
+    the ankles). Without a plan the deviation decays back to the nominal the same way.
+
+    Args:
+        time_constant: ``1 / w`` [s] (> 0).
+        limit: Bound on each axis of the deviation [m] (> 0).
+        dt: Integration step (the control period) [s].
+    """
+
+    def __init__(self, time_constant: float, limit: float, dt: float):
+        self.w, self.limit, self.dt = 1.0 / time_constant, float(limit), float(dt)
+        self.d = np.zeros(2)
+        """(2,) filtered deviation [m]."""
+        self.d_dot = np.zeros(2)
+        """(2,) its rate [m/s]."""
+        self.clipped = False
+        """The last update hit the bound."""
+        self._a = np.zeros(2)
+
+    def reset(self) -> None:
+        """Back to the nominal (zero deviation, at rest)."""
+        self.d[:] = 0.0
+        self.d_dot[:] = 0.0
+
+    def update(self, target: np.ndarray | None) -> None:
+        """One control period towards ``target`` (2,) [m]; ``None`` means zero deviation."""
+        w, a = self.w, self._a
+        if target is None:
+            np.multiply(self.d, -w * w, out=a)
+        else:
+            np.subtract(target, self.d, out=a)
+            a *= w * w
+        a -= (2.0 * w) * self.d_dot
+        self.d_dot += self.dt * a
+        self.d += self.dt * self.d_dot
+        over = np.abs(self.d) > self.limit
+        self.clipped = bool(over.any())
+        if self.clipped:
+            np.clip(self.d, -self.limit, self.limit, out=self.d)
+            self.d_dot[over & (self.d * self.d_dot > 0.0)] = 0.0

@@ -128,19 +128,34 @@ def test_planner_segment_moves_the_com_and_late_plans_still_serve(model):
     exo.command("start")
     for _ in range(200):
         s = exo.tick()
-    # A plan stamped in the past still covers now: the CoM target comes from it.
+    ctl, cfg = exo.ctl, exo.controller_config
+    # A plan stamped in the past still covers now: the CoM target moves towards it, through
+    # the critically damped deviation filter (first step: d = (w dt)^2 (plan - nominal)).
     row = s.eta.copy()
     row[0] += 0.01
     eta = np.tile(row, (50, 1))
     plan = PlanSegment(t0=s.t - 0.05, dt=0.02, eta=eta, mu=np.zeros((50, 4)), source="ddpc")
     exo.submit_plan(plan)
     exo.tick()
-    assert exo.ctl.targets.y[0:2] == pytest.approx(eta[0, :2], abs=1e-9)
-    # Once it has run out, the nominal reference serves again.
+    seg_com, _ = ctl.segment.com_at(ctl.phase)
+    gain = (cfg.dt / cfg.plan_filter) ** 2
+    expected = seg_com[:2] + gain * (eta[0, :2] - seg_com[:2])
+    assert ctl.targets.y[0:2] == pytest.approx(expected, abs=1e-12)
+    for _ in range(100):
+        exo.tick()
+    d_planned = ctl.deviation.d.copy()
+    assert np.abs(d_planned).max() > 1e-3  # the plan moved the CoM target by millimetres
+    assert np.abs(d_planned).max() <= cfg.plan_deviation_limit + 1e-12
+    # Once it has run out, the target returns smoothly to the nominal reference.
     exo.submit_plan(PlanSegment(t0=0.0, dt=0.01, eta=eta[:2], mu=np.zeros((2, 4))))
     exo.tick()
-    seg_com, _ = exo.ctl.segment.com_at(exo.ctl.phase)
-    assert exo.ctl.targets.y[0:2] == pytest.approx(seg_com[:2])
+    seg_com, _ = ctl.segment.com_at(ctl.phase)
+    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2] + ctl.deviation.d, abs=1e-12)
+    assert np.abs(ctl.deviation.d).max() > 0
+    for _ in range(1000):
+        exo.tick()
+    seg_com, _ = ctl.segment.com_at(ctl.phase)
+    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2], abs=1e-6)
 
 
 def test_estop_latches_and_start_is_refused_until_reset(model):
