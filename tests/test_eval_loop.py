@@ -186,11 +186,6 @@ def test_ddpc_hook_plans_near_the_reference_in_nominal_walking(g_file):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known: DDPC in the loop falls about 0.8 s after it starts planning on our simulator "
-    "(G from nominal-gait data has 30-80 % of the LIP CoP-to-CoM gain; the QP "
-    "cannot pull a CoM deviation back; see the report / docs/eval). Strict: a fix makes "
-    "this test fail until the marker is removed."))
 def test_ddpc_closed_loop_walks_11s_at_015(g_file):
     from ddpc.store import DataStore
 
