@@ -5,16 +5,31 @@ interval dt discretises exactly to
 
     [c, v]_{k+1} = [[ch, sh/omega], [omega sh, ch]] [c, v]_k + [1 - ch, -omega sh] p_k,
 
-ch = cosh(omega dt), sh = sinh(omega dt). The QP is sparse over states X_1..X_N and CoPs
-p_0..p_{N-1} (the dynamics as equality rows), tracks a CoM and a CoP reference with the
-stance-frame parts of Q and R, and keeps every CoP in the support polygon of its step.
+ch = cosh(omega dt), sh = sinh(omega dt) (:func:`lip_matrices`).
+
+Why not the sparse form: over the 3 s horizon (N = 300 at 0.01 s) the unstable mode grows by
+exp(omega T) ~ 4e4, so with free states the map from the CoPs to the late CoM is that badly
+scaled; OSQP then gave spurious "primal infeasible" / iteration-limit verdicts on feasible
+problems (issue 4; ``tests/test_lip_qp_nominal_states.py``). The QP is therefore *condensed in
+the DCM coordinates* xi = c + v/omega (unstable) and s = c - v/omega (stable):
+
+    s_{k+1} = b s_k + (1 - b) p_k            (b = exp(-omega dt), run forwards: stable)
+    xi_k    = xi_{k+1} / a + (1 - 1/a) p_k   (a = exp(+omega dt), run backwards: stable)
+
+with the capture-point terminal condition xi_N = p_{N-1} (the pendulum comes to rest over its
+last CoP). Every xi_k is then a convex combination of p_k..p_{N-1}, and the initial DCM must
+equal one (the stability constraint of intrinsically stable MPC): xi_0 = w' p, w >= 0, sum 1.
+All coefficients are <= 1, so the QP (variables: the CoPs, plus one slack per axis on the
+stability constraint) is well scaled. The slack, weighted by ``LIPConfig.w_dcm``, keeps the QP
+feasible when the state cannot be captured inside the CoP boxes; it is reported as
+``PlanResult.slack_max`` (a plan with slack is the best attempt of a falling pendulum).
 
 Positions live in an *anchor frame*: world-aligned, origin at the stance sole centre when the
-plan is made. Along the 3 s horizon (N = 300 at 0.01 s) the stance switches a few times; the
-caller gives the stance-foot and other-foot positions of each point in that frame
-(:class:`AnchorFrame`), and the plan is converted back to the eta/mu representation
-(CoM and CoP relative to both feet) that the low-level controller tracks for DDPC too.
-Point k of the plan is the CoM after interval k and the CoP held during it.
+plan is made. Along the horizon the stance switches a few times; the caller gives the
+stance-foot and other-foot positions of each point in that frame (:class:`AnchorFrame`), and
+the plan is converted back to the eta/mu representation (CoM and CoP relative to both feet)
+that the low-level controller tracks for DDPC too. Point k of the plan is the CoM after
+interval k and the CoP held during it.
 """
 
 from __future__ import annotations
@@ -28,7 +43,7 @@ import scipy.sparse as sp
 
 from core.errors import ConfigError, DataError
 from core.lip_frame import AnchorFrame, anchor_frame, lip_state_from
-from core.qp import OsqpQP, QpSize, QpSolution
+from core.qp import OsqpQP, QpSize, QpSolution, dense_csc
 from core.result import PlanResult
 from core.types import ETA_DIM, LEFT, MU_DIM
 
@@ -38,6 +53,7 @@ __all__ = [
     "LIPConfig",
     "LipSolution",
     "anchor_frame",
+    "dcm_condensed",
     "lip_matrices",
     "lip_state_from",
 ]
@@ -59,6 +75,10 @@ class LIPConfig:
     """CoM tracking weight (x, y), as the stance part of the DDPC Q [1/m^2]."""
     r_cop: tuple = (1.0, 1.0)
     """CoP tracking weight (x, y), as the stance part of the DDPC R [1/m^2]."""
+    w_dcm: float = 1e5
+    """Weight of the slack d on the stability (capturability) constraint xi_0 = w' p + d
+    [1/m^2]. A quadratic penalty: d ~ 1e-4 m leaks even when capturable (an exact L1 penalty
+    was measured to need ~5x more OSQP iterations)."""
     eps_abs: float = 1e-5
     """OSQP absolute tolerance [m]."""
     eps_rel: float = 1e-5
@@ -76,6 +96,8 @@ class LIPConfig:
             if w.shape != (2,) or not (np.isfinite(w).all() and (w > 0).all()):
                 raise ConfigError(f"{name} must be two positive weights, got {w}", field=name)
             object.__setattr__(self, name, tuple(float(x) for x in w))
+        if not (math.isfinite(self.w_dcm) and self.w_dcm > 0):
+            raise ConfigError(f"w_dcm must be > 0, got {self.w_dcm}", field="w_dcm")
 
     @property
     def omega(self) -> float:
@@ -90,6 +112,29 @@ def lip_matrices(z_com: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([[ch, sh / w], [w * sh, ch]]), np.array([1.0 - ch, -w * sh])
 
 
+def dcm_condensed(config: LIPConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Condensed LIP prediction of one axis in DCM coordinates (capture-point terminal).
+
+    Returns:
+        (Xi (N + 1, N), S (N, N), bk (N,)): xi_k = Xi[k] p for k = 0..N (Xi[0] holds the
+        stability weights), s_k = S[k - 1] p + bk[k - 1] s_0 for k = 1..N.
+    """
+    N, wdt = config.N, config.omega * config.dt
+    ia, b = math.exp(-wdt), math.exp(-wdt)  # 1/a and b coincide: exp(-omega dt)
+    Xi = np.zeros((N + 1, N))
+    Xi[N, N - 1] = 1.0
+    for k in range(N - 1, -1, -1):
+        Xi[k] = ia * Xi[k + 1]
+        Xi[k, k] += 1.0 - ia
+    S = np.zeros((N, N))
+    prev = np.zeros(N)
+    for k in range(N):
+        prev = b * prev
+        prev[k] += 1.0 - b
+        S[k] = prev
+    return Xi, S, b ** np.arange(1, N + 1)
+
+
 @dataclass(frozen=True)
 class LipSolution:
     """The LIP QP's solution in the anchor frame."""
@@ -100,6 +145,8 @@ class LipSolution:
     """(N, 4) X_1..X_N as (c_x, v_x, c_y, v_y) [m, m/s] (meaningless unless ok)."""
     cop: np.ndarray
     """(N, 2) CoP p_0..p_{N-1} [m]."""
+    slack: np.ndarray
+    """(2,) slack of the stability constraint, initial DCM minus the captured one [m]."""
     qp: QpSolution
     """Solver outcome (status, iterations, times, residuals)."""
 
@@ -110,9 +157,10 @@ class LipSolution:
 
 
 class LIPMPC:
-    """Sparse LIP-MPC on OSQP, set up once; each step updates the initial state and bounds.
+    """Condensed LIP-MPC in DCM coordinates on OSQP, set up once; each step updates q and bounds.
 
-    Variables: X_1..X_N (4 each: c_x, v_x, c_y, v_y), then p_0..p_{N-1} (2 each).
+    Variables: p_x (N), p_y (N), then the stability slacks d_x, d_y. Rows: the two stability
+    constraints w' p + d = xi_0, then the CoP boxes.
     """
 
     source = "lip"
@@ -120,44 +168,33 @@ class LIPMPC:
     def __init__(self, config: LIPConfig = LIPConfig()) -> None:
         self.config = cfg = config
         N = cfg.N
-        A2, B2 = lip_matrices(cfg.z_com, cfg.dt)
-        self.A = np.kron(np.eye(2), A2)  # state (c_x, v_x, c_y, v_y)
-        self.B = np.zeros((4, 2))
-        self.B[0:2, 0], self.B[2:4, 1] = B2, B2
-        nx, nu = 4 * N, 2 * N
-        self.nx, self.nu = nx, nu
-        Cpos = np.zeros((2, 4))
-        Cpos[0, 0] = Cpos[1, 2] = 1.0
-        self._Cpos = Cpos
-        Qc, Rc = np.diag(cfg.q_com), np.diag(cfg.r_cop)
-        P = sp.block_diag(
-            [sp.kron(sp.identity(N), 2.0 * Cpos.T @ Qc @ Cpos), sp.kron(sp.identity(N), 2.0 * Rc)],
-            format="csc",
-        )
-        # Dynamics: X_{k+1} - A X_k - B p_k = 0 (X_0 enters the bounds of the first rows).
-        Ax = sp.identity(nx) - sp.kron(sp.eye(N, k=-1), self.A)
-        Au = -sp.kron(sp.identity(N), self.B)
-        Aeq = sp.hstack([Ax, Au])
-        Abox = sp.hstack([sp.csc_matrix((nu, nx)), sp.identity(nu)])
-        A = sp.vstack([Aeq, Abox], format="csc")
-        # Keep P's full upper pattern (block-diagonal 4x4 blocks have explicit structure).
+        Xi, S, bk = dcm_condensed(cfg)
+        self._w, self._bk = Xi[0].copy(), bk
+        self._Gc = 0.5 * (Xi[1:] + S)  # c_k = Gc p + 0.5 bk s_0
+        self._Gv = 0.5 * cfg.omega * (Xi[1:] - S)  # v_k = Gv p - 0.5 omega bk s_0
+        self._q_com, self._r_cop = np.array(cfg.q_com), np.array(cfg.r_cop)
+        blocks = [2.0 * (qc * self._Gc.T @ self._Gc + rc * np.eye(N))
+                  for qc, rc in zip(cfg.q_com, cfg.r_cop, strict=True)]
+        P = sp.block_diag([dense_csc(B, upper=True) for B in blocks]
+                          + [sp.diags([2.0 * cfg.w_dcm] * 2)], format="csc")
+        stab = sp.hstack([sp.kron(sp.identity(2), dense_csc(self._w[None, :])),
+                          sp.identity(2)])
+        box = sp.hstack([sp.identity(2 * N), sp.csc_matrix((2 * N, 2))])
         self._qp = OsqpQP(
-            sp.triu(P, format="csc"),
-            A,
+            sp.csc_matrix(P),
+            sp.vstack([stab, box], format="csc"),
             eps_abs=cfg.eps_abs,
             eps_rel=cfg.eps_rel,
             max_iter=cfg.max_iter,
             check_termination=5,
         )
-        self._Qc, self._Rc = Qc, Rc
-        self._q = np.zeros(nx + nu)
-        self._l = np.zeros(nx + nu)
-        self._u = np.zeros(nx + nu)
+        n = 2 * N + 2
+        self._q, self._l, self._u = np.zeros(n), np.zeros(n), np.zeros(n)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def size(self) -> QpSize:
-        """Size of the sparse QP."""
+        """Size of the condensed QP."""
         return self._qp.size
 
     def reset_warm_start(self) -> None:
@@ -184,48 +221,52 @@ class LIPMPC:
             shift: Intervals elapsed since the last accepted solve (warm-start shift) [-].
 
         Returns:
-            The solution (check ``ok``).
+            The solution (check ``ok``; ``slack`` says how far from capturable the state is).
         """
-        N = self.config.N
+        N, w = self.config.N, self.config.omega
         x0 = _arr(x0, (4,), "x0")
         r_com, r_cop = _arr(r_com, (N, 2), "r_com"), _arr(r_cop, (N, 2), "r_cop")
         cop_lb = _arr(cop_lb, (N, 2), "cop_lb", allow_inf=True)
         cop_ub = _arr(cop_ub, (N, 2), "cop_ub", allow_inf=True)
-        nx = self.nx
-        X0 = np.array([x0[0], x0[2], x0[1], x0[3]])
+        xi0, s0 = x0[:2] + x0[2:] / w, x0[:2] - x0[2:] / w
         q, l, u = self._q, self._l, self._u
-        q[:nx] = (-2.0 * (r_com @ self._Qc) @ self._Cpos).ravel()
-        q[nx:] = (-2.0 * r_cop @ self._Rc).ravel()
-        l[:nx] = 0.0
-        l[:4] = self.A @ X0
-        u[:nx] = l[:nx]
-        l[nx:], u[nx:] = cop_lb.ravel(), cop_ub.ravel()
-        xw, yw = self._warm(X0, r_cop, shift)
+        for a in range(2):
+            e = 0.5 * self._bk * s0[a] - r_com[:, a]  # CoM error at p = 0
+            q[a * N : (a + 1) * N] = 2.0 * (
+                self._q_com[a] * (self._Gc.T @ e) - self._r_cop[a] * r_cop[:, a]
+            )
+        q[2 * N :] = 0.0
+        l[:2], u[:2] = xi0, xi0
+        l[2:], u[2:] = cop_lb.T.ravel(), cop_ub.T.ravel()
+        xw, yw = self._warm(xi0, r_cop, cop_lb, cop_ub, shift)
         sol = self._qp.solve(q, l, u, xw, yw)
         if sol.ok:
             self._last = (sol.x.copy(), sol.y.copy())
-        return LipSolution(sol.ok, sol.x[:nx].reshape(N, 4), sol.x[nx:].reshape(N, 2), sol)
+        p = sol.x[: 2 * N].reshape(2, N)
+        states = np.empty((N, 4))
+        for a in range(2):
+            states[:, 2 * a] = self._Gc @ p[a] + 0.5 * self._bk * s0[a]
+            states[:, 2 * a + 1] = self._Gv @ p[a] - 0.5 * w * self._bk * s0[a]
+        return LipSolution(sol.ok, states, p.T.copy(), sol.x[2 * N :].copy(), sol)
 
-    def _warm(self, X0: np.ndarray, r_cop: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
-        N, nx = self.config.N, self.nx
+    def _warm(
+        self, xi0: np.ndarray, r_cop: np.ndarray, lb: np.ndarray, ub: np.ndarray, shift: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        N = self.config.N
         if self._last is None:
-            x = np.zeros(nx + self.nu)
-            x[nx:] = r_cop.ravel()
-            X = X0
-            for k in range(N):  # roll the dynamics forward under the reference CoP
-                X = self.A @ X + self.B @ r_cop[k]
-                x[4 * k : 4 * k + 4] = X
-            return x, np.zeros(nx + self.nu)
+            p = np.clip(r_cop, lb, ub).T
+            x = np.concatenate([p.ravel(), xi0 - p @ self._w])
+            return x, np.zeros(2 * N + 2)
         x, y = self._last
-        s = max(int(shift), 0)
+        s = min(max(int(shift), 0), N)
 
-        def sh(v: np.ndarray, w: int) -> np.ndarray:
-            g = v.reshape(N, w)
-            return np.concatenate([g[s:], np.repeat(g[-1:], min(s, N), axis=0)])[:N].ravel()
+        def sh(v: np.ndarray) -> np.ndarray:
+            g = v.reshape(2, N)
+            return np.concatenate([g[:, s:], np.repeat(g[:, -1:], s, axis=1)], axis=1).ravel()
 
         return (
-            np.concatenate([sh(x[:nx], 4), sh(x[nx:], 2)]),
-            np.concatenate([sh(y[:nx], 4), sh(y[nx:], 2)]),
+            np.concatenate([sh(x[: 2 * N]), x[2 * N :]]),
+            np.concatenate([y[:2], sh(y[2:])]),
         )
 
     def plan(
@@ -281,7 +322,7 @@ class LIPMPC:
         eta[:, 2], eta[:, 5] = r_eta[:, 2], r_eta[:, 5]
         mu = np.hstack([p - frame.feet_l, p - frame.feet_r])
         dc, dp = com - r_com, p - r_cop
-        cost = float(np.sum(dc**2 * self._Qc.diagonal()) + np.sum(dp**2 * self._Rc.diagonal()))
+        cost = float(np.sum(dc**2 * self._q_com) + np.sum(dp**2 * self._r_cop))
         return PlanResult(
             status=status,
             ok=True,
@@ -293,7 +334,7 @@ class LIPMPC:
             step_time=time.perf_counter() - t0,
             pri_res=sol.pri_res,
             dua_res=sol.dua_res,
-            slack_max=0.0,
+            slack_max=float(np.abs(res.slack).max()),
             dt=self.config.dt,
             source=self.source,
             stamp=stamp,

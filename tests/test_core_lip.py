@@ -50,12 +50,22 @@ def test_prediction_matches_the_closed_form_lip_solution():
     h = np.array([0.13, 0.05])
     sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
     assert sol.ok
-    # propagate the continuous LIP with the planned CoP held on each interval
-    c, v = x0[:2].copy(), x0[2:].copy()
-    for k in range(mpc.config.N):
+    w = mpc.config.omega
+    assert np.abs(sol.slack).max() < 1e-4  # capturable: only the quadratic penalty's leak
+    # The plan is the LIP from x0 with its DCM moved by the slack. Propagate the continuous
+    # LIP with the planned CoP held on each interval from there; over the first 1 s only: a
+    # residual e of the stability constraint grows as e exp(omega t) / 2.
+    c, v = x0[:2] - sol.slack / 2, x0[2:] - w * sol.slack / 2
+    for k in range(100):
         for a in range(2):
             c[a], v[a] = _closed_form(c[a], v[a], sol.cop[k, a], mpc.config.dt)
-        np.testing.assert_allclose(sol.com[k], c, atol=1e-6)
+        np.testing.assert_allclose(sol.com[k], c, atol=1e-7)
+    # and every interval of the whole horizon is one exact LIP step of the planned state
+    X, P = sol.states, sol.cop
+    for k in range(mpc.config.N - 1):
+        for a in range(2):
+            cn, vn = _closed_form(X[k, 2 * a], X[k, 2 * a + 1], P[k + 1, a], mpc.config.dt)
+            np.testing.assert_allclose(X[k + 1, 2 * a : 2 * a + 2], [cn, vn], atol=1e-9)
     assert (sol.cop >= foot - h - 1e-7).all() and (sol.cop <= foot + h + 1e-7).all()
 
 

@@ -4,7 +4,6 @@ OSQP must solve it from states near the nominal gait (issue 4, the LIP baseline 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from core.lip_mpc import LIPMPC, LIPConfig
 from core.polygon import SoleGeometry
@@ -21,8 +20,6 @@ def _gait() -> GaitReference:
     return GaitReference(0.15, 0.2, 1.0, 0.85, com, swing, z, z)
 
 
-@pytest.mark.xfail(strict=True, reason="LIP QP (N=300, dt=0.01) is ill-conditioned for OSQP: "
-                   "spurious 'primal infeasible' / max-iteration verdicts on feasible problems")
 def test_lip_qp_solves_from_states_near_the_reference():
     cfg = LIPConfig(eps_abs=1e-4, eps_rel=1e-4, max_iter=1000)  # experiments' LIP_CONFIG
     gait = _gait()
