@@ -80,11 +80,17 @@ def _in_process(duration: float = 11.0, planner=None) -> dict:
     return walk_session(exo, SessionConfig(duration=duration), planner=planner).as_dict()
 
 
-def _assert_same_walk(bridge: dict, ref: dict) -> None:
-    assert bridge["fell"] is ref["fell"] is False
-    assert bridge["steps"] == ref["steps"]
+def _assert_same_walk(bridge: dict, ref: dict, cop_tol: float = 0.003) -> None:
+    """Both walk the full run with the same steps and metrics within the transport's noise.
+
+    Tolerances: step length 3 mm, mean CoP offset ``cop_tol`` [m], cumulative tracking error
+    15 % (relative).
+    """
+    for m in (bridge, ref):
+        assert m["fell"] is False and m["time_walked"] >= ref["duration"] - 0.01, (bridge, ref)
+    assert bridge["steps"] == ref["steps"], (bridge, ref)
     assert bridge["step_length_mean"] == pytest.approx(ref["step_length_mean"], abs=0.003)
-    assert bridge["cop_offset_mean"] == pytest.approx(ref["cop_offset_mean"], abs=0.003)
+    assert bridge["cop_offset_mean"] == pytest.approx(ref["cop_offset_mean"], abs=cop_tol)
     assert bridge["tracking_error"] == pytest.approx(ref["tracking_error"], rel=0.15)
 
 
@@ -135,21 +141,29 @@ def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0, planner=
     return pair.report("d.json")
 
 
+DDPC_COP_TOL = 0.006
+"""CoP-offset tolerance of the two-process DDPC walk [m]: DDPC plans the CoP, and its plans
+reach the device one transport delay late (stamped, re-sampled), so the mean CoP offset moves
+by a few mm (measured: 43.4 mm over Zenoh vs 39.4 mm in-process on an unfaulted run)."""
+
+
 @pytest.mark.parametrize("controller", ["nominal", "ddpc"])
 def test_two_processes_walk_like_in_process(pair, controller):
-    """The same planner through Zenoh (late by the transport, stamped) as in-process."""
+    """The same planner through Zenoh (late by the transport, stamped) as in-process.
+
+    Both walk the full 11 s with no fault latched (no lost or only-stale plans) and the metrics
+    agree within :func:`_assert_same_walk`'s tolerances (DDPC: CoP offset within
+    :data:`DDPC_COP_TOL`).
+    """
     from bridge.planner_adapter import build_planner
 
     flags = DDPC if controller == "ddpc" else PLANNER
     rep = _walk_pair(pair, planner=flags)
     planner = build_planner(controller, online=controller == "ddpc")
     ref = _in_process(planner=planner.plan if controller == "ddpc" else None)
-    assert rep["counters"]["plan_accepted"] > 500, rep
-    bridge = rep["metrics"]
-    assert bridge["fell"] == ref["fell"], (bridge, ref)
-    if not ref["fell"]:  # (when the planner itself falls in-process, the outcome matches)
-        assert rep["faults"] == 0, rep
-        _assert_same_walk(bridge, ref)
+    assert rep["counters"]["plan_accepted"] > 1000, rep  # ~1100 plans in 11 s at 100 Hz
+    assert rep["faults"] == 0, rep
+    _assert_same_walk(rep["metrics"], ref, DDPC_COP_TOL if controller == "ddpc" else 0.003)
 
 
 @pytest.mark.parametrize(
