@@ -43,7 +43,7 @@ import scipy.sparse as sp
 
 from core.errors import ConfigError, DataError
 from core.lip_frame import AnchorFrame, anchor_frame, lip_state_from
-from core.qp import OsqpQP, QpSize, QpSolution, dense_csc
+from core.qp import OsqpQP, QpSize, QpSolution
 from core.result import PlanResult
 from core.types import ETA_DIM, LEFT, MU_DIM
 
@@ -157,10 +157,12 @@ class LipSolution:
 
 
 class LIPMPC:
-    """Condensed LIP-MPC in DCM coordinates on OSQP, set up once; each step updates q and bounds.
+    """Sparse LIP-MPC in DCM coordinates on OSQP, set up once; each step updates q and bounds.
 
-    Variables: p_x (N), p_y (N), then the stability slacks d_x, d_y. Rows: the two stability
-    constraints w' p + d = xi_0, then the CoP boxes.
+    Variables: xi_1..xi_N (x then y), s_1..s_N (x then y), p_0..p_{N-1} (x then y), then the
+    stability slacks d_x, d_y. Rows: the s recursion, the backward xi recursion with its
+    terminal condition, the two stability rows xi_0 = xi_1 / a + (1 - 1/a) p_0 + d, the CoP
+    boxes. Every block of the constraint matrix has a bounded inverse, unlike the (c, v) form.
     """
 
     source = "lip"
@@ -168,33 +170,38 @@ class LIPMPC:
     def __init__(self, config: LIPConfig = LIPConfig()) -> None:
         self.config = cfg = config
         N = cfg.N
-        Xi, S, bk = dcm_condensed(cfg)
-        self._w, self._bk = Xi[0].copy(), bk
-        self._Gc = 0.5 * (Xi[1:] + S)  # c_k = Gc p + 0.5 bk s_0
-        self._Gv = 0.5 * cfg.omega * (Xi[1:] - S)  # v_k = Gv p - 0.5 omega bk s_0
-        self._q_com, self._r_cop = np.array(cfg.q_com), np.array(cfg.r_cop)
-        blocks = [2.0 * (qc * self._Gc.T @ self._Gc + rc * np.eye(N))
-                  for qc, rc in zip(cfg.q_com, cfg.r_cop, strict=True)]
-        P = sp.block_diag([dense_csc(B, upper=True) for B in blocks]
-                          + [sp.diags([2.0 * cfg.w_dcm] * 2)], format="csc")
-        stab = sp.hstack([sp.kron(sp.identity(2), dense_csc(self._w[None, :])),
-                          sp.identity(2)])
-        box = sp.hstack([sp.identity(2 * N), sp.csc_matrix((2 * N, 2))])
+        self._cold = dcm_condensed(cfg)  # only for the first (cold) warm start
+        ia = b = math.exp(-cfg.omega * cfg.dt)
+        I2, IN = sp.identity(2), sp.identity(N)
+        e0 = sp.csc_matrix(([1.0], ([0], [0])), shape=(1, N))
+        eN = sp.csc_matrix(([1.0], ([N - 1], [N - 1])), shape=(N, N))
+        s_rows = [None, sp.kron(I2, IN - b * sp.eye(N, k=-1)), -(1.0 - b) * sp.identity(2 * N),
+                  None]
+        xi_rows = [sp.kron(I2, IN - ia * sp.eye(N, k=1)), None,
+                   sp.kron(I2, -(1.0 - ia) * sp.eye(N, k=1) - eN), None]
+        stab = [sp.kron(I2, ia * e0), None, sp.kron(I2, (1.0 - ia) * e0), I2]
+        box = [None, None, sp.identity(2 * N), None]
+        A = sp.bmat([s_rows, xi_rows, stab, box], format="csc")
+        D = sp.kron(sp.diags(cfg.q_com), IN) * 0.5  # c = (xi + s) / 2, cost q (c - r)^2
+        P = sp.bmat([[D, D, None, None], [D, D, None, None],
+                     [None, None, 2.0 * sp.kron(sp.diags(cfg.r_cop), IN), None],
+                     [None, None, None, 2.0 * cfg.w_dcm * I2]], format="csc")
         self._qp = OsqpQP(
-            sp.csc_matrix(P),
-            sp.vstack([stab, box], format="csc"),
+            sp.triu(P, format="csc"),
+            A,
             eps_abs=cfg.eps_abs,
             eps_rel=cfg.eps_rel,
             max_iter=cfg.max_iter,
             check_termination=5,
         )
-        n = 2 * N + 2
+        self._q_com, self._r_cop, self._b = np.array(cfg.q_com), np.array(cfg.r_cop), b
+        n = 6 * N + 2
         self._q, self._l, self._u = np.zeros(n), np.zeros(n), np.zeros(n)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def size(self) -> QpSize:
-        """Size of the condensed QP."""
+        """Size of the sparse DCM-form QP."""
         return self._qp.size
 
     def reset_warm_start(self) -> None:
@@ -230,43 +237,46 @@ class LIPMPC:
         cop_ub = _arr(cop_ub, (N, 2), "cop_ub", allow_inf=True)
         xi0, s0 = x0[:2] + x0[2:] / w, x0[:2] - x0[2:] / w
         q, l, u = self._q, self._l, self._u
-        for a in range(2):
-            e = 0.5 * self._bk * s0[a] - r_com[:, a]  # CoM error at p = 0
-            q[a * N : (a + 1) * N] = 2.0 * (
-                self._q_com[a] * (self._Gc.T @ e) - self._r_cop[a] * r_cop[:, a]
-            )
-        q[2 * N :] = 0.0
-        l[:2], u[:2] = xi0, xi0
-        l[2:], u[2:] = cop_lb.T.ravel(), cop_ub.T.ravel()
-        xw, yw = self._warm(xi0, r_cop, cop_lb, cop_ub, shift)
+        qr = (-(r_com * self._q_com).T).ravel()
+        q[: 2 * N], q[2 * N : 4 * N] = qr, qr
+        q[4 * N : 6 * N] = (-2.0 * (r_cop * self._r_cop).T).ravel()
+        q[6 * N :] = 0.0
+        l[: 4 * N] = 0.0
+        l[0], l[N] = self._b * s0[0], self._b * s0[1]
+        l[4 * N : 4 * N + 2] = xi0
+        u[: 4 * N + 2] = l[: 4 * N + 2]
+        l[4 * N + 2 :], u[4 * N + 2 :] = cop_lb.T.ravel(), cop_ub.T.ravel()
+        xw, yw = self._warm(xi0, s0, r_cop, cop_lb, cop_ub, shift)
         sol = self._qp.solve(q, l, u, xw, yw)
         if sol.ok:
             self._last = (sol.x.copy(), sol.y.copy())
-        p = sol.x[: 2 * N].reshape(2, N)
+        xi, s = sol.x[: 2 * N].reshape(2, N), sol.x[2 * N : 4 * N].reshape(2, N)
         states = np.empty((N, 4))
-        for a in range(2):
-            states[:, 2 * a] = self._Gc @ p[a] + 0.5 * self._bk * s0[a]
-            states[:, 2 * a + 1] = self._Gv @ p[a] - 0.5 * w * self._bk * s0[a]
-        return LipSolution(sol.ok, states, p.T.copy(), sol.x[2 * N :].copy(), sol)
+        states[:, 0::2], states[:, 1::2] = (0.5 * (xi + s)).T, (0.5 * w * (xi - s)).T
+        p = sol.x[4 * N : 6 * N].reshape(2, N).T.copy()
+        return LipSolution(sol.ok, states, p, sol.x[6 * N :].copy(), sol)
 
     def _warm(
-        self, xi0: np.ndarray, r_cop: np.ndarray, lb: np.ndarray, ub: np.ndarray, shift: int
+        self, xi0: np.ndarray, s0: np.ndarray, r_cop: np.ndarray, lb: np.ndarray,
+        ub: np.ndarray, shift: int,
     ) -> tuple[np.ndarray, np.ndarray]:
         N = self.config.N
         if self._last is None:
+            Xi, S, bk = self._cold
             p = np.clip(r_cop, lb, ub).T
-            x = np.concatenate([p.ravel(), xi0 - p @ self._w])
-            return x, np.zeros(2 * N + 2)
+            xi, s = p @ Xi[1:].T, p @ S.T + s0[:, None] * bk
+            x = np.concatenate([xi.ravel(), s.ravel(), p.ravel(), xi0 - p @ Xi[0]])
+            return x, np.zeros(6 * N + 2)
         x, y = self._last
-        s = min(max(int(shift), 0), N)
+        k = min(max(int(shift), 0), N)
 
         def sh(v: np.ndarray) -> np.ndarray:
-            g = v.reshape(2, N)
-            return np.concatenate([g[:, s:], np.repeat(g[:, -1:], s, axis=1)], axis=1).ravel()
+            g = v.reshape(-1, N)
+            return np.concatenate([g[:, k:], np.repeat(g[:, -1:], k, axis=1)], axis=1).ravel()
 
         return (
-            np.concatenate([sh(x[: 2 * N]), x[2 * N :]]),
-            np.concatenate([y[:2], sh(y[2:])]),
+            np.concatenate([sh(x[: 6 * N]), x[6 * N :]]),
+            np.concatenate([sh(y[: 4 * N]), y[4 * N : 4 * N + 2], sh(y[4 * N + 2 :])]),
         )
 
     def plan(

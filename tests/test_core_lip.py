@@ -126,3 +126,20 @@ def test_anchor_frame_follows_the_footholds_across_switches():
     anchor = gait.evaluate(np.array([0.5]))[2][0]
     np.testing.assert_allclose(frame.stance_pos, foot - anchor, atol=1e-9)
     assert list(np.unique(frame.stance)) == [LEFT, RIGHT]
+
+
+def test_uncapturable_state_is_solved_and_its_gap_is_the_slack():
+    # DCM 5 cm beyond the CoP box that holds for the whole horizon: the stability weights sum
+    # to 1, so the best capture puts every CoP on the edge and misses by exactly 5 cm. The old
+    # (c, v) sparse form answered "primal infeasible" here (iterate |c| ~ 2e9 m, measured).
+    mpc = LIPMPC(LIPConfig(**TIGHT))
+    N, w, h = mpc.config.N, mpc.config.omega, np.array([0.13, 0.05])
+    x0 = np.array([0.0, 0.0, 0.0, (h[1] + 0.05) * w])  # xi_y = 0.10 m, the box ends at 0.05
+    r = np.zeros((N, 2))
+    r[:, 1] = h[1]
+    r_com = r + np.array([0.0, 1.0])
+    sol = mpc.solve(x0, r_com, r, np.tile(-h, (N, 1)), np.tile(h, (N, 1)))
+    assert sol.ok
+    np.testing.assert_allclose(sol.slack, [0.0, 0.05], atol=1e-7)
+    np.testing.assert_allclose(sol.cop[:, 1], h[1], atol=1e-7)
+    assert np.abs(sol.com).max() < 0.2  # the plan stays bounded (it is the captured pendulum)
