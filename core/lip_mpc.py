@@ -7,22 +7,25 @@ interval dt discretises exactly to
 
 ch = cosh(omega dt), sh = sinh(omega dt) (:func:`lip_matrices`).
 
-Why not the sparse form: over the 3 s horizon (N = 300 at 0.01 s) the unstable mode grows by
+Why not the (c, v) sparse form: over the 3 s horizon (N = 300 at 0.01 s) the unstable mode grows by
 exp(omega T) ~ 4e4, so with free states the map from the CoPs to the late CoM is that badly
 scaled; OSQP then gave spurious "primal infeasible" / iteration-limit verdicts on feasible
-problems (issue 4; ``tests/test_lip_qp_nominal_states.py``). The QP is therefore *condensed in
-the DCM coordinates* xi = c + v/omega (unstable) and s = c - v/omega (stable):
+problems (issue 4; ``tests/test_lip_qp_nominal_states.py``): an uncapturable state (or a
+slightly inconsistent reference) has a feasible optimum whose CoM diverges to ~1e9 m. The QP is
+therefore written in the DCM coordinates xi = c + v/omega (unstable) and s = c - v/omega
+(stable), each recursion run in its stable direction:
 
-    s_{k+1} = b s_k + (1 - b) p_k            (b = exp(-omega dt), run forwards: stable)
-    xi_k    = xi_{k+1} / a + (1 - 1/a) p_k   (a = exp(+omega dt), run backwards: stable)
+    s_{k+1} = b s_k + (1 - b) p_k            (b = exp(-omega dt), forwards from s_0)
+    xi_k    = xi_{k+1} / a + (1 - 1/a) p_k   (a = exp(+omega dt), backwards)
 
 with the capture-point terminal condition xi_N = p_{N-1} (the pendulum comes to rest over its
-last CoP). Every xi_k is then a convex combination of p_k..p_{N-1}, and the initial DCM must
-equal one (the stability constraint of intrinsically stable MPC): xi_0 = w' p, w >= 0, sum 1.
-All coefficients are <= 1, so the QP (variables: the CoPs, plus one slack per axis on the
-stability constraint) is well scaled. The slack, weighted by ``LIPConfig.w_dcm``, keeps the QP
-feasible when the state cannot be captured inside the CoP boxes; it is reported as
-``PlanResult.slack_max`` (a plan with slack is the best attempt of a falling pendulum).
+last CoP). Every xi_k is then a convex combination of p_k..p_{N-1}, and the measured initial
+DCM must equal one: the stability constraint of intrinsically stable MPC, xi_0 = w' p with
+w >= 0, sum 1 (:func:`dcm_condensed` gives these maps densely). Every block of the sparse
+constraint matrix then has a bounded inverse. A slack d on the stability row, weighted by
+``LIPConfig.w_dcm``, keeps the QP feasible when the state cannot be captured inside the CoP
+boxes; it is reported as ``LipSolution.slack`` / ``PlanResult.slack_max`` (a plan with slack is
+the best capture attempt of a falling pendulum).
 
 Positions live in an *anchor frame*: world-aligned, origin at the stance sole centre when the
 plan is made. Along the horizon the stance switches a few times; the caller gives the
