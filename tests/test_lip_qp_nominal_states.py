@@ -1,9 +1,11 @@
-"""LIP-MPC baseline: the QP has free states and box-only CoP bounds, so it is always feasible;
-OSQP must solve it from states near the nominal gait (issue 4, the LIP baseline falls)."""
+"""LIP-MPC baseline: the QP (box-only CoP bounds, a slack on the stability row) is always
+feasible; OSQP must solve it from states near the nominal gait (issue 4, the LIP baseline
+fell from solver failures)."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from core.lip_mpc import LIPMPC, LIPConfig
 from core.polygon import SoleGeometry
@@ -20,8 +22,11 @@ def _gait() -> GaitReference:
     return GaitReference(0.15, 0.2, 1.0, 0.85, com, swing, z, z)
 
 
-def test_lip_qp_solves_from_states_near_the_reference():
-    cfg = LIPConfig(eps_abs=1e-4, eps_rel=1e-4, max_iter=1000)  # experiments' LIP_CONFIG
+@pytest.mark.parametrize("N", [300, 100])
+def test_lip_qp_solves_from_states_near_the_reference(N):
+    # Before the DCM form (issue 4), with free (c, v) states, 5 of these 20 failed at N = 300
+    # ("primal infeasible" x4, "solved inaccurate"); N = 100 solved, in up to 500 iterations.
+    cfg = LIPConfig(eps_abs=1e-4, eps_rel=1e-4, max_iter=1000, N=N)  # experiments' LIP_CONFIG
     gait = _gait()
     hook = LipHook(gait, cfg)
     mpc = LIPMPC(cfg)
