@@ -81,7 +81,8 @@ class LIPConfig:
     w_dcm: float = 1e5
     """Weight of the slack d on the stability (capturability) constraint xi_0 = w' p + d
     [1/m^2]. A quadratic penalty: d ~ 1e-4 m leaks even when capturable (an exact L1 penalty
-    was measured to need ~5x more OSQP iterations)."""
+    needed ~5x more OSQP iterations, 1e6 hit the iteration limit on uncapturable states, both
+    measured on a condensed variant)."""
     eps_abs: float = 1e-5
     """OSQP absolute tolerance [m]."""
     eps_rel: float = 1e-5

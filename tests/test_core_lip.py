@@ -143,3 +143,20 @@ def test_uncapturable_state_is_solved_and_its_gap_is_the_slack():
     np.testing.assert_allclose(sol.slack, [0.0, 0.05], atol=1e-7)
     np.testing.assert_allclose(sol.cop[:, 1], h[1], atol=1e-7)
     assert np.abs(sol.com).max() < 0.2  # the plan stays bounded (it is the captured pendulum)
+
+
+def test_dense_dcm_maps_match_the_sparse_solution():
+    from core.lip_mpc import dcm_condensed
+
+    mpc = LIPMPC(LIPConfig(**TIGHT))
+    _, x0, r_com, foot, _ = _gait_problem(0.7)
+    h = np.array([0.13, 0.05])
+    sol = mpc.solve(x0, r_com, foot, foot - h, foot + h)
+    Xi, S, bk = dcm_condensed(mpc.config)
+    w = mpc.config.omega
+    s0 = x0[:2] - x0[2:] / w
+    xi, s = sol.cop.T @ Xi[1:].T, sol.cop.T @ S.T + s0[:, None] * bk
+    np.testing.assert_allclose(sol.com.T, 0.5 * (xi + s), atol=1e-9)
+    np.testing.assert_allclose(sol.states[:, 1::2].T, 0.5 * w * (xi - s), atol=1e-8)
+    np.testing.assert_allclose(Xi[0].sum(), 1.0, rtol=1e-12)  # xi_0: a convex combination
+    np.testing.assert_allclose(x0[:2] + x0[2:] / w - sol.cop.T @ Xi[0], sol.slack, atol=1e-9)
