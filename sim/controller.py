@@ -116,6 +116,11 @@ class LowLevelController:
         self.deviation = DeviationFilter(config.plan_filter, config.plan_deviation_limit,
                                          config.dt)
         """The planner's filtered, bounded CoM deviation from the nominal (stance frame)."""
+        self.com_offset = np.zeros(2)
+        """(2,) measured minus model CoM xy relative to the stance sole (stance frame) at the
+        last :meth:`outputs` [m]: what turns a plan in measured coordinates into a target."""
+        self._eta_meas = np.zeros(6)
+        self._have_eta = False
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
@@ -250,6 +255,7 @@ class LowLevelController:
         v: np.ndarray,
         forces: np.ndarray,
         plan: PlanSegment | None = None,
+        eta_measured: np.ndarray | None = None,
     ) -> np.ndarray:
         """One control tick.
 
@@ -259,6 +265,10 @@ class LowLevelController:
             v: (18,) measured generalized velocity (Pinocchio convention).
             forces: (2,) LEFT and RIGHT sole normal forces [N].
             plan: Optional planner segment; its CoM xy is tracked where it covers ``t``.
+            eta_measured: (6,) the measured eta of this tick [m] (the plant's CoM, the frame a
+                planner plans in); :meth:`outputs` compares it with this controller's model
+                CoM at the same ``q``, and the next plans are shifted by that offset. ``None``:
+                plans are taken as model CoM.
 
         Returns:
             (12,) joint torques [N m] (a reused buffer).
@@ -267,7 +277,12 @@ class LowLevelController:
             SolverError: the IK cannot reach the targets.
         """
         self._advance(t, q, forces)
+        if eta_measured is not None:
+            self._eta_meas[:] = eta_measured
+        self._have_eta = eta_measured is not None
         com_xy, _ = self._planner_com(plan, t)
+        if com_xy is not None:
+            com_xy -= self.com_offset
         tgt = desired_outputs(
             self.targets, self.segment, self.phase, self.gait, self.swing_start
         )
@@ -319,4 +334,9 @@ class LowLevelController:
         data = self.law.data  # frames and CoM at the measured q, updated by the law
         com = data.com[0]
         M_sw = data.oMf[self.sole_ids[1 - self.stance]]
-        return actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)
+        y = actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)
+        if self._have_eta:
+            j = 0 if self.stance == LEFT else 3
+            self.com_offset[:] = self.anchor.rotation.T[:2, :2] @ self._eta_meas[j : j + 2]
+            self.com_offset -= y[0:2]
+        return y

@@ -270,7 +270,7 @@ class SimulatedExoskeleton:
                 self._on_new_segment()
             plan = self.plan_segment if self.mode == "walking" else None
             try:
-                tau = self.ctl.update(m.t, m.q, m.v, m.sole_normal, plan)
+                tau = self.ctl.update(m.t, m.q, m.v, m.sole_normal, plan, m.eta)
             except SolverError:
                 self._fall()
                 tau = np.zeros(12)

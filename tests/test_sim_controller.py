@@ -126,8 +126,9 @@ def test_stands_5_s(model):
 def test_planner_segment_moves_the_com_and_late_plans_still_serve(model):
     exo = SimulatedExoskeleton(model, config=ExoConfig(step_length=0.12))
     exo.command("start")
-    for _ in range(200):
-        s = exo.tick()
+    s = exo.tick()
+    for _ in range(199):
+        prev, s = s, exo.tick()  # s's tick controlled on prev's measurement
     ctl, cfg = exo.ctl, exo.controller_config
     # A plan stamped in the past still covers now: the CoM target moves towards it, through
     # the critically damped deviation filter (first step: d = (w dt)^2 (plan - nominal)).
@@ -136,10 +137,15 @@ def test_planner_segment_moves_the_com_and_late_plans_still_serve(model):
     eta = np.tile(row, (50, 1))
     plan = PlanSegment(t0=s.t - 0.05, dt=0.02, eta=eta, mu=np.zeros((50, 4)), source="ddpc")
     exo.submit_plan(plan)
+    # Plans are in measured coordinates: the last measured-minus-model CoM offset shifts them.
+    offset = ctl.com_offset.copy()
+    j = 3 * ctl.stance
+    np.testing.assert_allclose(offset, ctl.anchor.rotation.T[:2, :2] @ prev.eta[j:j + 2]
+                               - ctl.y_act[0:2], atol=1e-12)
     exo.tick()
     seg_com, _ = ctl.segment.com_at(ctl.phase)
     gain = (cfg.dt / cfg.plan_filter) ** 2
-    expected = seg_com[:2] + gain * (eta[0, :2] - seg_com[:2])
+    expected = seg_com[:2] + gain * (eta[0, :2] - offset - seg_com[:2])
     assert ctl.targets.y[0:2] == pytest.approx(expected, abs=1e-12)
     for _ in range(100):
         exo.tick()
