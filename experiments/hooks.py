@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from core.ddpc import DDPCPlanner
-from core.errors import DdpcError
+from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_state_from
 from core.model import DataDrivenModel
@@ -134,15 +134,21 @@ class DdpcHook:
         online: Online update settings (None: G fixed).
         active_from_step: Plan from this many touchdowns on (before: the nominal gait; the
             initial double support and half step are not part of the periodic gait) [-].
+        com_tube: Half width of a (soft, from k >= 1) tube around the CoM xy reference in
+            both foot frames [m]; None: only the hyperparameters' CoM bounds.
     """
 
     source = "ddpc"
 
     def __init__(self, gait: GaitReference, hyper: Hyperparameters,
                  model: DataDrivenModel | None = None, online: OnlineSpec | None = None,
-                 active_from_step: int = 1):
+                 active_from_step: int = 1, com_tube: float | None = None):
         if model is None and online is None:
             raise DdpcError("DDPC needs a G model or the online update")
+        if com_tube is not None and not com_tube > 0:
+            raise ConfigError(f"com_tube must be > 0 m or None, got {com_tube}", field="com_tube")
+        self._tube = None if com_tube is None else np.where(
+            np.arange(6) % 3 == 2, np.inf, float(com_tube))
         self.gait, self.hyper, self.online = gait, hyper, online
         self.active_from_step = active_from_step
         self.start_from = "previous"
@@ -221,9 +227,11 @@ class DdpcHook:
         ref = ddpc_reference(self.gait, s.stance, tau0, hp.dt, hp.N)
         hx, hy = self._hb
         box = np.array([hx, hy, hx, hy])
+        tube = {} if self._tube is None else {
+            "eta_lb": ref.r_eta - self._tube, "eta_ub": ref.r_eta + self._tube}
         res = self.planner.step(self._u[-hp.t_ini:], self._y[-hp.t_ini:], ref.r_eta, ref.r_mu,
                                 ref.r_mu - box, ref.r_mu + box, shift=self._since_solve,
-                                stamp=s.t)
+                                stamp=s.t, **tube)
         self.stats.record(res, time.perf_counter() - c0)
         if not res.ok:
             return None

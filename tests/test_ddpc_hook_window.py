@@ -48,3 +48,47 @@ def test_first_plan_waits_for_a_full_window_of_trained_steps():
     # Samples at t = 1.00, 1.02, ..., 1.18: the 10th is taken at 1.18 s.
     assert abs(first_plan_t - (1.0 + (hp.t_ini - 1) * hp.dt)) < 1e-9
     assert hook.active_samples == 50
+
+
+class BoundsPlanner(RecordingPlanner):
+    """Records the CoM bounds the hook passes."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bounds: list[tuple] = []
+
+    def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, eta_lb=None, eta_ub=None,
+             shift=1, stamp=0.0):
+        self.bounds.append((np.array(r_eta), eta_lb, eta_ub))
+        return super().step(u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift, stamp)
+
+
+def _walk_hook(hook: DdpcHook, steps: int = 150) -> None:
+    for k in range(steps):
+        t = 0.01 * k
+        hook(ExoState(t=t, stance=LEFT, phase=t % 1.0, step_index=1, eta=np.zeros(6),
+                      mu=np.zeros(4)))
+
+
+def test_com_tube_bounds_xy_around_the_reference_and_leaves_z_free():
+    hook = DdpcHook(_gait(), Hyperparameters(), online=OnlineSpec(collect_until=1e9),
+                    com_tube=0.015)
+    hook.planner = BoundsPlanner()
+    _walk_hook(hook)
+    assert hook.planner.bounds
+    for r_eta, lb, ub in hook.planner.bounds:
+        np.testing.assert_allclose(ub - r_eta, np.tile([0.015, 0.015, np.inf] * 2, (20, 1)))
+        np.testing.assert_allclose(r_eta - lb, np.tile([0.015, 0.015, np.inf] * 2, (20, 1)))
+    plain = DdpcHook(_gait(), Hyperparameters(), online=OnlineSpec(collect_until=1e9))
+    plain.planner = BoundsPlanner()
+    _walk_hook(plain)
+    assert all(lb is None and ub is None for _, lb, ub in plain.planner.bounds)
+
+
+def test_com_tube_must_be_positive():
+    import pytest
+
+    from core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="com_tube"):
+        DdpcHook(_gait(), Hyperparameters(), online=OnlineSpec(collect_until=1e9), com_tube=0.0)
