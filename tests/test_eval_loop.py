@@ -186,12 +186,30 @@ def test_ddpc_hook_plans_near_the_reference_in_nominal_walking(g_file):
 
 
 @pytest.mark.slow
-def test_ddpc_closed_loop_walks_11s_at_015(g_file):
+@pytest.mark.parametrize("length", [0.10, 0.12, 0.15])
+def test_ddpc_closed_loop_walks_11s(g_file, length):
     from ddpc.store import DataStore
 
     snap = DataStore().load_snapshot(g_file)
-    exo, gait = _exo_and_gait(0.15)
+    exo, gait = _exo_and_gait(length)
     hook = DdpcHook(gait, Hyperparameters(T=300), snap.model)
-    m = walk_session(exo, SessionConfig(duration=11.0), hook)
-    assert not m.fell and hook.stats.failures == 0
-    assert abs(m.step_length_mean - 0.15) <= 0.005
+    dev = []
+    m = walk_session(exo, SessionConfig(duration=11.0), hook,
+                     lambda s: (hook.observe(s), dev.append(exo.ctl.deviation.d.copy())))
+    assert not m.fell and hook.stats.failures == 0 and hook.stats.solve_ms
+    assert abs(m.step_length_mean - length) <= 0.005
+    # The plans did reach the joints: the CoM target left the nominal by millimetres.
+    assert np.abs(np.array(dev)).max() > 0.005
+
+
+@pytest.mark.slow
+def test_ddpc_walks_11s_on_a_randomized_model_from_the_cli(capsys):
+    from ddpc.cli import main
+
+    capsys.readouterr()
+    assert main(["walk", "--controller", "ddpc", "--collect", "--step-length", "0.15",
+                 "--duration", "11", "--model-seed", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["fell"] is False and out["time_walked"] == pytest.approx(11.0)
+    assert out["qp_failures"] == 0 and out["qp_solves"] > 700
+    assert abs(out["step_length_mean"] - 0.15) <= 0.005
