@@ -144,7 +144,8 @@ def _walk_pair(pair: Pair, *planner_extra: str, duration: float = 11.0, planner=
 DDPC_COP_TOL = 0.006
 """CoP-offset tolerance of the two-process DDPC walk [m]: DDPC plans the CoP, and its plans
 reach the device one transport delay late (stamped, re-sampled), so the mean CoP offset moves
-by a few mm (measured: 43.4 mm over Zenoh vs 39.4 mm in-process on an unfaulted run)."""
+by a few mm (measured at 54ee62e: 40.8 and 40.3 mm over Zenoh vs 38.9 mm in-process; 43.4 vs
+39.4 mm before the plans were shifted by the measured-minus-model CoM offset, c34e148)."""
 
 
 @pytest.mark.parametrize("controller", ["nominal", "ddpc"])
