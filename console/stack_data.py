@@ -14,8 +14,6 @@ Every file is written atomically.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,24 +27,14 @@ from core.model import DataDrivenModel
 from ddpc.store import DataStore as FolderStore
 from experiments.fitting import FitReport, FitSpec
 from experiments.pipeline import fit_loaded
+from sim.atomic import write_bytes_atomic
 from sim.collect import COLLECTION_KIND
 from sim.dataset import read_dataset
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Writes ``data`` to ``path`` via a temporary file in the same folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
+    """Writes ``data`` to ``path`` atomically (:func:`sim.atomic.write_bytes_atomic`)."""
+    write_bytes_atomic(path, data)
 
 def report_of(
     model_id: str, fit: FitReport, datasets: Sequence[str], payload: float

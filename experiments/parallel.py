@@ -11,7 +11,6 @@ import json
 import math
 import multiprocessing as mp
 import os
-import tempfile
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -20,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ConfigError, DdpcError
+from sim.atomic import write_text_atomic
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
@@ -28,21 +28,8 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Writes text atomically (temp file in the folder, fsync, rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; outputs are for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Writes text atomically (:func:`sim.atomic.write_text_atomic`)."""
+    return write_text_atomic(path, text)
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,6 @@ the old file or the new one, never a torn file.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
@@ -26,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import DataError
+from sim.atomic import write_atomic
 
 FORMAT_VERSION = 1
 _RESERVED = ("__format__", "__meta__")
@@ -143,23 +142,8 @@ def write_dataset(path: str | Path, arrays: dict[str, Any], meta: DatasetMeta,
         raise DataError(f"dataset metadata is not JSON-serialisable: {exc}") from exc
     members = {**checked, "__format__": np.array(FORMAT_VERSION),
                "__meta__": np.frombuffer(meta_bytes, dtype=np.uint8)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compress else np.savez)(f, **members)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)  # make the rename itself durable
-    finally:
-        os.close(dir_fd)
-    return path
+    save = np.savez_compressed if compress else np.savez
+    return write_atomic(path, lambda f: save(f, **members))
 
 
 def read_dataset(path: str | Path) -> Dataset:

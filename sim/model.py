@@ -20,7 +20,6 @@ Frames and conventions:
 from __future__ import annotations
 
 import hashlib
-import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ import pinocchio as pin
 
 from core.errors import ModelError
 from sim import device, mjcf
+from sim.atomic import write_text_atomic
 from sim.profile import UserProfile
 from sim.randomize import ModelRandomization
 
@@ -95,17 +95,7 @@ class ExoModel:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
+    write_text_atomic(path, text)
 
 def default_cache_dir() -> Path:
     """Where generated MJCF files go unless told otherwise."""

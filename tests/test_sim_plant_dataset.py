@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from core.errors import DataError
-from sim import dataset
+from sim import atomic
 from sim.dataset import DatasetMeta, TickRecorder, read_dataset, write_dataset
 from sim.profile import load_profile
 from sim.randomize import ModelRandomization
@@ -48,7 +48,7 @@ def test_failed_write_leaves_the_old_file(tmp_path, monkeypatch):
     def broken_fsync(fd):
         raise OSError("disk full")
 
-    monkeypatch.setattr(dataset.os, "fsync", broken_fsync)
+    monkeypatch.setattr(atomic.os, "fsync", broken_fsync)  # the one atomic writer
     with pytest.raises(OSError, match="disk full"):
         write_dataset(path, _arrays(seed=2), meta)
     assert path.read_bytes() == before
