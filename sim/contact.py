@@ -16,6 +16,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from core.errors import ConfigError
+
 MIN_FORCE = 1.0
 """Below this normal force [N] a sole counts as unloaded; its CoP is reported at its centre."""
 
@@ -27,11 +29,15 @@ class SoleContacts:
         mj_model: The model.
         sole_geoms: Names of the left and right sole geoms.
         ground_z: Height of the floor plane [m].
+        sole_sites: Names of the left and right sole-centre sites; with them :meth:`read`
+            needs no ``sole_xy`` (it looks up the centre of an unloaded sole itself).
     """
 
     def __init__(self, mj_model: mujoco.MjModel, sole_geoms: tuple[str, str],
-                 ground_z: float = 0.0) -> None:
+                 ground_z: float = 0.0, sole_sites: tuple[str, str] | None = None) -> None:
         self._m = mj_model
+        self._sites = None if sole_sites is None else tuple(mj_model.site(s).id
+                                                            for s in sole_sites)
         self._bodies = np.array([mj_model.geom_bodyid[mj_model.geom(g).id] for g in sole_geoms])
         self._root = int(mj_model.body_rootid[self._bodies[0]])
         self._ground_z = float(ground_z)
@@ -43,7 +49,7 @@ class SoleContacts:
         self.cop = self._buf[8:12].reshape(2, 2)
         """(2, 2) each sole's CoP in the world xy plane [m] (sole centre when unloaded)."""
 
-    def read(self, d: mujoco.MjData, sole_xy: np.ndarray) -> None:
+    def read(self, d: mujoco.MjData, sole_xy: np.ndarray | None = None) -> None:
         """Refreshes the arrays from the current constraint solution.
 
         Call right after the constraint solve (``mj_step2``/``mj_forward``), before the next
@@ -51,18 +57,26 @@ class SoleContacts:
 
         Args:
             d: The data.
-            sole_xy: (2, 2) sole centres in the world xy plane [m], used when unloaded.
+            sole_xy: (2, 2) sole centres in the world xy plane [m], used when unloaded;
+                ``None`` reads them from the ``sole_sites`` given at construction.
+
+        Raises:
+            ConfigError: ``sole_xy`` is None and no ``sole_sites`` were given.
         """
+        if sole_xy is None and self._sites is None:
+            raise ConfigError("SoleContacts.read needs sole_xy (no sole_sites were given)")
         mujoco.mj_rnePostConstraint(self._m, d)
         # Two soles: plain floats are cheaper than a dozen tiny numpy operations.
         (tl, fl), (tr, fr) = ((w[:3], w[3:]) for w in d.cfrc_ext[self._bodies].tolist())
         cx, cy, cz = d.subtree_com[self._root].tolist()
         rz = self._ground_z - cz
-        cops = []
-        for (tx, ty, _), (fx, fy, fz), centre in ((tl, fl, sole_xy[0]), (tr, fr, sole_xy[1])):
+        cops: list[float] = []
+        for side, (tx, ty, _), (fx, fy, fz) in ((0, tl, fl), (1, tr, fr)):
             if fz > MIN_FORCE:  # zero horizontal moment at p = c + (rx, ry, rz)
                 cops += (cx + (rz * fx - ty) / fz, cy + (tx + rz * fy) / fz)
             else:
+                centre = (sole_xy[side] if sole_xy is not None
+                          else d.site_xpos[self._sites[side]])  # type: ignore[index]
                 cops += (float(centre[0]), float(centre[1]))
         self._buf[:] = [*fl, *fr, fl[2], fr[2], *cops]
 

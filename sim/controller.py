@@ -31,12 +31,10 @@ from sim.ik import IKConfig, WholeBodyIK
 from sim.passivity import PassivityLaw, RobotDescription
 from sim.tasks import (
     DeviationFilter,
+    OutputKinematics,
     TaskTargets,
-    actual_outputs,
     desired_outputs,
     flatten,
-    task_velocities,
-    world_targets,
 )
 
 REANCHOR_ITERATIONS = 4
@@ -106,6 +104,7 @@ class LowLevelController:
         self.sole_ids = self.ik.sole_ids
         self.weight = float(pin.computeTotalMass(m)) * 9.81
         self.targets = TaskTargets.empty()
+        self._kin = OutputKinematics()
         self.y_act = np.zeros(12)
         self.v_tasks = np.zeros(18)
         self.qd_d = np.zeros(18)
@@ -290,12 +289,13 @@ class LowLevelController:
         dev.update(None if com_xy is None else com_xy - tgt.y[0:2])
         tgt.y[0:2] += dev.d
         tgt.yd[0:2] += dev.d_dot
-        M_sw, com_w, R_pelvis = world_targets(self.anchor, tgt.y)
-        task_velocities(self.v_tasks, self.anchor, M_sw, tgt.yd)
+        kin = self._kin
+        kin.world_targets(self.anchor, tgt.y)
+        kin.task_velocities(self.v_tasks, self.anchor, tgt.yd)
         n_iter = REANCHOR_ITERATIONS if self._reanchored else None
         self._reanchored = False
         res = self.ik.solve(
-            self.stance, self.anchor, M_sw, com_w, R_pelvis, self.v_tasks, n_iter
+            self.stance, self.anchor, kin.M_swing, kin.com, kin.R_pelvis, self.v_tasks, n_iter
         )
         self.ik_residual = res.residual
         self.qd_d[:] = self.ik.vel
@@ -331,12 +331,12 @@ class LowLevelController:
         Uses the kinematics :meth:`update` computed at the measured ``q``: call it right after
         :meth:`update` with the same ``q``.
         """
-        data = self.law.data  # frames and CoM at the measured q, updated by the law
-        com = data.com[0]
-        M_sw = data.oMf[self.sole_ids[1 - self.stance]]
-        y = actual_outputs(self.y_act, self.anchor, com, data.oMi[1], M_sw)
+        law = self.law  # frames and CoM at the measured q, updated by the law
+        y, Rt = self.y_act, self.anchor.rotation.T
+        self._kin.actual_outputs(y, Rt, self.anchor.translation, law.com,
+                                 law.pelvis.rotation, law.sole_frames[1 - self.stance])
         if self._have_eta:
             j = 0 if self.stance == LEFT else 3
-            self.com_offset[:] = self.anchor.rotation.T[:2, :2] @ self._eta_meas[j : j + 2]
+            self.com_offset[:] = Rt[:2, :2] @ self._eta_meas[j : j + 2]
             self.com_offset -= y[0:2]
         return y

@@ -50,6 +50,8 @@ from sim.push import Push, PushSchedule
 
 WALKING_MODES = ("walking", "stopping", "estop")
 CHUNK_STEPS = 6
+_BASE_FROM_PIN_Q = np.array([0, 1, 2, 6, 3, 4, 5])
+"""Pinocchio q (pelvis xyz, quaternion xyzw) -> ExoState.base (xyz, quaternion wxyz)."""
 """Steps planned at a time while walking; the plan is extended before it runs out [-]."""
 
 
@@ -322,16 +324,15 @@ class SimulatedExoskeleton:
         self.faults |= Fault.FALL
 
     def _state(self, m, tau: np.ndarray) -> ExoState:
-        q = m.q
+        q, ctl = m.q, self.ctl
+        force_l, force_r = m.sole_normal.tolist()
         return ExoState(
-            t=m.t, seq=self.seq, stance=self.ctl.stance, phase=self.ctl.phase,
-            step_index=self.ctl.step_index, eta=m.eta.copy(), mu=m.mu.copy(),
+            t=m.t, seq=self.seq, stance=ctl.stance, phase=ctl.phase,
+            step_index=ctl.step_index, eta=m.eta.copy(), mu=m.mu.copy(),
             com=m.com.copy(), cop=m.cop.copy(), foot_l=m.sole_pos[0].copy(),
-            foot_r=m.sole_pos[1].copy(), force_l=float(m.sole_normal[0]),
-            force_r=float(m.sole_normal[1]),
-            base=np.array([q[0], q[1], q[2], q[6], q[3], q[4], q[5]]),
-            q=q[7:].copy(), qd=m.v[6:].copy(), tau=np.array(tau, dtype=float),
-            faults=self.faults, mode=self.mode,
+            foot_r=m.sole_pos[1].copy(), force_l=force_l, force_r=force_r,
+            base=q.take(_BASE_FROM_PIN_Q), q=q[7:].copy(), qd=m.v[6:].copy(),
+            tau=np.array(tau, dtype=float), faults=self.faults, mode=self.mode,
         )
 
     @property

@@ -17,6 +17,7 @@ the task velocities to ``qd_d``. Work arrays are allocated once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +91,11 @@ class WholeBodyIK:
         self.vel = np.zeros(18)
         """(18,) generalized velocity of the last :meth:`velocities` / ``solve(v_tasks=...)``."""
         self._rhs = np.zeros((18, 2), order="F")
+        self._m33 = np.zeros((3, 3))
+        d = self.data  # live references into the data, refreshed by every linearization
+        self._oMf = tuple(d.oMf[i] for i in self.sole_ids)
+        self._pelvis = d.oMi[1]
+        self._com = d.com[0]
 
     def reset(self, q: np.ndarray) -> None:
         """Sets the warm start."""
@@ -97,18 +103,18 @@ class WholeBodyIK:
 
     def _linearize(self, stance: int, M_st: pin.SE3, M_sw: pin.SE3, com, R_pelvis) -> float:
         """Fills J and err at self.q; returns the squared error norm."""
-        model, data, q = self.model, self.data, self.q
-        pin.computeJointJacobians(model, data, q)
+        model, data, J, err = self.model, self.data, self.J, self.err
+        pin.computeJointJacobians(model, data, self.q)
         pin.updateFramePlacements(model, data)
         f_st, f_sw = self.sole_ids[stance], self.sole_ids[1 - stance]
-        self.J[0:6] = pin.getFrameJacobian(model, data, f_st, LOCAL)
-        self.J[6:12] = pin.getFrameJacobian(model, data, f_sw, LOCAL)
-        self.J[12:15] = pin.jacobianCenterOfMass(model, data, False)
-        self.err[0:6] = pin.log6(data.oMf[f_st].actInv(M_st)).vector
-        self.err[6:12] = pin.log6(data.oMf[f_sw].actInv(M_sw)).vector
-        self.err[12:15] = com - data.com[0]
-        self.err[15:18] = pin.log3(data.oMi[1].rotation.T @ R_pelvis)
-        return float(self.err @ self.err)
+        J[0:6] = pin.getFrameJacobian(model, data, f_st, LOCAL)
+        J[6:12] = pin.getFrameJacobian(model, data, f_sw, LOCAL)
+        J[12:15] = pin.jacobianCenterOfMass(model, data, False)
+        err[0:6] = pin.log6(self._oMf[stance].actInv(M_st)).vector
+        err[6:12] = pin.log6(self._oMf[1 - stance].actInv(M_sw)).vector
+        np.subtract(com, self._com, out=err[12:15])
+        err[15:18] = pin.log3(np.dot(self._pelvis.rotation.T, R_pelvis, out=self._m33))
+        return float(err @ err)
 
     def solve(
         self,
@@ -148,8 +154,8 @@ class WholeBodyIK:
             dq = x[:, 0]
             if ncol == 2:
                 self.vel[:] = x[:, 1]
-            step = float(np.sqrt(dq @ dq))
-            if not np.isfinite(step) or step > cfg.max_step:
+            step = math.sqrt(float(dq @ dq))
+            if not math.isfinite(step) or step > cfg.max_step:
                 raise SolverError(
                     f"IK Newton step {step:.3g} exceeds {cfg.max_step}: targets out of reach",
                     step=step,

@@ -52,6 +52,17 @@ class Measurement:
     push: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) external force applied on the torso in the last step, world frame [N]."""
 
+    def __post_init__(self) -> None:
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        # Views used by the 1 kHz refresh (the arrays keep their identity, so they stay valid).
+        self.sole_rot9 = self.sole_rot.reshape(2, 9)
+        """(2, 9) view of ``sole_rot``, one row-major rotation per sole."""
+        self._eta2 = self.eta.reshape(2, 3)
+        self._mu2 = self.mu.reshape(2, 2)
+        self._sole_xy = self.sole_pos[:, :2]
+
     @property
     def joint_q(self) -> np.ndarray:
         """(12,) joint positions [rad] (a view into ``q``)."""
@@ -78,6 +89,6 @@ class Measurement:
 
     def refresh_relative(self) -> None:
         """Recomputes ``eta``, ``mu`` and ``sole_cop_rel`` from the absolute fields."""
-        np.subtract(self.com, self.sole_pos, out=self.eta.reshape(2, 3))
-        np.subtract(self.cop, self.sole_pos[:, :2], out=self.mu.reshape(2, 2))
-        np.subtract(self.sole_cop, self.sole_pos[:, :2], out=self.sole_cop_rel)
+        np.subtract(self.com, self.sole_pos, out=self._eta2)
+        np.subtract(self.cop, self._sole_xy, out=self._mu2)
+        np.subtract(self.sole_cop, self._sole_xy, out=self.sole_cop_rel)

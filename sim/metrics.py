@@ -94,7 +94,8 @@ class MetricsRecorder:
             tau: (12,) commanded torques [N m].
         """
         self.duration += self.dt
-        self._max_tau = max(self._max_tau, float(tau.max()), -float(tau.min()))
+        t = tau.tolist()
+        self._max_tau = max(self._max_tau, max(t), -min(t))
         if not walking or self.fell:
             return
         self.time_walked += self.dt

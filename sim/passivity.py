@@ -15,6 +15,7 @@ the last finite one held. Work buffers are allocated once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,13 @@ class PassivityLaw:
         self.data = self.model.createData()
         """Pinocchio data at the last measured q: frames, joint Jacobians and CoM."""
         self.sole_ids = tuple(self.model.getFrameId(n) for n in robot.sole_frames)
+        # Live references into self.data (refreshed by every torques() call).
+        self.sole_frames: tuple[pin.SE3, pin.SE3] = tuple(self.data.oMf[i] for i in self.sole_ids)
+        """LEFT and RIGHT sole placements at the last measured q (world)."""
+        self.pelvis: pin.SE3 = self.data.oMi[1]
+        """Free-flyer (pelvis) placement at the last measured q (world)."""
+        self.com: np.ndarray = self.data.com[0]
+        """(3,) whole-body CoM at the last measured q (world) [m]."""
         self.tau = np.zeros(12)
         self.tau_last_good = np.zeros(12)
         self._tau_lim = np.minimum(robot.tau_limit, torque_limit)
@@ -69,6 +77,10 @@ class PassivityLaw:
         """The last torque was non-finite and was replaced by the last finite one."""
         self.limited = False
         """The last torque hit the clip."""
+        self._qd_r, self._qdd_r, self._F, self._w = (np.zeros(18) for _ in range(4))
+        self._abs = np.zeros(12)
+        self._over = np.zeros(12, dtype=bool)
+        self._dtau = np.zeros(12)
 
     def torques(
         self,
@@ -92,27 +104,36 @@ class PassivityLaw:
             SolverError: a contact Jacobian is singular.
         """
         model, data, rb = self.model, self.data, self.robot
-        np.maximum(q_d[7:], rb.q_lower, out=q_d[7:])
-        np.minimum(q_d[7:], rb.q_upper, out=q_d[7:])
-        np.maximum(qd_d[6:], self._neg_qd_lim, out=qd_d[6:])
-        np.minimum(qd_d[6:], rb.qd_limit, out=qd_d[6:])
-        e = pin.difference(model, q_d, q)
-        qd_r = qd_d - self.Lambda * e
-        qdd_r = qdd_d - self.Lambda * (v - qd_d)
-        M = pin.crba(model, data, q)  # full symmetric matrix in pinocchio 3+
-        C = pin.computeCoriolisMatrix(model, data, q, v)
-        F = M @ qdd_r
-        F += C @ qd_r
+        q_dj, qd_dj = q_d[7:], qd_d[6:]
+        np.maximum(q_dj, rb.q_lower, out=q_dj)
+        np.minimum(q_dj, rb.q_upper, out=q_dj)
+        np.maximum(qd_dj, self._neg_qd_lim, out=qd_dj)
+        np.minimum(qd_dj, rb.qd_limit, out=qd_dj)
+        # qd_r = qd_d - Lambda e and qdd_r = qdd_d - Lambda (v - qd_d), in place (same
+        # floating-point operations as the plain expressions).
+        qd_r, qdd_r, F, w = self._qd_r, self._qdd_r, self._F, self._w
+        np.multiply(pin.difference(model, q_d, q), -self.Lambda, out=qd_r)
+        qd_r += qd_d
+        np.subtract(v, qd_d, out=qdd_r)
+        qdd_r *= -self.Lambda
+        qdd_r += qdd_d
+        np.dot(pin.crba(model, data, q), qdd_r, out=F)  # full symmetric M in pinocchio 3+
+        # The Coriolis pass also leaves data.J = the joint Jacobians at q (what
+        # computeJointJacobians would compute) and data.oMi at q.
+        F += np.dot(pin.computeCoriolisMatrix(model, data, q, v), qd_r, out=w)
         F += pin.computeGeneralizedGravity(model, data, q)
-        F -= self.K_D * (v - qd_r)
-        pin.computeJointJacobians(model, data, q)
+        np.subtract(v, qd_r, out=w)
+        w *= self.K_D
+        F -= w
         pin.updateFramePlacements(model, data)
         pin.jacobianCenterOfMass(model, data, False)  # data.com[0] at the measured q
         tau = self._project(F, stance, double_support)
-        self.limited = bool((np.abs(tau) > self._tau_lim).any())
+        np.abs(tau, out=self._abs)
+        self.limited = np.count_nonzero(np.greater(self._abs, self._tau_lim, out=self._over)) > 0
         np.maximum(tau, self._neg_tau_lim, out=tau)
         np.minimum(tau, self._tau_lim, out=tau)
-        self.nonfinite = not bool(np.isfinite(tau).all())
+        # After the clip only NaN can be non-finite, and a NaN makes the sum NaN.
+        self.nonfinite = not math.isfinite(float(tau.sum()))
         if self.nonfinite:
             tau[:] = self.tau_last_good
         else:

@@ -69,7 +69,9 @@ class Plant:
         self._qpos, self._qvel = d.qpos, d.qvel
         self._R_pelvis = d.xmat[self._pelvis].reshape(3, 3)
         self._com = d.subtree_com[self._pelvis]
-        self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"))
+        self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"),
+                                      sole_sites=tuple(model.sole_sites))
+        self._ctrl, self._site_xpos, self._site_xmat = d.ctrl, d.site_xpos, d.site_xmat
         self._tau = np.zeros(12)
         self._push = np.zeros(3)
         self._limit = (None if self.options.torque_limit is None
@@ -81,6 +83,9 @@ class Plant:
                               "user_motion_amplitude must be zero", field="user_motion_amplitude")
         self._motion = np.asarray(self.options.user_motion_amplitude) * (
             hat / m.body_mass[self._torso])
+        self._moves = bool(self._motion.any())
+        self._pushing = False  # a push force is set in xfrc_applied
+        self._noisy = self.options.noise.any
         self._truth = Measurement()
         self._stale = True
         n = self.options.delay_steps
@@ -109,6 +114,7 @@ class Plant:
             pin_to_mj_v(q, np.asarray(v, float), d.qvel)
         self._tau[:] = 0.0
         self._push[:] = 0.0
+        self._pushing = False
         self.mj_model.body_ipos[self._torso] = self._ipos0
         mujoco.mj_forward(self.mj_model, d)
         self._read_contacts()
@@ -128,22 +134,24 @@ class Plant:
             DataError: ``tau`` has the wrong shape or non-finite entries (nothing is applied).
         """
         tau_in = np.asarray(tau, float)
-        if tau_in.shape != (12,) or not np.all(np.isfinite(tau_in)):
+        if tau_in.shape != (12,) or not np.isfinite(tau_in).all():
             raise DataError(f"plant torques must be 12 finite values, got {tau_in!r}")
         np.copyto(self._tau, tau_in)
         if self._limit is not None:
             np.clip(self._tau, -self._limit, self._limit, out=self._tau)
         m, d = self.mj_model, self.data
-        d.ctrl[:] = self._tau
+        self._ctrl[:] = self._tau
         if self.pushes is not None:
             self.pushes.force(d.time, out=self._push)
             d.xfrc_applied[self._torso, :3] = self._push
-        elif self._push.any():  # pushes were removed: stop pushing
+            self._pushing = True
+        elif self._pushing:  # pushes were removed: stop pushing
             self._push[:] = 0.0
             d.xfrc_applied[self._torso, :3] = 0.0
+            self._pushing = False
         mujoco.mj_step2(m, d)
         self._read_contacts()
-        if self._motion.any():
+        if self._moves:
             s = math.sin(2.0 * math.pi * self.options.user_motion_frequency * d.time)
             m.body_ipos[self._torso] = self._ipos0 + s * self._motion
         mujoco.mj_step1(m, d)
@@ -153,7 +161,7 @@ class Plant:
             self._fill(self._ring[self._k])
 
     def _read_contacts(self) -> None:
-        self._contacts.read(self.data, self.data.site_xpos[self._sites, :2])
+        self._contacts.read(self.data)
 
     # ------------------------------------------------------------------ measuring
     def _fill(self, out: Measurement) -> None:
@@ -161,12 +169,12 @@ class Plant:
         d = self.data
         c = self._contacts
         out.t = float(d.time)
-        np.take(self._qpos, _PIN_FROM_MJ, out=out.q)
+        self._qpos.take(_PIN_FROM_MJ, out=out.q)
         np.dot(self._R_pelvis.T, self._qvel[:3], out=out.v[:3])
         out.v[3:] = self._qvel[3:]
         out.joint_tau[:] = self._tau
-        np.take(d.site_xpos, self._sites, axis=0, out=out.sole_pos)
-        np.take(d.site_xmat, self._sites, axis=0, out=out.sole_rot.reshape(2, 9))
+        self._site_xpos.take(self._sites, axis=0, out=out.sole_pos)
+        self._site_xmat.take(self._sites, axis=0, out=out.sole_rot9)
         out.com[:] = self._com
         out.sole_normal[:] = c.normal
         out.sole_force[:] = c.force
@@ -187,14 +195,13 @@ class Plant:
 
         Without delay and noise this is :meth:`ground_truth` itself (no copy).
         """
-        noise = self.options.noise
-        if not self._ring and not noise.any:
+        if not self._ring and not self._noisy:
             return self.ground_truth()
         # with a delay, the oldest slot of the ring; otherwise the current state
         src = self._ring[(self._k + 1) % len(self._ring)] if self._ring else self.ground_truth()
         src.copy_into(self._seen)
-        if noise.any:
-            self._add_noise(self._seen, noise)
+        if self._noisy:
+            self._add_noise(self._seen, self.options.noise)
         return self._seen
 
     def _add_noise(self, s: Measurement, n: SensorNoise) -> None:

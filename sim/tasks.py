@@ -51,6 +51,22 @@ class TaskTargets:
         return cls(np.zeros(N_OUTPUTS), np.zeros(N_OUTPUTS))
 
 
+def segment_com(seg: Segment, tau: float) -> tuple[list[float], list[float]]:
+    """``seg.com_at(tau)`` as plain floats (the same arithmetic, no small arrays).
+
+    Returns:
+        CoM relative to the stance sole [m] and its velocity [m/s], 3 floats each.
+    """
+    k_max = seg.com.shape[0] - 1
+    s = min(max(tau, 0.0), 1.0) * k_max
+    i = min(int(s), k_max - 1)
+    a = s - i
+    b = 1.0 - a
+    (p0, p1), (v0, v1) = seg.com[i : i + 2].tolist(), seg.com_vel[i : i + 2].tolist()
+    return ([b * p0[k] + a * p1[k] for k in range(3)],
+            [b * v0[k] + a * v1[k] for k in range(3)])
+
+
 def desired_outputs(
     out: TaskTargets,
     seg: Segment,
@@ -61,6 +77,9 @@ def desired_outputs(
     com_xy_vel: np.ndarray | None = None,
 ) -> TaskTargets:
     """Fills ``out`` with the desired outputs at phase ``tau`` of ``seg``.
+
+    Computed in plain floats and written with one assignment per vector (this runs every
+    1 kHz tick; 3-vector numpy operations cost more than the arithmetic).
 
     Args:
         out: Buffer to fill.
@@ -73,29 +92,81 @@ def desired_outputs(
             segment's nominal CoM [m]; ``None`` uses the nominal.
         com_xy_vel: (2,) its velocity [m/s].
     """
-    com, com_vel = seg.com_at(tau)
-    out.y[0:3] = com
-    out.yd[0:3] = com_vel
+    (cx, cy, cz), (vx, vy, vz) = segment_com(seg, tau)
     if com_xy is not None:
-        out.y[0:2] = com_xy
-        out.yd[0:2] = 0.0 if com_xy_vel is None else com_xy_vel
-    out.y[3:6] = 0.0
-    out.yd[3:6] = 0.0
-    out.y[9:12] = 0.0
-    out.yd[9:12] = 0.0
+        cx, cy = float(com_xy[0]), float(com_xy[1])
+        vx, vy = (0.0, 0.0) if com_xy_vel is None else (float(com_xy_vel[0]),
+                                                        float(com_xy_vel[1]))
+    s0, s1, s2 = swing_start.tolist()
     if seg.kind == DOUBLE:
-        out.y[6:9] = swing_start
-        out.yd[6:9] = 0.0
-        return out
-    beta, dbeta = blend_weight(tau)
-    lam = seg.swing_offset
-    frozen = tau >= 1.0
-    out.y[6:8] = (1.0 - beta) * swing_start[:2] + beta * lam
-    out.yd[6:8] = 0.0 if frozen else dbeta / seg.duration * (lam - swing_start[:2])
-    z, zd = swing_height(gait, tau)
-    out.y[8] = (1.0 - beta) * swing_start[2] + z
-    out.yd[8] = 0.0 if frozen else zd - dbeta / seg.duration * swing_start[2]
+        sw, swd = (s0, s1, s2), (0.0, 0.0, 0.0)
+    else:
+        beta, dbeta = blend_weight(tau)
+        l0, l1 = seg.swing_offset.tolist()
+        z, zd = swing_height(gait, tau)
+        nb = 1.0 - beta
+        sw = (nb * s0 + beta * l0, nb * s1 + beta * l1, nb * s2 + z)
+        if tau >= 1.0:  # frozen: waiting for touchdown
+            swd = (0.0, 0.0, 0.0)
+        else:
+            r = dbeta / seg.duration
+            swd = (r * (l0 - s0), r * (l1 - s1), zd - r * s2)
+    out.y[:] = (cx, cy, cz, 0.0, 0.0, 0.0, *sw, 0.0, 0.0, 0.0)
+    out.yd[:] = (vx, vy, vz, 0.0, 0.0, 0.0, *swd, 0.0, 0.0, 0.0)
     return out
+
+
+class OutputKinematics:
+    """Stance-frame outputs and world-frame IK targets with work buffers allocated once.
+
+    The 1 kHz controller's fast path for :func:`actual_outputs`, :func:`world_targets` and
+    :func:`task_velocities` (same arithmetic, results in reused buffers: copy to keep).
+    """
+
+    def __init__(self) -> None:
+        self.M_swing = pin.SE3.Identity()
+        """Desired swing sole pose of the last :meth:`world_targets` (world) (reused)."""
+        self.com = np.zeros(3)
+        """(3,) desired CoM of the last :meth:`world_targets` (world) [m] (reused)."""
+        self.R_pelvis = np.eye(3)
+        """(3, 3) desired pelvis rotation of the last :meth:`world_targets` (reused)."""
+        self._v3 = np.zeros(3)
+        self._v3b = np.zeros(3)
+        self._m33 = np.zeros((3, 3))
+
+    def world_targets(self, anchor: pin.SE3, y: np.ndarray) -> None:
+        """Fills :attr:`M_swing`, :attr:`com`, :attr:`R_pelvis` from outputs ``y`` (12,)."""
+        R, p, v = anchor.rotation, anchor.translation, self._v3
+        r = y.tolist()  # zero rotations (the usual case) skip the rpy matrices
+        rolled = r[9] or r[10] or r[11]
+        self.M_swing.rotation = R @ pin.rpy.rpyToMatrix(y[9:12]) if rolled else R
+        np.dot(R, y[6:9], out=v)
+        v += p
+        self.M_swing.translation = v
+        np.dot(R, y[0:3], out=self.com)
+        self.com += p
+        tilted = r[3] or r[4] or r[5]
+        self.R_pelvis[:] = R @ pin.rpy.rpyToMatrix(y[3:6]) if tilted else R
+
+    def task_velocities(self, out: np.ndarray, anchor: pin.SE3, yd: np.ndarray) -> None:
+        """:func:`task_velocities` with the swing pose of the last :meth:`world_targets`."""
+        R, v = anchor.rotation, self._v3
+        out[0:6] = 0.0
+        np.dot(R, yd[6:9], out=v)
+        np.dot(self.M_swing.rotation.T, v, out=out[6:9])
+        out[9:12] = yd[9:12]
+        np.dot(R, yd[0:3], out=out[12:15])
+        out[15:18] = yd[3:6]
+
+    def actual_outputs(self, out: np.ndarray, Rt: np.ndarray, p: np.ndarray, com: np.ndarray,
+                       R_pelvis: np.ndarray, M_swing: pin.SE3) -> None:
+        """:func:`actual_outputs` with the stance frame given as ``Rt`` (its rotation
+        transposed) and ``p`` (its origin)."""
+        v, m33 = self._v3, self._m33
+        np.dot(Rt, np.subtract(com, p, out=v), out=out[0:3])
+        out[3:6] = pin.rpy.matrixToRpy(np.dot(Rt, R_pelvis, out=m33))
+        np.dot(Rt, np.subtract(M_swing.translation, p, out=self._v3b), out=out[6:9])
+        out[9:12] = pin.rpy.matrixToRpy(np.dot(Rt, M_swing.rotation, out=m33))
 
 
 def actual_outputs(
