@@ -131,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     if hasattr(planner, "stats"):  # planner hooks report their QP statistics
         planner.close()
         out.update(planner.stats.as_dict())
+        out["plan_clipped_fraction"] = exo.ctl.deviation.clipped_fraction
     if recorder is not None:
         _save(recorder, args, exo, profile, out)
     if not args.json:

@@ -178,4 +178,5 @@ def run_walk(spec: RunSpec) -> dict:
     observe = getattr(ctl.planner, "observe", None)  # DDPC averages the CoP over each dt
     metrics = walk_session(exo, SessionConfig(duration=spec.duration), ctl.planner, observe)
     return {**spec.as_dict(), **metrics.as_dict(), **ctl.stats(),
+            "plan_clipped_fraction": exo.ctl.deviation.clipped_fraction,
             "run_duration": spec.duration, "wall_s": round(time.perf_counter() - t0, 3)}

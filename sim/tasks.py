@@ -231,6 +231,10 @@ class DeviationFilter:
         """(2,) its rate [m/s]."""
         self.clipped = False
         """The last update hit the bound."""
+        self.planned_ticks = 0
+        """Updates that had a planner target, since construction [-]."""
+        self.clipped_ticks = 0
+        """Of those, the updates that hit the bound [-]."""
         self._a = np.zeros(2)
 
     def reset(self) -> None:
@@ -251,6 +255,14 @@ class DeviationFilter:
         self.d += self.dt * self.d_dot
         over = np.abs(self.d) > self.limit
         self.clipped = bool(over.any())
+        if target is not None:
+            self.planned_ticks += 1
+            self.clipped_ticks += self.clipped
         if self.clipped:
             np.clip(self.d, -self.limit, self.limit, out=self.d)
             self.d_dot[over & (self.d * self.d_dot > 0.0)] = 0.0
+
+    @property
+    def clipped_fraction(self) -> float | None:
+        """Share of the planned updates held at the bound [-] (None before any plan)."""
+        return self.clipped_ticks / self.planned_ticks if self.planned_ticks else None

@@ -38,3 +38,18 @@ def test_bound_clips_and_stops_outward_rate_and_none_decays():
 def test_config_rejects_non_positive(name):
     with pytest.raises(ConfigError, match=name):
         ControllerConfig(**{name: 0.0})
+
+
+def test_counts_the_planned_updates_held_at_the_bound():
+    target = np.array([0.05, -0.001])
+    free = DeviationFilter(0.02, np.inf, 1e-3)
+    first = next(k for k in range(300) if (free.update(target), abs(free.d[0]) > 0.005)[1])
+    f = DeviationFilter(0.02, 0.005, 1e-3)
+    assert f.clipped_fraction is None
+    for _ in range(300):
+        f.update(target)
+    for _ in range(50):
+        f.update(None)  # no plan: not counted
+    # Once at the bound, a target beyond it keeps every later update there.
+    assert (f.planned_ticks, f.clipped_ticks) == (300, 300 - first)
+    assert f.clipped_fraction == pytest.approx((300 - first) / 300)
