@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.bezier import bezier_eval
+from core.bezier import bernstein_basis, bezier_eval
 from core.errors import DataError
 from core.types import ETA_DIM, LEFT, MU_DIM, RIGHT, PlanSegment
 
@@ -141,22 +141,30 @@ def ddpc_reference(
     if stance not in (LEFT, RIGHT):
         raise DataError(f"stance must be LEFT (0) or RIGHT (1), got {stance}")
     tau, stance_k = horizon_phases(stance, tau0, dt, n, gait.duration)
-    com = bezier_eval(gait.alpha_com, tau)
-    swing = bezier_eval(gait.alpha_swing, tau)
-    right = stance_k == RIGHT
-    com[right] *= _MIRROR_POS
-    swing[right] *= _MIRROR_POS
-    r_eta = np.empty((n, ETA_DIM))
-    r_mu = np.zeros((n, MU_DIM))
+    com, swing = _com_and_swing(gait, tau)
+    right = (stance_k == RIGHT)[:, None]
+    mirror = np.where(right, _MIRROR_POS, 1.0)
+    com *= mirror
+    swing *= mirror
     # Stance foot at the origin, the other foot at p_sw.
-    left = ~right
-    r_eta[left, 0:3] = com[left]
-    r_eta[left, 3:6] = com[left] - swing[left]
-    r_eta[right, 3:6] = com[right]
-    r_eta[right, 0:3] = com[right] - swing[right]
-    r_mu[left, 2:4] = -swing[left, :2]
-    r_mu[right, 0:2] = -swing[right, :2]
+    rel = com - swing
+    r_eta = np.empty((n, ETA_DIM))
+    r_eta[:, 0:3] = np.where(right, rel, com)
+    r_eta[:, 3:6] = np.where(right, com, rel)
+    r_mu = np.empty((n, MU_DIM))
+    r_mu[:, 0:2] = np.where(right, -swing[:, :2], 0.0)
+    r_mu[:, 2:4] = np.where(right, 0.0, -swing[:, :2])
     return HorizonReference(r_eta=r_eta, r_mu=r_mu, stance=stance_k, tau=tau, swing=swing)
+
+
+def _com_and_swing(gait: GaitReference, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left-stance CoM and swing sole at the phases ``tau``, (N, 3) each: one Bernstein basis
+    for both curves when their degrees agree (the same products as two ``bezier_eval``)."""
+    deg = gait.alpha_com.shape[1] - 1
+    if gait.alpha_swing.shape[1] - 1 != deg:
+        return bezier_eval(gait.alpha_com, tau), bezier_eval(gait.alpha_swing, tau)
+    basis = bernstein_basis(tau, deg)
+    return basis @ gait.alpha_com.T, basis @ gait.alpha_swing.T
 
 
 def nominal_segment(
