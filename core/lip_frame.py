@@ -14,7 +14,7 @@ from core.errors import DataError
 from core.reference import GaitReference, HorizonReference
 from core.types import LEFT, RIGHT, ExoState
 
-__all__ = ["AnchorFrame", "anchor_frame", "lip_state_from"]
+__all__ = ["AnchorFrame", "anchor_frame", "frame_from_swing", "lip_state_from"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,32 @@ def lip_state_from(state: ExoState, com_velocity: np.ndarray) -> np.ndarray:
         raise DataError("lip_state_from needs a LEFT/RIGHT stance and a finite (2,) velocity")
     c = np.asarray(state.eta, dtype=float)[3 * state.stance : 3 * state.stance + 2]
     return np.array([c[0], c[1], v[0], v[1]])
+
+
+def frame_from_swing(stances: np.ndarray, swing: np.ndarray) -> AnchorFrame:
+    """Feet along the horizon when each new stance sole lands on the previous point's swing target.
+
+    Args:
+        stances: (N,) stance foot of each point (LEFT/RIGHT).
+        swing: (N, >=2) swing sole relative to the stance sole of each point [m].
+
+    Returns:
+        The frame, current stance sole at the origin. The footholds are the running sum of
+        the swing targets at the points before each switch (sequential sums, as a loop
+        ``ps[k] = ps[k-1] + swing[k-1]`` would do them, so the values are the same).
+    """
+    st = np.asarray(stances)
+    sw = np.asarray(swing, dtype=float)
+    if st.ndim != 1 or sw.ndim != 2 or sw.shape[0] != st.size or sw.shape[1] < 2:
+        raise DataError(f"frame_from_swing needs stances (N,) and swing (N, 2+), got "
+                        f"{st.shape} and {sw.shape}")
+    step = np.zeros((st.size, 2))
+    switch = np.flatnonzero(st[1:] != st[:-1]) + 1
+    step[switch] = sw[switch - 1, :2]
+    ps = np.cumsum(step, axis=0)
+    other = ps + sw[:, :2]
+    left = (st == LEFT)[:, None]
+    return AnchorFrame(st, np.where(left, ps, other), np.where(left, other, ps))
 
 
 def anchor_frame(ref: HorizonReference, gait: GaitReference) -> AnchorFrame:

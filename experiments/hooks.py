@@ -27,6 +27,7 @@ import numpy as np
 from core.ddpc import DDPCPlanner
 from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
+from core.lip_frame import frame_from_swing
 from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_state_from
 from core.model import DataDrivenModel
 from core.polygon import SoleGeometry
@@ -293,14 +294,9 @@ class LipHook:
         return self._vel
 
     def frame(self, stance: int, swing: np.ndarray, stances: np.ndarray) -> AnchorFrame:
-        """Feet along the horizon, the current stance sole at the origin."""
-        n = stances.size
-        ps = np.zeros((n, 2))
-        for k in range(1, n):  # a new stance foot lands where the last swing target was
-            ps[k] = ps[k - 1] + (swing[k - 1, :2] if stances[k] != stances[k - 1] else 0.0)
-        other = ps + swing[:, :2]
-        left = (stances == 0)[:, None]
-        return AnchorFrame(stances, np.where(left, ps, other), np.where(left, other, ps))
+        """Feet along the horizon, the current stance sole at the origin: a new stance foot
+        lands where the last swing target was (:func:`core.lip_frame.frame_from_swing`)."""
+        return frame_from_swing(stances, swing)
 
     def __call__(self, s: ExoState) -> PlanSegment | None:
         c0 = time.perf_counter()

@@ -128,6 +128,27 @@ def test_anchor_frame_follows_the_footholds_across_switches():
     assert list(np.unique(frame.stance)) == [LEFT, RIGHT]
 
 
+def test_frame_from_swing_equals_the_stepwise_foothold_sum():
+    # The hook's frame: each new stance sole lands on the previous point's swing target. The
+    # vectorised sum must give exactly what the step-by-step loop gives (same sums in order).
+    from core.lip_frame import frame_from_swing
+    from core.reference import ddpc_reference
+
+    ref = ddpc_reference(PeriodicLipGait().reference(), RIGHT, 0.7, 0.01, 300)
+    n = ref.stance.size
+    ps = np.zeros((n, 2))
+    for k in range(1, n):
+        ps[k] = ps[k - 1] + (ref.swing[k - 1, :2] if ref.stance[k] != ref.stance[k - 1] else 0.0)
+    other = ps + ref.swing[:, :2]
+    left = (ref.stance == LEFT)[:, None]
+    frame = frame_from_swing(ref.stance, ref.swing)
+    assert np.array_equal(frame.feet_l, np.where(left, ps, other))
+    assert np.array_equal(frame.feet_r, np.where(left, other, ps))
+    assert np.count_nonzero(np.diff(ref.stance)) == 3  # 0.7 .. 3.69 s: three switches
+    with pytest.raises(DataError, match="stances"):
+        frame_from_swing(ref.stance, ref.swing[:-1])
+
+
 def test_uncapturable_state_is_solved_and_its_gap_is_the_slack():
     # DCM 5 cm beyond the CoP box that holds for the whole horizon: the stability weights sum
     # to 1, so the best capture puts every CoP on the edge and misses by exactly 5 cm. The old
