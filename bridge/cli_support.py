@@ -10,11 +10,11 @@ import signal
 import sys
 import threading
 
-from bridge.session import DEFAULT_PORT, SessionConfig
+from bridge.session import DEFAULT_PORT, TX_QUEUE_BATCHES, SessionConfig
 
 
 def add_session_arguments(p: argparse.ArgumentParser, listens: bool) -> None:
-    """Adds --listen/--connect/--mode/--zenoh-config/--multicast.
+    """Adds --listen/--connect/--port/--mode/--zenoh-config/--tx-queue/--multicast.
 
     Args:
         p: The subcommand's parser.
@@ -54,6 +54,14 @@ def add_session_arguments(p: argparse.ArgumentParser, listens: bool) -> None:
         help="zenoh JSON5 config (TLS, auth, access control); flags apply on top",
     )
     g.add_argument(
+        "--tx-queue",
+        type=int,
+        default=None,
+        metavar="BATCHES",
+        help=f"batches in the data transmit queue (default {TX_QUEUE_BATCHES}, or the config "
+        "file's; zenoh's own default is 2)",
+    )
+    g.add_argument(
         "--multicast",
         action="store_true",
         help="enable multicast scouting (reaches the LAN; off by default)",
@@ -75,6 +83,7 @@ def session_config(args: argparse.Namespace) -> SessionConfig:
         connect=tuple(connect),
         config_file=args.zenoh_config,
         multicast=args.multicast,
+        tx_queue=args.tx_queue,
     )
 
 

@@ -25,6 +25,7 @@ from bridge.keys import NODE_DEVICE, NODE_PLANNER, DeviceKeys
 from bridge.liveness import Counters, HeartbeatMonitor, new_boot_id
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
+from bridge.seqwatch import SeqWatch, SlowPuts
 from bridge.staleness import BLOCKING_FAULTS, PlanGate
 from core.errors import BridgeError, DdpcError, FaultError
 from core.types import ExoState, Fault
@@ -32,6 +33,10 @@ from core.types import ExoState, Fault
 __all__ = ["ExoBackend", "ExoNode", "ExoNodeConfig"]
 
 log = logging.getLogger("bridge.exo_node")
+
+SLOW_PUT = 0.0005
+"""A state publish taking this long waited on a full transmit queue (Zenoh's default
+``wait_before_drop`` is 1 ms, after which a DROP publisher discards the sample) [s]."""
 
 
 class ExoNode:
@@ -63,10 +68,19 @@ class ExoNode:
         self.plan_age = float("nan")
         self.tick_max = 0.0
         self.round_trips_ms: deque[float] = deque(maxlen=200_000)
+        self.tick_ms: deque[float] = deque(maxlen=200_000)
+        """Work time of each tick [ms] (recorded with ``record_round_trips``, benchmark)."""
+        self.put_ms: deque[float] = deque(maxlen=200_000)
+        """Duration of each state publish [ms] (with ``record_round_trips``, benchmark)."""
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
         self._cmds: deque[s.CommandWire] = deque(maxlen=256)
         self._pub_wall: dict[float, float] = {}
-        self._rx_plan: dict[str, int] = {}
+        self.plan_seq: dict[str, SeqWatch] = {}
+        """Plan sequence accounting per planner boot id."""
+        self.slow_state_puts = SlowPuts(SLOW_PUT)
+        """State publishes that waited on a full transmit queue (likely dropped)."""
+        self.tick_overruns = 0
+        """Ticks whose work (commands, plans, backend, publish) took longer than a period."""
         self._next_hb = 0.0
         self._next_status = 0.0
         self._hb_seq = 0
@@ -83,10 +97,12 @@ class ExoNode:
         plan = self.io.decode("plan", self.codec.decode_plan, sample, self._on_reject)
         if plan is None:
             return
-        seq, last = plan.segment.seq, self._rx_plan.get(plan.boot, -1)
-        if last >= 0 and seq > last + 1:
-            self.counters.inc("plan_seq_gap", seq - last - 1)
-        self._rx_plan[plan.boot] = max(seq, last)
+        watch = self.plan_seq.get(plan.boot)
+        if watch is None:
+            watch = self.plan_seq[plan.boot] = SeqWatch()
+        opened = watch.see(plan.segment.seq)
+        if opened:
+            self.counters.inc("plan_seq_gap", opened)
         if self.config.record_round_trips:
             sent = self._pub_wall.get(plan.segment.stamp)
             if sent is not None:
@@ -170,7 +186,13 @@ class ExoNode:
             self._pub_wall[st.t] = time.perf_counter()
             if len(self._pub_wall) > 4096:
                 del self._pub_wall[next(iter(self._pub_wall))]
-        self.io.put("state", self.codec.encode_state(st, self.config.device_id))
+        payload = self.codec.encode_state(st, self.config.device_id)
+        t0 = time.perf_counter()
+        self.io.put("state", payload)
+        took = time.perf_counter() - t0
+        self.slow_state_puts.record(st.seq, took)
+        if self.config.record_round_trips:
+            self.put_ms.append(took * 1e3)
         self.counters.inc("state_tx")
 
     def _take_plan(self, plan: DecodedPlan) -> None:
@@ -335,7 +357,12 @@ class ExoNode:
         while not stop.is_set():
             t_tick = time.perf_counter()
             st = self.step()
-            self.tick_max = max(self.tick_max, time.perf_counter() - t_tick)
+            took = time.perf_counter() - t_tick
+            self.tick_max = max(self.tick_max, took)
+            if 0.0 < pacer.period < took:
+                self.tick_overruns += 1
+            if self.config.record_round_trips:
+                self.tick_ms.append(took * 1e3)
             if start_t is None and (not from_walking or st.mode == "walking"):
                 start_t = st.t
             if duration is not None and start_t is not None and st.t - start_t >= duration:

@@ -27,6 +27,7 @@ from bridge.codec import MsgpackCodec, make_codec
 from bridge.keys import NODE_PLANNER, DeviceKeys
 from bridge.liveness import HEARTBEAT_PERIOD, Counters, new_boot_id
 from bridge.node_io import NodeIO
+from bridge.seqwatch import SeqWatch
 from core.errors import ConfigError, DdpcError
 from core.types import ExoState, Fault, PlanSegment
 
@@ -109,7 +110,8 @@ class PlannerNode:
         self._stop = threading.Event()
         self._slot = -1
         self._due = False
-        self._rx_seq = -1
+        self.state_seq = SeqWatch()
+        """Sequence accounting of the received device states."""
         self._planned_slot = -1
         self._seq = 0
         self._delayed: list[tuple[float, int, bytes]] = []
@@ -155,9 +157,9 @@ class PlannerNode:
         st = self.io.decode("state", self.codec.decode_state, sample)
         if st is None:
             return
-        if self._rx_seq >= 0 and st.seq > self._rx_seq + 1:
-            self.counters.inc("state_gap", st.seq - self._rx_seq - 1)
-        self._rx_seq = st.seq
+        opened = self.state_seq.see(st.seq)
+        if opened:
+            self.counters.inc("state_gap", opened)
         self._states.append(st)
         slot = math.floor(st.t / self.config.replan_period + 1e-6)
         if slot != self._slot:

@@ -6,6 +6,16 @@ is told (``tcp/127.0.0.1:PORT``); the connecting side listens nowhere. A JSON5 c
 TLS (``transport/link/tls/...``), user/password (``transport/auth/usrpwd``) and access control
 (``access_control``) come straight from that file. Anything that listens beyond loopback, or
 multicast scouting, is reported by :func:`exposure` and logged as a warning on open.
+
+Transmit queue: every bridge stream is published *express* (each message closes its batch and
+goes out at once, the low-latency choice), so a priority's transmit queue holds as many
+messages as it has batches. Zenoh's default of 2 batches means that a transmit thread kept off
+the CPU for about 2 ms (routine on a loaded 2-core machine) fills the queue, and a DROP
+publisher then waits ``wait_before_drop`` (1 ms) and discards the sample: that was the state
+stream's loss on loopback. The bridge therefore raises the data queue to
+:data:`TX_QUEUE_BATCHES` batches (about 16 ms of a 1 kHz stream); a publish still never waits
+longer than ``wait_before_drop``, so a slow or frozen subscriber costs the 1 kHz loop at most
+1 ms once, then samples are dropped at once until the queue drains.
 """
 
 from __future__ import annotations
@@ -27,6 +37,9 @@ log = logging.getLogger("bridge.session")
 DEFAULT_PORT = 7447
 """Port the device node listens on by default [-]."""
 
+TX_QUEUE_BATCHES = 16
+"""Batches in the transmit queue of the data priority (Zenoh's default is 2) [-]."""
+
 
 @dataclass(frozen=True)
 class SessionConfig:
@@ -44,6 +57,9 @@ class SessionConfig:
     multicast: bool = False
     """Enable multicast scouting (off by default: it reaches the whole LAN); with a config
     file, False leaves the file's setting."""
+    tx_queue: int | None = None
+    """Batches in the data priority's transmit queue [-]; None: :data:`TX_QUEUE_BATCHES`
+    without a config file, the file's (or Zenoh's) setting with one."""
 
     def __post_init__(self) -> None:
         if self.mode not in (None, "peer", "client"):
@@ -53,6 +69,8 @@ class SessionConfig:
         for ep in (*self.listen, *self.connect):
             if "/" not in ep:
                 raise ConfigError(f"zenoh endpoint {ep!r} must look like 'tcp/HOST:PORT'")
+        if self.tx_queue is not None and not 1 <= self.tx_queue <= 64:
+            raise ConfigError(f"tx_queue {self.tx_queue} batches outside [1, 64]")
         if self.config_file is not None and not Path(self.config_file).is_file():
             raise ConfigError(f"zenoh config file {self.config_file} does not exist")
 
@@ -87,6 +105,9 @@ def build_config(cfg: SessionConfig) -> zenoh.Config:
         zc.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     if cfg.config_file is None:
         zc.insert_json5("scouting/gossip/enabled", "false")
+    queue = cfg.tx_queue if cfg.tx_queue is not None or cfg.config_file else TX_QUEUE_BATCHES
+    if queue is not None:
+        zc.insert_json5("transport/link/tx/queue/size/data", json.dumps(queue))
     return zc
 
 

@@ -110,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
                     "boot": node.boot,
                     "counters": node.counters.snapshot(),
                     "max_solve_ms": node.max_solve_ms,
+                    "state_seq": node.state_seq.report().as_dict(),
                     "time": time.time(),
                 }
                 tmp = Path(args.report).with_suffix(".tmp")

@@ -108,12 +108,16 @@ def _report(path: str, node, wall_s: float) -> None:
         "t": node.t_now,
         "mode": st.mode if st else "idle",
         "step_index": st.step_index if st else 0,
+        "seq": st.seq if st else 0,
         "faults": node.faults,
         "rung": node.rung,
         "counters": node.counters.snapshot(),
         "modes_seen": sorted(node.modes_seen),
         "planner_hb_max_gap_s": node.planner.max_gap,
         "tick_max_s": node.tick_max,
+        "tick_overruns": node.tick_overruns,
+        "slow_state_puts": node.slow_state_puts.as_dict(),
+        "plan_seq": {boot: w.report().as_dict() for boot, w in node.plan_seq.items()},
     }
     metrics = getattr(node.backend, "metrics", None)
     if metrics is not None:
@@ -126,6 +130,9 @@ def _report(path: str, node, wall_s: float) -> None:
             "n": int(rt.size),
             "samples": rt.tolist(),
         }
+    if node.tick_ms:
+        out["tick_ms"] = np.asarray(node.tick_ms).tolist()
+        out["put_ms"] = np.asarray(node.put_ms).tolist()
     tmp = Path(path).with_suffix(".tmp")
     tmp.write_text(json.dumps(out))
     tmp.replace(path)

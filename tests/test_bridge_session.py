@@ -117,6 +117,7 @@ def test_shipped_config_files_load_and_keep_their_mode():
     for f in files:
         zc = build_config(SessionConfig(config_file=str(f)))
         got[f.stem] = (_get(zc, "mode"), exposure(zc))
+        assert _get(zc, "transport/link/tx/queue/size/data") == 16, f.name
     assert got["router-client"] == ("client", ())
     assert got["loopback-peer"] == ("peer", ())
     assert got["device-lan-tls"] == ("peer", ("listens on tls/0.0.0.0:7447",))
@@ -141,3 +142,28 @@ def test_cli_flags_pick_loopback_roles():
     assert parse(False).listen == ()
     routed = parse(True, "--mode", "client", "--connect", "tcp/10.0.0.1:7447")
     assert (routed.mode, routed.listen, routed.connect) == ("client", (), ("tcp/10.0.0.1:7447",))
+
+
+def test_tx_queue_is_raised_by_default_and_a_file_keeps_its_own(tmp_path):
+    from bridge.session import TX_QUEUE_BATCHES
+
+    assert _get(build_config(listener(7601)), "transport/link/tx/queue/size/data") == 16
+    assert TX_QUEUE_BATCHES == 16
+    zc = build_config(SessionConfig(tx_queue=4))
+    assert _get(zc, "transport/link/tx/queue/size/data") == 4
+    path = tmp_path / "z.json5"
+    path.write_text("{ transport: { link: { tx: { queue: { size: { data: 8 } } } } } }")
+    assert (
+        _get(
+            build_config(SessionConfig(config_file=str(path))), "transport/link/tx/queue/size/data"
+        )
+        == 8
+    )
+    other = tmp_path / "y.json5"
+    other.write_text('{ mode: "peer" }')
+    zc = build_config(SessionConfig(config_file=str(other)))
+    assert _get(zc, "transport/link/tx/queue/size/data") == 2  # zenoh's default: the file rules
+    zc = build_config(SessionConfig(config_file=str(other), tx_queue=12))
+    assert _get(zc, "transport/link/tx/queue/size/data") == 12
+    with pytest.raises(ConfigError, match="tx_queue 0"):
+        SessionConfig(tx_queue=0)

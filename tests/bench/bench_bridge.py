@@ -1,11 +1,23 @@
-"""State-to-plan round trip across two processes on loopback.
+"""State-to-plan round trip across two processes on loopback, and where messages are lost.
 
 ``ddpc sim --fake`` streams state at 1 kHz (paced to the wall clock) and ``ddpc planner --fake``
 answers every 10 ms slot with a 20-point plan stamped with the state time; the device measures
 the wall time from publishing the state to receiving the plan stamped with it. The stand-in
 planner computes nothing, so the figures are the bridge's (encode, Zenoh, decode, thread hops).
-Loss: state sequence gaps seen by the planner, plan sequence gaps seen by the device, and plans
-the device never matched to a state. Compared side by side with a naive stdlib-JSON codec.
+
+Loss is counted at each stage: states the device published (``state_tx``), states the planner
+received, sequence numbers between the first and last received that never arrived (missing;
+reordered and duplicated ones are counted apart), and how many of the missing ones the device
+had published with a slow put (one that waited on a full transmit queue: Zenoh's DROP
+publisher waits ``wait_before_drop``, then discards). The same for plans at the device. The
+device's tick work time (commands, plans, backend, publish) and its overruns of the 1 ms period
+show what the publishing costs the control loop.
+
+Cases: the bridge as configured (data transmit queue of 16 batches) with msgpack and with a
+naive stdlib-JSON codec; the MuJoCo device; both nodes squeezed onto one CPU next to a busy loop
+with Zenoh's default queue (2 batches) and with the bridge's (the stall that loses samples,
+reproduced on purpose); and the planner frozen (SIGSTOP) for a few seconds, a subscriber that
+stops reading, to show that the device loop does not stall on it.
 """
 
 from __future__ import annotations
@@ -16,6 +28,8 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,47 +40,75 @@ from tests.bench.common import print_table, summarize, time_calls
 ROOT = Path(__file__).resolve().parents[2]
 WARMUP = 50
 """Round trips dropped at the start (connection set-up) [-]."""
+BURST = 20
+"""A missing state within this many numbers after a slow put counts as lost in the burst that
+put started (the first put waits ``wait_before_drop`` and drops, the next ones drop at once
+while the queue stays full) [-]."""
 
 
-def run_pair(codec: str, duration: float, tmp: Path, fake: bool = True) -> dict:
-    """Runs device + planner processes for ``duration`` [s] of walking; returns the reports.
+@dataclass(frozen=True)
+class Case:
+    """One two-process run."""
 
-    ``fake``: stand-in device and planner (the bridge alone); else the MuJoCo simulation and
-    the nominal planner (the bridge inside a busy 1 kHz physics process).
-    """
+    label: str
+    """Row label."""
+    codec: str = "msgpack"
+    """Wire codec of both nodes."""
+    fake: bool = True
+    """Stand-in device and planner (the bridge alone); False: MuJoCo device, nominal planner."""
+    tx_queue: int | None = None
+    """Data transmit queue of both nodes [batches]; None: the bridge's default."""
+    starve: bool = False
+    """Pin both nodes and a busy loop to one CPU (a starved transmit thread) [-]."""
+    freeze: float = 0.0
+    """SIGSTOP the planner this long in the middle of the run [s]; 0: never."""
+    full_only: bool = False
+    """Skipped with --quick."""
+
+
+CASES = (
+    Case("msgspec msgpack"),
+    Case("naive stdlib json", codec="json"),
+    Case("msgpack, MuJoCo device", fake=False, full_only=True),
+    Case("1 CPU+busy, queue 2", tx_queue=2, starve=True, full_only=True),
+    Case("1 CPU+busy, queue 16", starve=True, full_only=True),
+    Case("planner frozen 8 s", freeze=8.0, full_only=True),
+)
+
+
+def _pin(cpu: int):
+    return lambda: os.sched_setaffinity(0, {cpu})
+
+
+def run_pair(case: Case, duration: float, tmp: Path) -> dict:
+    """Runs device + planner processes for ``duration`` [s] of walking; returns the reports."""
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    common = ["--port", str(port), "--codec", codec, "--device-id", f"bench{port}"]
-    dev_extra = ["--fake"] if fake else ["--planner-timeout", "0.5"]
-    pl_extra = ["--fake"] if fake else ["--controller", "nominal"]
+    common = ["--port", str(port), "--codec", case.codec, "--device-id", f"bench{port}"]
+    if case.tx_queue is not None:
+        common += ["--tx-queue", str(case.tx_queue)]
+    dev_extra = ["--fake"] if case.fake else []
+    dev_extra += ["--planner-timeout", "0.5"]
+    pl_extra = ["--fake"] if case.fake else ["--controller", "nominal"]
     py = [sys.executable, "-m", "ddpc"]
-    rep_d, rep_p = tmp / f"dev-{codec}-{fake}.json", tmp / f"pl-{codec}-{fake}.json"
-    pl = subprocess.Popen(
-        [*py, "planner", *common, *pl_extra, "--report", str(rep_p)],
-        env=env,
-        stderr=subprocess.DEVNULL,
-        cwd=ROOT,
-    )
-    dev = subprocess.Popen(
-        [
-            *py,
-            "sim",
-            *common,
-            *dev_extra,
-            "--duration",
-            str(duration),
-            "--autostart",
-            "--round-trips",
-            "--report",
-            str(rep_d),
-        ],
-        env=env,
-        stderr=subprocess.DEVNULL,
-        cwd=ROOT,
-    )
+    rep_d, rep_p = tmp / f"dev-{port}.json", tmp / f"pl-{port}.json"
+    pin = _pin(min(os.sched_getaffinity(0))) if case.starve else None
+    hog = None
+    if case.starve:
+        hog = subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=pin)
+    kw = {"env": env, "stderr": subprocess.DEVNULL, "cwd": ROOT, "preexec_fn": pin}
+    pl = subprocess.Popen([*py, "planner", *common, *pl_extra, "--report", str(rep_p)], **kw)
+    dev_cmd = [*py, "sim", *common, *dev_extra, "--duration", str(duration), "--autostart"]
+    dev = subprocess.Popen([*dev_cmd, "--round-trips", "--report", str(rep_d)], **kw)
     try:
+        if case.freeze:
+            _freeze_midway(pl, dev, duration, case.freeze)
         dev.wait(timeout=duration + 90)
     finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
+        pl.send_signal(signal.SIGCONT)
         pl.send_signal(signal.SIGINT)
         pl.wait(timeout=10)
         if dev.poll() is None:
@@ -74,31 +116,61 @@ def run_pair(codec: str, duration: float, tmp: Path, fake: bool = True) -> dict:
     return {"device": json.loads(rep_d.read_text()), "planner": json.loads(rep_p.read_text())}
 
 
+def _freeze_midway(pl, dev, duration: float, freeze: float) -> None:
+    """Stops the planner process for ``freeze`` [s] once the device has walked a while."""
+    time.sleep(2.0 + duration / 5)  # start-up (imports, session) plus a fifth of the walk
+    if dev.poll() is None:
+        pl.send_signal(signal.SIGSTOP)
+        time.sleep(freeze)
+        pl.send_signal(signal.SIGCONT)
+
+
 def _figures(rep: dict) -> tuple[np.ndarray, dict]:
-    dc, pc = rep["device"]["counters"], rep["planner"]["counters"]
-    rt = np.asarray(rep["device"]["round_trip_ms"]["samples"])[WARMUP:]
+    dv, pr = rep["device"], rep["planner"]
+    dc, pc = dv["counters"], pr["counters"]
+    rt = np.asarray(dv["round_trip_ms"]["samples"])[WARMUP:]
+    tick, put = np.asarray(dv["tick_ms"]), np.asarray(dv["put_ms"])
+    ss, puts = pr["state_seq"], dv["slow_state_puts"]
+    plans = list(dv["plan_seq"].values())
     return rt, {
         "median_ms": float(np.median(rt)),
         "p99_ms": float(np.percentile(rt, 99)),
         "max_ms": float(rt.max()),
         "n": int(rt.size),
         "state_sent": dc.get("state_tx", 0),
-        "state_received": pc.get("state_rx", 0),
-        "state_gaps": pc.get("state_gap", 0),
+        "state_received": ss["received"],
+        "state_missing": ss["missing"],
+        "state_late": ss["late"],
+        "state_duplicates": ss["duplicates"],
+        "state_tail_missing": max(dv["seq"] - ss["last"], 0),
+        "state_missing_after_slow_put": _after_slow(ss["missing_seqs"], puts["seqs"]),
+        "slow_puts": puts["count"],
+        "put_max_ms": puts["max_ms"],
         "plan_sent": pc.get("plan_tx", 0),
-        "plan_received": dc.get("plan_rx", 0),
-        "plan_gaps": dc.get("plan_seq_gap", 0),
+        "plan_received": sum(p["received"] for p in plans),
+        "plan_missing": sum(p["missing"] for p in plans),
+        "tick_median_ms": float(np.median(tick)),
+        "tick_p99_ms": float(np.percentile(tick, 99)),
+        "tick_max_ms": float(tick.max()),
+        "tick_overruns": dv["tick_overruns"],
+        "ticks": int(tick.size),
+        "tick_ms": tick,
+        "put_ms": put,
+        "put_p99_ms": float(np.percentile(put, 99)),
         "replans_skipped": pc.get("replan_skipped", 0),
         "lag_resyncs": dc.get("lag_resync", 0),
+        "planner_lost": dc.get("planner_lost", 0),
     }
 
 
-CASES = (
-    ("msgpack", True, "msgspec msgpack"),
-    ("json", True, "naive stdlib json"),
-    ("msgpack", False, "msgpack, MuJoCo device"),
-)
-"""(codec, stand-in nodes, label); the physics case runs only without --quick."""
+def _after_slow(missing: list[int], slow: list[int]) -> int:
+    """How many missing numbers lie within :data:`BURST` after a slow put."""
+    s = np.asarray(sorted(slow))
+    if not s.size:
+        return 0
+    m = np.asarray(missing)
+    i = np.searchsorted(s, m, side="right") - 1  # the last slow put at or before each
+    return int(np.sum((i >= 0) & (m - s[np.maximum(i, 0)] < BURST)))
 
 
 def codec_rows(repeats: int) -> list:
@@ -131,37 +203,47 @@ def codec_rows(repeats: int) -> list:
     return rows
 
 
+def loss_note(r: dict) -> str:
+    """One line of stage-by-stage loss and device-loop cost."""
+    return (
+        f"state {r['state_sent']} sent, {r['state_received']} received, "
+        f"{r['state_missing']} missing ({r['state_missing_after_slow_put']} within {BURST} "
+        f"after a slow put; {r['state_tail_missing']} at the end), {r['state_late']} late, "
+        f"{r['state_duplicates']} dup; plans {r['plan_sent']} sent, {r['plan_missing']} missing"
+        f"\n      device: tick max {r['tick_max_ms']:.2f} ms, {r['tick_overruns']} of {r['ticks']} "
+        f"over 1 ms; {r['slow_puts']} state puts >= 0.5 ms (max {r['put_max_ms']:.2f} ms); "
+        f"round trip max {r['max_ms']:.2f} ms; {r['lag_resyncs']} pacing resyncs; planner "
+        f"lost {r['planner_lost']}x"
+    )
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     duration = 3.0 if quick else 10.0
     crows = codec_rows(200 if quick else 2000)
     if not quiet:
         print_table("bridge codec (one process)", crows)
-    rows, out = [], {"codec": [r.as_dict() for r in crows]}
+    rows, loop_rows, out = [], [], {"codec": [r.as_dict() for r in crows]}
     with tempfile.TemporaryDirectory() as d:
-        for codec, fake, label in CASES:
-            if quick and not fake:
+        for case in CASES:
+            if quick and case.full_only:
                 continue
-            rt, fig = _figures(run_pair(codec, duration, Path(d), fake))
-            size = "state 1 kHz ~700 B, plan 100 Hz N=20" if fake else "state 1 kHz, nominal"
-            rows.append(summarize("state->plan round trip, 2 procs", label, size, rt))
-            out[label] = fig
+            rt, fig = _figures(run_pair(case, duration, Path(d)))
+            size = "state 1 kHz ~700 B, plan 100 Hz N=20" if case.fake else "state 1 kHz, nominal"
+            if not case.freeze:  # a frozen planner answers seconds late: no round trip
+                rows.append(summarize("state->plan round trip, 2 procs", case.label, size, rt))
+            loop_rows.append(summarize("device tick work", case.label, "", fig.pop("tick_ms")))
+            loop_rows.append(summarize("device state put", case.label, "", fig.pop("put_ms")))
+            out[case.label] = fig
     if not quiet:
-        notes = {}
-        for label, r in out.items():
-            if label == "codec":
-                continue
-            notes[label] = (
-                f"state seq gaps {r['state_gaps']} of {r['state_received']} received; plan "
-                f"seq gaps {r['plan_gaps']} of {r['plan_received']}; {r['replans_skipped']} "
-                f"10 ms slots skipped; max {r['max_ms']:.2f} ms; {r['lag_resyncs']} pacing "
-                "resyncs"
-            )
-        notes["target"] = "p99 <= 3 ms, no loss on loopback"
+        notes = {label: loss_note(r) for label, r in out.items() if label != "codec"}
+        notes["load average"] = " ".join(Path("/proc/loadavg").read_text().split()[:3])
+        notes["target"] = "p99 <= 3 ms, no loss on loopback (the unstressed cases)"
         print_table(
             f"bridge round trip ({duration:g} s walking per case, first {WARMUP} dropped)",
             rows,
             notes,
         )
+        print_table("device loop, 1 kHz (work per tick; one state publish)", loop_rows)
     return out
 
 
