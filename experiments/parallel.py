@@ -13,7 +13,8 @@ import multiprocessing as mp
 import os
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,9 +45,28 @@ class Task:
     """Its argument (picklable) [-]."""
 
 
-def _init_worker() -> None:
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Thread-count variables of the BLAS libraries numpy/scipy may load."""
+
+
+@contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """Sets the BLAS thread variables to 1 while spawning workers, then restores them.
+
+    A spawned worker reads them when it first imports numpy, which happens while unpickling
+    its first function (before any pool initializer runs): setting them inside the worker is
+    too late (measured: 2 OpenBLAS threads per worker on a 2-core machine).
+    """
+    old = {v: os.environ.get(v) for v in _BLAS_THREADS}
+    os.environ.update(dict.fromkeys(_BLAS_THREADS, "1"))
+    try:
+        yield
+    finally:
+        for v, val in old.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
 
 
 def _call(task: Task) -> tuple[str, dict]:
@@ -112,7 +132,9 @@ def run_tasks(tasks: Iterable[Task], raw_dir: str | Path, workers: int | None = 
             finish(*_call(t))
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(n, len(todo)), initializer=_init_worker) as pool:
+        with _one_blas_thread():
+            pool = ctx.Pool(min(n, len(todo)))  # the workers start here, with the variables
+        with pool:
             for name, result in pool.imap_unordered(_call, todo):
                 finish(name, result)
     return {name: results[name] for name in names}
