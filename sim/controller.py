@@ -61,9 +61,11 @@ class ControllerConfig:
     plan_filter: float = 0.08
     """Time constant of the critically damped low-pass on a planner's CoM deviation from the
     nominal CoM (:class:`sim.tasks.DeviationFilter`) [s]."""
-    plan_deviation_limit: float = 0.02
+    plan_deviation_limit: float = 0.05
     """Safety bound on each axis of the planner's CoM xy deviation from the nominal CoM that
-    reaches the IK [m]: a plan never reaches the joints unchecked."""
+    reaches the IK [m]: a plan never reaches the joints unchecked. 5 cm holds DDPC on the
+    bound on 0-3 % of its planned ticks at 0.15 m steps (0-20 % at 0.10 and 0.19 m), so the
+    planner, not the bound, sets the CoM; 2 cm (the first value) clipped 13-41 %."""
     dt: float = 1e-3
     """Control period [s]."""
     ik: IKConfig = field(default_factory=IKConfig)
