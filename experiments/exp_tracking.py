@@ -53,7 +53,8 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
                           if r.get("step_length_mean") is not None], "e")[0],
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
-                     "qp_solve_ms_median": mean_std(rs, "qp_solve_ms_median")[0]})
+                     "qp_solve_ms_median": mean_std(rs, "qp_solve_ms_median")[0],
+                     "plan_clipped_mean": mean_std(rs, "plan_clipped_fraction")[0]})
     rows.sort(key=lambda r: (r["controller"], r["speed"]))
     cols = list(rows[0]) if rows else ["controller"]
     write_table(opts.out, "tracking", rows, cols,
