@@ -117,6 +117,7 @@ class LowLevelController:
         self.deviation = DeviationFilter(config.plan_filter, config.plan_deviation_limit,
                                          config.dt)
         """The planner's filtered, bounded CoM deviation from the nominal (stance frame)."""
+        self._deviating = False  # the deviation may be non-zero (else its update is a no-op)
         self.com_offset = np.zeros(2)
         """(2,) measured minus model CoM xy relative to the stance sole (stance frame) at the
         last :meth:`outputs` [m]: what turns a plan in measured coordinates into a target."""
@@ -171,6 +172,7 @@ class LowLevelController:
         self.t_seg, self.phase = t, 0.0
         self.ik.reset(q)
         self.deviation.reset()
+        self._deviating = False
         self._reset_filter()
 
     def follow(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
@@ -288,9 +290,14 @@ class LowLevelController:
             self.targets, self.segment, self.phase, self.gait, self.swing_start
         )
         dev = self.deviation
-        dev.update(None if com_xy is None else com_xy - tgt.y[0:2])
-        tgt.y[0:2] += dev.d
-        tgt.yd[0:2] += dev.d_dot
+        if com_xy is not None or self._deviating:
+            dev.update(None if com_xy is None else com_xy - tgt.y[0:2])
+            tgt.y[0:2] += dev.d
+            tgt.yd[0:2] += dev.d_dot
+            # Back at exactly zero and at rest, an update without a plan changes nothing.
+            self._deviating = com_xy is not None or bool(dev.d.any() or dev.d_dot.any())
+        else:
+            dev.clipped = False  # what an update from rest without a plan would report
         kin = self._kin
         kin.world_targets(self.anchor, tgt.y)
         kin.task_velocities(self.v_tasks, self.anchor, tgt.yd)
