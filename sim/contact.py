@@ -48,6 +48,9 @@ class SoleContacts:
         """(2,) vertical (world z) force on each sole [N] (a view)."""
         self.cop = self._buf[8:12].reshape(2, 2)
         """(2, 2) each sole's CoP in the world xy plane [m] (sole centre when unloaded)."""
+        self._last = [0.0] * 12  # the buffer's values as floats
+        self._cop = np.zeros(2)
+        self._d: mujoco.MjData | None = None  # the data whose arrays are bound below
 
     def read(self, d: mujoco.MjData, sole_xy: np.ndarray | None = None) -> None:
         """Refreshes the arrays from the current constraint solution.
@@ -65,10 +68,12 @@ class SoleContacts:
         """
         if sole_xy is None and self._sites is None:
             raise ConfigError("SoleContacts.read needs sole_xy (no sole_sites were given)")
+        if d is not self._d:  # views into MjData's fixed buffers, bound once per data
+            self._d, self._cfrc, self._com = d, d.cfrc_ext, d.subtree_com[self._root]
         mujoco.mj_rnePostConstraint(self._m, d)
         # Two soles: plain floats are cheaper than a dozen tiny numpy operations.
-        (tl, fl), (tr, fr) = ((w[:3], w[3:]) for w in d.cfrc_ext[self._bodies].tolist())
-        cx, cy, cz = d.subtree_com[self._root].tolist()
+        (tl, fl), (tr, fr) = ((w[:3], w[3:]) for w in self._cfrc[self._bodies].tolist())
+        cx, cy, cz = self._com.tolist()
         rz = self._ground_z - cz
         cops: list[float] = []
         for side, (tx, ty, _), (fx, fy, fz) in ((0, tl, fl), (1, tr, fr)):
@@ -78,13 +83,14 @@ class SoleContacts:
                 centre = (sole_xy[side] if sole_xy is not None
                           else d.site_xpos[self._sites[side]])  # type: ignore[index]
                 cops += (float(centre[0]), float(centre[1]))
-        self._buf[:] = [*fl, *fr, fl[2], fr[2], *cops]
+        self._last = [*fl, *fr, fl[2], fr[2], *cops]
+        self._buf[:] = self._last
 
     def total_cop(self, fallback_xy: np.ndarray, out: np.ndarray) -> None:
         """Fills ``out`` (2,) with the CoP of both soles together [m] (``fallback_xy`` when
         neither sole is loaded)."""
-        total = self.normal[0] + self.normal[1]
+        total = self._last[6] + self._last[7]
         if total > MIN_FORCE:
-            np.divide(self.normal @ self.cop, total, out=out)
+            np.divide(np.dot(self.normal, self.cop, out=self._cop), total, out=out)
         else:
             out[:] = fallback_xy

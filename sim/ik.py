@@ -85,12 +85,14 @@ class WholeBodyIK:
             if fid >= model.nframes:
                 raise ConfigError(f"sole frame {name!r} is not in the Pinocchio model")
         self.q = pin.neutral(model)
-        self.J = np.zeros((18, 18))
+        # Column-major like LAPACK and Pinocchio's Jacobians (fewer transposing copies).
+        self.J = np.zeros((18, 18), order="F")
         self.J[15:18, 3:6] = np.eye(3)  # free-flyer angular velocity is in the pelvis frame
-        self.err = np.zeros(18)
+        self._rhs = np.zeros((18, 2), order="F")
+        self.err = self._rhs[:, 0]
+        """(18,) task error at the last linearization (the Newton right-hand side)."""
         self.vel = np.zeros(18)
         """(18,) generalized velocity of the last :meth:`velocities` / ``solve(v_tasks=...)``."""
-        self._rhs = np.zeros((18, 2), order="F")
         self._m33 = np.zeros((3, 3))
         d = self.data  # live references into the data, refreshed by every linearization
         self._oMf = tuple(d.oMf[i] for i in self.sole_ids)
@@ -146,7 +148,6 @@ class WholeBodyIK:
         if v_tasks is not None:
             self._rhs[:, 1] = v_tasks
         while it < n_iter and (e2 >= cfg.tolerance or (it == 0 and v_tasks is not None)):
-            self._rhs[:, 0] = self.err
             ncol = 2 if (it == 0 and v_tasks is not None) else 1
             _, _, x, info = _dgesv(self.J, self._rhs[:, :ncol])
             if info != 0:
@@ -160,11 +161,11 @@ class WholeBodyIK:
                     f"IK Newton step {step:.3g} exceeds {cfg.max_step}: targets out of reach",
                     step=step,
                 )
-            self.q[:] = pin.integrate(self.model, self.q, dq)
+            np.copyto(self.q, pin.integrate(self.model, self.q, dq))
             it += 1
             if it < n_iter or cfg.verify:
                 e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
-        residual = float(np.sqrt(e2))
+        residual = math.sqrt(e2)
         if not residual <= cfg.max_residual:
             raise SolverError(
                 f"IK residual {residual:.3g} exceeds {cfg.max_residual}: targets unreachable",

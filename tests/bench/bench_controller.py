@@ -29,19 +29,21 @@ def _mid_step_exo():
 
 
 def _parts(exo, repeats: int):
-    from sim.tasks import desired_outputs, task_velocities, world_targets
+    from sim.tasks import OutputKinematics, desired_outputs
 
     ctl, m = exo.ctl, exo._meas
     q, v, f, t = m.q.copy(), m.v.copy(), m.sole_normal.copy(), m.t
-    M_sw, com_w, R_p = world_targets(ctl.anchor, ctl.targets.y)
+    kin = OutputKinematics()  # the controller's fast path, on its own buffers
+    kin.world_targets(ctl.anchor, ctl.targets.y)
+    M_sw, com_w, R_p = kin.M_swing, kin.com, kin.R_pelvis
     q_ik = ctl.ik.q.copy()
     return {
         "controller.update (whole)": lambda: ctl.update(t, q, v, f),
         "task outputs desired": lambda: desired_outputs(
             ctl.targets, ctl.segment, ctl.phase, ctl.gait, ctl.swing_start),
-        "task targets to world": lambda: world_targets(ctl.anchor, ctl.targets.y),
-        "task velocities": lambda: task_velocities(ctl.v_tasks, ctl.anchor, M_sw,
-                                                   ctl.targets.yd),
+        "task targets to world": lambda: kin.world_targets(ctl.anchor, ctl.targets.y),
+        "task velocities": lambda: kin.task_velocities(ctl.v_tasks, ctl.anchor,
+                                                       ctl.targets.yd),
         "IK linearization (18x18)": lambda: ctl.ik._linearize(ctl.stance, ctl.anchor, M_sw,
                                                               com_w, R_p),
         "IK solve (1 Newton step + qd_d)": lambda: ctl.ik.solve(

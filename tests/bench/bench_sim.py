@@ -11,7 +11,9 @@ Tables:
        ``mj_contactForce`` (naive).
     2. Closed loop while walking the nominal gait (default profile, 0.12 m, 1 s steps):
        per-call times of each part and their share of the tick; the real-time factor is
-       measured on an uninstrumented run.
+       measured on uninstrumented runs (the best of ``RUNS``), in wall-clock time and in this
+       thread's CPU time (``time.thread_time``: on a machine shared with other jobs the wall
+       figure includes the time the thread waited for a core; the CPU figure does not).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from sim.profile import load_profile
 from tests.bench.common import print_table, summarize, time_calls
 
 TARGET_RTF = 5.0
+RUNS = 3
+"""Uninstrumented closed-loop runs; the best wall and the best CPU figure are reported."""
 
 
 def _naive_contacts(m: mujoco.MjModel, d: mujoco.MjData, ids: tuple[int, int]) -> np.ndarray:
@@ -136,13 +140,21 @@ def _walk(seconds: float, instrument: bool, exo=None):
     return metrics, samples
 
 
+def _timed_walk(seconds: float):
+    """One uninstrumented walk: metrics, wall time and thread CPU time [s]."""
+    exo = _make()  # model load and gait planning are not part of the loop's cost
+    c0, wall0 = time.thread_time(), time.perf_counter()
+    metrics, _ = _walk(seconds, False, exo)
+    return metrics, time.perf_counter() - wall0, time.thread_time() - c0
+
+
 def bench_closed_loop(quick: bool) -> tuple[list, dict]:
     seconds = 3.0 if quick else 11.0
     _walk(1.0, False)  # warm the gait library cache and the imports
-    exo = _make()  # model load and gait planning are not part of the loop's cost
-    wall0 = time.perf_counter()
-    metrics, _ = _walk(seconds, False, exo)
-    wall = time.perf_counter() - wall0
+    runs = [_timed_walk(seconds) for _ in range(1 if quick else RUNS)]
+    metrics = runs[0][0]
+    wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
+    load = os.getloadavg()
     _, samples = _walk(2.0 if quick else 4.0, True)
     ticks = len(samples["whole tick"])
     tick_total = float(np.sum(samples["whole tick"]))
@@ -155,9 +167,13 @@ def bench_closed_loop(quick: bool) -> tuple[list, dict]:
     shares["other (stance logic, tasks, state)"] = max(0.0, 1.0 - named)
     out = {
         "real_time_factor": metrics.time_walked / wall if wall > 0 else float("nan"),
+        "real_time_factor_cpu": metrics.time_walked / cpu if cpu > 0 else float("nan"),
+        "runs": len(runs),
+        "load_average_1min": load[0],
         "walk_real_time_factor_reported": metrics.real_time_factor,
         "fell": metrics.fell,
         "time_walked_s": metrics.time_walked,
+        "step_length_mean": metrics.step_length_mean,
         "tick_ms_median": float(np.median(samples["whole tick"])),
         "shares": shares,
     }
@@ -174,9 +190,14 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                      "ours vs loop, max |CoP diff| [m] (loop uses mid-penetration points)":
                      f"{plant_out['cop_max_abs_diff_m']:.2e}"})
         notes = {
-            "closed-loop real-time factor (uninstrumented)":
-                f"{loop_out['real_time_factor']:.2f}x (target >= {TARGET_RTF:g}x), "
-                f"walked {loop_out['time_walked_s']:.1f} s, fell={loop_out['fell']}",
+            "closed-loop real-time factor (uninstrumented, best of "
+            f"{loop_out['runs']})":
+                f"wall {loop_out['real_time_factor']:.2f}x, thread CPU "
+                f"{loop_out['real_time_factor_cpu']:.2f}x (target >= {TARGET_RTF:g}x), "
+                f"walked {loop_out['time_walked_s']:.1f} s, fell={loop_out['fell']}, "
+                f"step length {loop_out['step_length_mean']:.5f} m",
+            "load average (1 min) during the runs":
+                f"{loop_out['load_average_1min']:.2f} on {os.cpu_count()} cores",
             "share of tick": ", ".join(f"{k} {v:.0%}" for k, v in loop_out["shares"].items()
                                        if k != "whole tick"),
             "cpu": f"{os.cpu_count()} cores visible, one thread used",
