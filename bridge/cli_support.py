@@ -1,9 +1,11 @@
-"""Command-line plumbing shared by ``ddpc sim`` and ``ddpc planner``: Zenoh session flags and
-a stop event set by SIGINT/SIGTERM."""
+"""Command-line plumbing shared by ``ddpc sim`` and ``ddpc planner``: Zenoh session flags, the
+process start-up (logging, GIL hand-over, a stop event set by SIGINT/SIGTERM), the JSON report
+and the fast exit after a clean shutdown."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import signal
@@ -85,6 +87,31 @@ def session_config(args: argparse.Namespace) -> SessionConfig:
         multicast=args.multicast,
         tx_queue=args.tx_queue,
     )
+
+
+def start_node_process() -> threading.Event:
+    """Start-up of a node process: INFO logging to stderr, a 0.5 ms GIL switch interval (Zenoh
+    callbacks get the GIL within 0.5 ms, not 5 ms) and the stop event of :func:`stop_on_signals`
+    (call from the main thread)."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    sys.setswitchinterval(0.0005)
+    return stop_on_signals()
+
+
+def write_report(path: str, report: dict) -> None:
+    """Writes a node's JSON report atomically (never a half-written file for a reader)."""
+    from sim.atomic import write_text_atomic
+
+    write_text_atomic(path, json.dumps(report))
+
+
+def finish_node_process(slow_exit: bool) -> int:
+    """After the session is closed: ends the process at once (:func:`exit_now`) unless
+    ``slow_exit``; returns the exit code 0 otherwise."""
+    logging.getLogger("ddpc").info("session closed")
+    if not slow_exit:
+        exit_now(0)
+    return 0
 
 
 def stop_on_signals() -> threading.Event:

@@ -13,8 +13,8 @@ import zenoh
 
 from bridge import schema as s
 from bridge.codec import DecodedPlan, MsgpackCodec
-from bridge.keys import NODE_CONSOLE, DeviceKeys
-from bridge.liveness import HEARTBEAT_TIMEOUT, Counters, HeartbeatMonitor, PeerState, new_boot_id
+from bridge.keys import NODE_CONSOLE
+from bridge.liveness import HEARTBEAT_TIMEOUT, HeartbeatMonitor, PeerState
 from bridge.node_io import NodeIO
 from core.errors import BridgeError
 from core.types import ExoState, PlanSegment
@@ -55,10 +55,9 @@ class BridgeClient:
         history: int = 5000,
         peer_timeout: float = HEARTBEAT_TIMEOUT,
     ) -> None:
-        self.keys = DeviceKeys(device_id)
-        self.counters = Counters()
-        self.codec = MsgpackCodec()
-        self.boot = new_boot_id()
+        self.io = NodeIO.for_node(session, device_id, NODE_CONSOLE)
+        self.keys, self.counters, self.boot = self.io.keys, self.io.counters, self.io.boot
+        self.codec: MsgpackCodec = self.io.codec
         self._lock = threading.Lock()
         self._states: deque[ExoState] = deque(maxlen=history)
         self._plans: deque[DecodedPlan] = deque(maxlen=history)
@@ -71,7 +70,6 @@ class BridgeClient:
         self._pending: set[int] = set()
         self._ack_cv = threading.Condition(self._lock)
         self._next_id = random.getrandbits(31) << 16
-        self.io = NodeIO(session, self.keys, NODE_CONSOLE, self.boot, self.codec, self.counters)
         self.io.publisher("cmd", self.keys.cmd, drop=False)
         self.io.subscribe(self.keys.state, self._on_state)
         self.io.subscribe(self.keys.plan, self._on_plan)

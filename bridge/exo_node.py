@@ -19,15 +19,16 @@ from typing import Any
 import zenoh
 
 from bridge import schema as s
-from bridge.codec import DecodedPlan, MsgpackCodec, make_codec
+from bridge.codec import DecodedPlan, MsgpackCodec
+from bridge.exo_commands import execute
 from bridge.exo_config import ExoBackend, ExoNodeConfig
-from bridge.keys import NODE_DEVICE, NODE_PLANNER, DeviceKeys
-from bridge.liveness import Counters, HeartbeatMonitor, new_boot_id
+from bridge.keys import NODE_DEVICE, NODE_PLANNER
+from bridge.liveness import HeartbeatMonitor
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
 from bridge.seqwatch import SeqWatch, SlowPuts
-from bridge.staleness import BLOCKING_FAULTS, PlanGate
-from core.errors import BridgeError, DdpcError, FaultError
+from bridge.staleness import PlanGate
+from core.errors import DdpcError
 from core.types import ExoState, Fault
 
 __all__ = ["ExoBackend", "ExoNode", "ExoNodeConfig"]
@@ -51,10 +52,9 @@ class ExoNode:
     def __init__(self, session: zenoh.Session, backend: ExoBackend, config: ExoNodeConfig):
         self.config = config
         self.backend = backend
-        self.keys = DeviceKeys(config.device_id)
-        self.counters = Counters()
-        self.boot = new_boot_id()
-        self.codec: MsgpackCodec = make_codec(config.codec)
+        self.io = NodeIO.for_node(session, config.device_id, NODE_DEVICE, config.codec)
+        self.keys, self.counters, self.boot = self.io.keys, self.io.counters, self.io.boot
+        self.codec: MsgpackCodec = self.io.codec
         self.gate = PlanGate(config.gate)
         self.planner = HeartbeatMonitor(config.planner_timeout)
         self.node_faults = 0
@@ -64,8 +64,13 @@ class ExoNode:
         self.armed = False
         self.state: ExoState | None = None
         self.rung = "nominal"
+        self.rungs: deque[tuple[float, str, float]] = deque(maxlen=5000)
+        """The last 5000 ladder transitions: (device time [s], new rung, end of the last
+        accepted segment then [s], NaN if none)."""
         self.modes_seen: set[str] = set()
         self.plan_age = float("nan")
+        self.lost_age = float("nan")
+        """Planner heartbeat age when PLANNER_LOST was last latched [s]."""
         self.tick_max = 0.0
         self.round_trips_ms: deque[float] = deque(maxlen=200_000)
         self.tick_ms: deque[float] = deque(maxlen=200_000)
@@ -84,7 +89,6 @@ class ExoNode:
         self._next_hb = 0.0
         self._next_status = 0.0
         self._hb_seq = 0
-        self.io = NodeIO(session, self.keys, NODE_DEVICE, self.boot, self.codec, self.counters)
         self.io.publisher("state", self.keys.state, drop=True)
         self.io.publisher("ack", self.keys.ack, drop=False)
         self.io.subscribe(self.keys.plan, self._on_plan)
@@ -132,14 +136,19 @@ class ExoNode:
             )
         )
 
-    def _latch(self, bits: int) -> None:
+    def latch(self, bits: int) -> None:
         """Latches fault bits (from any thread)."""
         with self._fault_lock:
             self.node_faults |= bits
 
+    def clear_node_faults(self) -> None:
+        """Clears the node's own latched faults (an operator reset)."""
+        with self._fault_lock:
+            self.node_faults = 0
+
     def _on_reject(self, reason: str) -> None:
         if reason == "nonfinite":
-            self._latch(Fault.NONFINITE)
+            self.latch(Fault.NONFINITE)
 
     def _on_planner_hb(self, sample: zenoh.Sample) -> None:
         hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, sample)
@@ -147,7 +156,7 @@ class ExoNode:
             return
         self.planner.beat(hb.boot, time.monotonic())
         if hb.faults & Fault.QP_FAILURE:
-            self._latch(Fault.QP_FAILURE)
+            self.latch(Fault.QP_FAILURE)
 
     # -- one control tick (loop thread) ------------------------------------------------------
     @property
@@ -163,7 +172,7 @@ class ExoNode:
     def step(self) -> ExoState:
         """Runs one control period: commands, plans, backend tick, supervision, publish."""
         while self._cmds:
-            self._execute(self._cmds.popleft())
+            execute(self, self._cmds.popleft())
         while self._plans:
             self._take_plan(self._plans.popleft())
         self._supervise()
@@ -221,8 +230,12 @@ class ExoNode:
         rung = self.gate.rung(self.t_now, lost)
         walking = self.state is not None and self.state.mode == "walking"
         if rung == "nominal" and walking and self.rung in ("plan", "last"):
-            self._latch(Fault.STALE_PLAN)
+            self.latch(Fault.STALE_PLAN)
             self.counters.inc("ladder_to_nominal")
+        if rung != self.rung:
+            self.counters.inc(f"rung_to_{rung}")
+            last = self.gate.last
+            self.rungs.append((self.t_now, rung, last.t_end if last else float("nan")))
         self.rung = rung
 
     def _supervise(self) -> None:
@@ -230,8 +243,9 @@ class ExoNode:
             return
         peer = self.planner.state(time.monotonic())
         if (peer.seen and not peer.alive) or peer.restarted:
-            self._latch(Fault.PLANNER_LOST)
+            self.latch(Fault.PLANNER_LOST)
             self.counters.inc("planner_lost")
+            self.lost_age = peer.age
             log.warning("planner lost (age %.3f s, restarted %s): stand", peer.age, peer.restarted)
             self.armed = False
             if self.state is not None and self.state.mode in ("walking", "stopping"):
@@ -243,71 +257,6 @@ class ExoNode:
         except DdpcError as exc:
             self.counters.inc("backend_refused")
             log.warning("backend refused %s: %s", kind, exc.message)
-
-    # -- commands ------------------------------------------------------------------------------
-    def _execute(self, cmd: s.CommandWire) -> None:
-        self.counters.inc(f"cmd_{cmd.kind}")
-        try:
-            message = self._dispatch(cmd)
-            ok = True
-        except DdpcError as exc:
-            ok, message = False, exc.message
-        self.io.put(
-            "ack",
-            self.codec.dumps(
-                s.AckWire(
-                    v=s.SCHEMA_VERSION,
-                    device=self.config.device_id,
-                    id=cmd.id,
-                    ok=ok,
-                    message=message,
-                    node=NODE_DEVICE,
-                )
-            ),
-        )
-
-    def _dispatch(self, cmd: s.CommandWire) -> str:
-        kind, faults = cmd.kind, self.faults
-        if kind == "ping":
-            return "pong"
-        if kind == "start":
-            if faults & BLOCKING_FAULTS:
-                raise FaultError(f"faults 0x{faults:x} latched: send reset first", faults=faults)
-            if self.config.require_planner and not self.planner.state(time.monotonic()).alive:
-                raise BridgeError("no planner heartbeat: start the planner first")
-            if self.config.require_planner:
-                self.armed = True
-                return "armed: walking starts with the first valid plan"
-            self.backend.command("start")
-            return "walking"
-        if kind in ("stop", "estop"):
-            self.armed = False
-            if kind == "estop":
-                self._latch(Fault.ESTOP)
-                self.gate.forget()
-            self.backend.command(kind)
-            return kind
-        if kind == "reset":
-            mode = self.state.mode if self.state is not None else "idle"
-            if mode in ("walking", "stopping"):
-                raise FaultError(f"reset refused while {mode}: stop, wait for standing, reset")
-            self.backend.command("reset")
-            with self._fault_lock:
-                self.node_faults = 0
-            self.planner.clear()
-            self.gate.forget()
-            self.armed = False
-            return "faults cleared"
-        if kind == "push":
-            self.backend.command(
-                "push", force=cmd.value, duration=cmd.duration, direction=cmd.direction
-            )
-            return "push applied"
-        if kind == "profile":
-            self.backend.command("profile", name=cmd.profile)
-            return f"profile {cmd.profile}"
-        self.backend.command(kind, value=cmd.value)  # set_speed, set_step_length
-        return f"{kind} {cmd.value:g}"
 
     # -- heartbeat/status ------------------------------------------------------------------------
     def _periodic(self, now: float) -> None:

@@ -11,9 +11,9 @@ from typing import TypeVar
 import zenoh
 
 from bridge import schema as s
-from bridge.codec import MsgpackCodec
+from bridge.codec import MsgpackCodec, make_codec
 from bridge.keys import DeviceKeys
-from bridge.liveness import Counters
+from bridge.liveness import Counters, new_boot_id
 from core.errors import BridgeError
 
 log = logging.getLogger("bridge.node_io")
@@ -51,6 +51,16 @@ class NodeIO:
         self._subs: list[zenoh.Subscriber] = []
         self.publisher("heartbeat", keys.heartbeat(node), drop=True)
         self.publisher("status", keys.status(node), drop=True)
+
+    @classmethod
+    def for_node(
+        cls, session: zenoh.Session, device_id: str, node: str, codec: str = "msgpack"
+    ) -> NodeIO:
+        """The I/O of one node process start: the device's keys, a new boot id, fresh counters
+        and the named codec ("msgpack" or "json")."""
+        return cls(
+            session, DeviceKeys(device_id), node, new_boot_id(), make_codec(codec), Counters()
+        )
 
     def publisher(self, name: str, key: str, drop: bool) -> None:
         """Declares publisher ``name`` on ``key`` (``drop``: never block when congested)."""
@@ -94,6 +104,18 @@ class NodeIO:
     def put(self, name: str, payload: bytes) -> None:
         """Publishes ``payload`` on publisher ``name``."""
         self._pubs[name].put(payload)
+
+    def ack(self, cid: int, ok: bool, message: str) -> None:
+        """Acknowledges command ``cid`` on publisher "ack" (declared by the node)."""
+        wire = s.AckWire(
+            v=s.SCHEMA_VERSION,
+            device=self.keys.device_id,
+            id=cid,
+            ok=ok,
+            message=message,
+            node=self.node,
+        )
+        self.put("ack", self.codec.dumps(wire))
 
     def heartbeat(self, seq: int, t: float, mode: str, faults: int) -> None:
         """Publishes this node's heartbeat."""

@@ -23,9 +23,9 @@ import numpy as np
 import zenoh
 
 from bridge import schema as s
-from bridge.codec import MsgpackCodec, make_codec
-from bridge.keys import NODE_PLANNER, DeviceKeys
-from bridge.liveness import HEARTBEAT_PERIOD, Counters, new_boot_id
+from bridge.codec import MsgpackCodec
+from bridge.keys import NODE_PLANNER
+from bridge.liveness import HEARTBEAT_PERIOD
 from bridge.node_io import NodeIO
 from bridge.seqwatch import SeqWatch
 from core.errors import ConfigError, DdpcError
@@ -96,10 +96,9 @@ class PlannerNode:
     def __init__(self, session: zenoh.Session, planner: PlannerBackend, config: PlannerNodeConfig):
         self.config = config
         self.planner = planner
-        self.keys = DeviceKeys(config.device_id)
-        self.counters = Counters()
-        self.boot = new_boot_id()
-        self.codec: MsgpackCodec = make_codec(config.codec)
+        self.io = NodeIO.for_node(session, config.device_id, NODE_PLANNER, config.codec)
+        self.keys, self.counters, self.boot = self.io.keys, self.io.counters, self.io.boot
+        self.codec: MsgpackCodec = self.io.codec
         self.last_state: ExoState | None = None
         self.last_solve_ms = 0.0
         self.max_solve_ms = 0.0
@@ -119,7 +118,6 @@ class PlannerNode:
         self._thread: threading.Thread | None = None
         self._pulse_thread: threading.Thread | None = None
         self._hb_seq = 0
-        self.io = NodeIO(session, self.keys, NODE_PLANNER, self.boot, self.codec, self.counters)
         self._configs: deque[s.PlannerCommandWire] = deque(maxlen=64)
         self.io.publisher("plan", self.keys.plan, drop=True)
         self.io.publisher("ack", self.keys.planner_ack, drop=False)
@@ -143,15 +141,7 @@ class PlannerNode:
         except DdpcError as exc:
             ok, message = False, exc.message
         self.counters.inc("config_ok" if ok else "config_refused")
-        ack = s.AckWire(
-            v=s.SCHEMA_VERSION,
-            device=self.config.device_id,
-            id=cmd.id,
-            ok=ok,
-            message=message,
-            node=NODE_PLANNER,
-        )
-        self.io.put("ack", self.codec.dumps(ack))
+        self.io.ack(cmd.id, ok, message)
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         st = self.io.decode("state", self.codec.decode_state, sample)

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
-import logging
 import sys
 import time
-from pathlib import Path
 
 HELP = "run the planner (nominal, lip, ddpc) as a Zenoh node driving one device"
 
@@ -79,13 +76,16 @@ def _planner(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridge.cli_support import exit_now, session_config, stop_on_signals
+    from bridge.cli_support import (
+        finish_node_process,
+        session_config,
+        start_node_process,
+        write_report,
+    )
     from bridge.planner_node import PlannerNode, PlannerNodeConfig
     from bridge.session import open_session
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    sys.setswitchinterval(0.0005)  # hand the GIL to Zenoh callbacks within 0.5 ms, not 5 ms
-    stop = stop_on_signals()
+    stop = start_node_process()
     cfg = PlannerNodeConfig(
         device_id=args.device_id, delay=args.delay, drop=args.drop, seed=args.seed, codec=args.codec
     )
@@ -113,10 +113,5 @@ def run(args: argparse.Namespace) -> int:
                     "state_seq": node.state_seq.report().as_dict(),
                     "time": time.time(),
                 }
-                tmp = Path(args.report).with_suffix(".tmp")
-                tmp.write_text(json.dumps(out))
-                tmp.replace(args.report)
-    logging.getLogger("ddpc").info("session closed")
-    if not args.slow_exit:
-        exit_now(0)
-    return 0
+                write_report(args.report, out)
+    return finish_node_process(args.slow_exit)

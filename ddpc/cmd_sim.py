@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import logging
 import sys
 import threading
 import time
-from pathlib import Path
 
 HELP = "run the simulated exoskeleton as a Zenoh node (state 1 kHz, plans in, commands in)"
 
@@ -100,6 +97,8 @@ def _autostart(node, stop: threading.Event) -> None:
 def _report(path: str, node, wall_s: float) -> None:
     import numpy as np
 
+    from bridge.cli_support import write_report
+
     st = node.state
     out = {
         "device_id": node.config.device_id,
@@ -116,6 +115,8 @@ def _report(path: str, node, wall_s: float) -> None:
         "planner_hb_max_gap_s": node.planner.max_gap,
         "tick_max_s": node.tick_max,
         "tick_overruns": node.tick_overruns,
+        "rungs": list(node.rungs),
+        "planner_lost_age_s": node.lost_age,
         "slow_state_puts": node.slow_state_puts.as_dict(),
         "plan_seq": {boot: w.report().as_dict() for boot, w in node.plan_seq.items()},
     }
@@ -133,19 +134,15 @@ def _report(path: str, node, wall_s: float) -> None:
     if node.tick_ms:
         out["tick_ms"] = np.asarray(node.tick_ms).tolist()
         out["put_ms"] = np.asarray(node.put_ms).tolist()
-    tmp = Path(path).with_suffix(".tmp")
-    tmp.write_text(json.dumps(out))
-    tmp.replace(path)
+    write_report(path, out)
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridge.cli_support import exit_now, session_config, stop_on_signals
+    from bridge.cli_support import finish_node_process, session_config, start_node_process
     from bridge.exo_node import ExoNode, ExoNodeConfig
     from bridge.session import open_session
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    sys.setswitchinterval(0.0005)  # hand the GIL to Zenoh callbacks within 0.5 ms, not 5 ms
-    stop = stop_on_signals()
+    stop = start_node_process()
     backend = _backend(args)
     cfg = ExoNodeConfig(
         device_id=args.device_id,
@@ -169,7 +166,4 @@ def run(args: argparse.Namespace) -> int:
             node.close()
             if args.report:
                 _report(args.report, node, time.monotonic() - t0)
-    logging.getLogger("ddpc").info("session closed")
-    if not args.slow_exit:
-        exit_now(0)
-    return 0
+    return finish_node_process(args.slow_exit)

@@ -15,9 +15,13 @@ from bridge.session import SessionConfig, free_port, open_session
 from core.types import Fault
 
 ROOT = Path(__file__).resolve().parents[1]
-TIMEOUT = ("--planner-timeout", "0.5")
-"""Planner heartbeat timeout of the device processes here: this shared 2-core machine starves
-processes for >100 ms under load; the 0.1 s default is tested in test_bridge_nodes.py."""
+PLANNER_TIMEOUT = 1.0
+"""Planner heartbeat timeout of the device processes here [s]. A loaded 2-core CI machine
+starves a process for hundreds of ms (470 ms seen at a load average of 8), so 1 s keeps the
+walking cases free of false PLANNER_LOST; it is also longer than a plan's horizon (0.38 s), so
+a killed planner shows the whole ladder: last segment, nominal, stand. Detection at the 0.1 s
+default is tested in-process (test_bridge_nodes.py). Failures report the measured gaps."""
+TIMEOUT = ("--planner-timeout", str(PLANNER_TIMEOUT))
 
 
 def wait_until(pred, timeout=10.0):
@@ -121,7 +125,19 @@ def test_nodes_exit_cleanly_within_2_s(net, sig):
     stop_within(sim, sig)
 
 
-def test_killed_planner_stands_the_device_and_a_restart_needs_reset(net):
+def gaps(client) -> str:
+    """The device's measured planner heartbeat gaps, for assertion messages."""
+    dev = client.status("device")
+    info = dev.info if dev is not None else {}
+    return f"device says: planner heartbeat max gap {info.get('planner_hb_max_gap_ms')} ms"
+
+
+def rung_counts(client) -> dict[str, int]:
+    c = client.status("device").counters
+    return {r: c.get(f"rung_to_{r}", 0) for r in ("plan", "last", "nominal", "stand")}
+
+
+def test_killed_planner_walks_down_the_ladder_and_a_restart_needs_reset(net):
     procs = net
     procs.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
@@ -129,9 +145,18 @@ def test_killed_planner_stands_the_device_and_a_restart_needs_reset(net):
     assert wait_until(lambda: alive(client, "planner"))
     assert client.send("start").ok
     assert wait_until(lambda: client.latest_state().mode == "walking")
+    time.sleep(0.5)
+    assert client.latest_state().faults == 0, gaps(client)
+    before = rung_counts(client)
+    assert before["stand"] == 0 and before["nominal"] <= 1, (before, gaps(client))
     pl.kill()  # no clean shutdown: heartbeats just stop
-    assert wait_until(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 2.0)
+    assert wait_until(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 5.0)
     assert wait_until(lambda: client.latest_state().mode == "standing", 2.0)
+    # the ladder: the last segment ran out (nominal, STALE_PLAN) before the loss (stand)
+    assert wait_until(lambda: rung_counts(client)["stand"] == 1, 1.0)
+    after = rung_counts(client)
+    assert after["nominal"] == before["nominal"] + 1 and after["last"] > before["last"], after
+    assert client.latest_state().faults == Fault.PLANNER_LOST | Fault.STALE_PLAN
     procs.spawn("planner", "--fake")
     assert wait_until(lambda: alive(client, "planner"))
     assert wait_until(lambda: client.status("device").counters.get("plan_rejected_latched", 0) > 10)
@@ -153,7 +178,7 @@ def test_dropped_plans_match_the_seeded_draw(net):
     assert wait_until(lambda: client.latest_state().mode == "walking")
     time.sleep(1.0)
     st, dev = client.latest_state(), client.status("device")
-    assert st.mode == "walking" and st.faults == 0, (dev.info, dev.counters)
+    assert st.mode == "walking" and st.faults == 0, (dev.info, dev.counters, gaps(client))
     pc = client.status("planner").counters
     n, dropped = pc["plan_solved"], pc["plan_dropped_injected"]
 
@@ -199,7 +224,7 @@ def test_delayed_plans_arrive_30_ms_after_their_state(net):
     lag = sorted(lags)[len(lags) // 2]
     assert 0.030 <= lag < 0.1, lag  # the injected delay plus transport, seen by a third node
     st = client.latest_state()
-    assert st.mode == "walking" and st.faults == 0  # 30 ms late plans still serve
+    assert st.mode == "walking" and st.faults == 0, gaps(client)  # 30 ms late plans serve
 
 
 def test_conformance_cli_against_a_device_process(net):
@@ -217,7 +242,7 @@ def test_conformance_cli_against_a_device_process(net):
             "--window",
             "1.0",
             "--max-heartbeat-gap",  # the CLI plumbing; the 0.1 s rule is tested in-process
-            "0.5",
+            str(PLANNER_TIMEOUT),
         ],
         cwd=ROOT,
         env=env,

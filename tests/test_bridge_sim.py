@@ -109,10 +109,22 @@ last T=250 samples, rebuilt every 1.5 s): no G file needed."""
 PLANNER = ("--controller", "nominal")
 """Planner of the fault cases: nominal segments through the same arming, staleness and
 heartbeat rules, so the cases test the bridge, not the planners' tuning."""
-TIMEOUT = ("--planner-timeout", "0.3")
-"""Planner heartbeat timeout of these cases: 0.3 s rather than the 0.1 s default, because
-this shared 2-core machine starves processes for >100 ms under load (seen: 470 ms gaps at a
-load average of 8); detection at 0.1 s is tested with the stand-in nodes."""
+PLANNER_TIMEOUT = 1.0
+"""Planner heartbeat timeout of these cases [s]: 1 s rather than the 0.1 s default, because a
+loaded 2-core CI machine starves a process for hundreds of ms (470 ms gaps seen at a load
+average of 8) and a false PLANNER_LOST would stop the walk. It is longer than a plan's horizon
+(0.4 s), so a killed planner shows the whole ladder (last segment, nominal, stand); detection
+at 0.1 s is tested with the stand-in nodes in-process. Failures report the measured gaps."""
+TIMEOUT = ("--planner-timeout", str(PLANNER_TIMEOUT))
+
+
+def _gaps(rep: dict) -> str:
+    """The measured liveness figures of a device report, for assertion messages."""
+    return (
+        f"planner heartbeat max gap {rep['planner_hb_max_gap_s'] * 1e3:.0f} ms, device tick max "
+        f"{rep['tick_max_s'] * 1e3:.0f} ms, {rep['tick_overruns']} overruns, faults "
+        f"0x{rep['faults']:x}, rungs {rep['rungs'][-6:]}, counters {rep['counters']}"
+    )
 
 
 def _observer(pair: Pair):
@@ -162,8 +174,8 @@ def test_two_processes_walk_like_in_process(pair, controller):
     rep = _walk_pair(pair, planner=flags)
     planner = build_planner(controller, online=controller == "ddpc")
     ref = _in_process(planner=planner.plan if controller == "ddpc" else None)
-    assert rep["counters"]["plan_accepted"] > 1000, rep  # ~1100 plans in 11 s at 100 Hz
-    assert rep["faults"] == 0, rep
+    assert rep["counters"]["plan_accepted"] > 1000, _gaps(rep)  # ~1100 plans in 11 s at 100 Hz
+    assert rep["faults"] == 0, _gaps(rep)
     _assert_same_walk(rep["metrics"], ref, DDPC_COP_TOL if controller == "ddpc" else 0.003)
 
 
@@ -173,7 +185,7 @@ def test_two_processes_walk_like_in_process(pair, controller):
 def test_walks_with_late_or_lost_plans(pair, extra):
     rep = _walk_pair(pair, *extra)
     m, c = rep["metrics"], rep["counters"]
-    assert not m["fell"] and m["time_walked"] >= 10.9 and rep["faults"] == 0, rep
+    assert not m["fell"] and m["time_walked"] >= 10.9 and rep["faults"] == 0, _gaps(rep)
     assert rep["mode"] == "walking" and rep["rung"] in ("plan", "last")
     if "--drop" in extra:
         assert c["plan_seq_gap"] > 100  # about 20 % of 1100 plans never arrived
@@ -219,8 +231,8 @@ def test_malformed_bursts_while_walking_are_counted(pair):
     c = rep["counters"]
     assert c["plan_drop_malformed"] == 150 and c["plan_drop_version"] == 75
     assert c["plan_drop_nonfinite"] == 75 and c["cmd_drop_malformed"] == 225
-    assert not rep["metrics"]["fell"] and rep["mode"] == "walking", rep
-    assert rep["faults"] == Fault.NONFINITE, rep  # informational latch, walking went on
+    assert not rep["metrics"]["fell"] and rep["mode"] == "walking", _gaps(rep)
+    assert rep["faults"] == Fault.NONFINITE, _gaps(rep)  # informational latch, walking went on
 
 
 def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
@@ -231,11 +243,13 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
         assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 30)
         assert client.send("start", timeout=5).ok
         assert _wait(lambda: client.latest_state().step_index >= 4, 40)
+        assert client.latest_state().faults == 0, client.status("device").info
         pl.kill()  # no goodbye: its heartbeats just stop
-        assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 3)
+        assert _wait(lambda: client.latest_state().faults & Fault.PLANNER_LOST, 3 + PLANNER_TIMEOUT)
         assert _wait(lambda: client.latest_state().mode == "standing", 10)
         st = client.latest_state()
-        assert st.faults == Fault.PLANNER_LOST and st.com[2] > 0.7  # upright
+        # STALE_PLAN too: the last segment ran out (nominal) before the loss was declared
+        assert st.faults == Fault.PLANNER_LOST | Fault.STALE_PLAN and st.com[2] > 0.7  # upright
         pair.spawn("planner", *PLANNER)
         assert _wait(lambda: client.peer("planner").alive, 30)
         time.sleep(1.0)
@@ -253,5 +267,13 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
     dev.send_signal(signal.SIGINT)
     assert dev.wait(timeout=5) == 0
     rep = pair.report("d.json")
-    assert rep["counters"]["planner_lost"] == 1 and not rep["metrics"]["fell"]
+    assert rep["counters"]["planner_lost"] == 1 and not rep["metrics"]["fell"], _gaps(rep)
     assert {"walking", "stopping", "standing"} <= set(rep["modes_seen"])
+    assert rep["planner_lost_age_s"] >= PLANNER_TIMEOUT
+    rungs = [r for _, r, _ in rep["rungs"]]
+    stand = rungs.index("stand")  # the kill; then the reset (nominal) and the new walk
+    assert rungs[stand - 2 : stand + 1] == ["last", "nominal", "stand"], _gaps(rep)
+    (t_last, _, _), (t_nominal, _, t_end), (t_stand, _, _) = rep["rungs"][stand - 2 : stand + 1]
+    # the last segment is tracked to its end, then the nominal reference until the timeout
+    assert t_last < t_end < t_nominal <= t_end + 0.0011, _gaps(rep)  # the first tick past it
+    assert t_stand - t_nominal < PLANNER_TIMEOUT, _gaps(rep)
