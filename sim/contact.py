@@ -69,22 +69,25 @@ class SoleContacts:
         if sole_xy is None and self._sites is None:
             raise ConfigError("SoleContacts.read needs sole_xy (no sole_sites were given)")
         if d is not self._d:  # views into MjData's fixed buffers, bound once per data
-            self._d, self._cfrc, self._com = d, d.cfrc_ext, d.subtree_com[self._root]
+            self._d, self._com = d, d.subtree_com[self._root]
+            self._wrench = tuple(d.cfrc_ext[b] for b in self._bodies)
         mujoco.mj_rnePostConstraint(self._m, d)
         # Two soles: plain floats are cheaper than a dozen tiny numpy operations.
-        (tl, fl), (tr, fr) = ((w[:3], w[3:]) for w in self._cfrc[self._bodies].tolist())
         cx, cy, cz = self._com.tolist()
         rz = self._ground_z - cz
-        cops: list[float] = []
-        for side, (tx, ty, _), (fx, fy, fz) in ((0, tl, fl), (1, tr, fr)):
+        out = self._last
+        for side in (0, 1):
+            tx, ty, _, fx, fy, fz = self._wrench[side].tolist()
+            out[3 * side : 3 * side + 3] = fx, fy, fz
+            out[6 + side] = fz
             if fz > MIN_FORCE:  # zero horizontal moment at p = c + (rx, ry, rz)
-                cops += (cx + (rz * fx - ty) / fz, cy + (tx + rz * fy) / fz)
+                out[8 + 2 * side : 10 + 2 * side] = (cx + (rz * fx - ty) / fz,
+                                                     cy + (tx + rz * fy) / fz)
             else:
                 centre = (sole_xy[side] if sole_xy is not None
                           else d.site_xpos[self._sites[side]])  # type: ignore[index]
-                cops += (float(centre[0]), float(centre[1]))
-        self._last = [*fl, *fr, fl[2], fr[2], *cops]
-        self._buf[:] = self._last
+                out[8 + 2 * side : 10 + 2 * side] = float(centre[0]), float(centre[1])
+        self._buf[:] = out
 
     def total_cop(self, fallback_xy: np.ndarray, out: np.ndarray) -> None:
         """Fills ``out`` (2,) with the CoP of both soles together [m] (``fallback_xy`` when

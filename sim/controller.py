@@ -299,8 +299,7 @@ class LowLevelController:
         else:
             dev.clipped = False  # what an update from rest without a plan would report
         kin = self._kin
-        kin.world_targets(self.anchor, tgt.y)
-        kin.task_velocities(self.v_tasks, self.anchor, tgt.yd)
+        kin.targets(self.anchor, tgt.y, tgt.yd, self.v_tasks)
         n_iter = REANCHOR_ITERATIONS if self._reanchored else None
         self._reanchored = False
         res = self.ik.solve(

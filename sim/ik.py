@@ -94,6 +94,7 @@ class WholeBodyIK:
         self.vel = np.zeros(18)
         """(18,) generalized velocity of the last :meth:`velocities` / ``solve(v_tasks=...)``."""
         self._m33 = np.zeros((3, 3))
+        self._rhs_v, self._rhs_cols = self._rhs[:, 1], (None, self._rhs[:, :1], self._rhs)
         d = self.data  # live references into the data, refreshed by every linearization
         self._oMf = tuple(d.oMf[i] for i in self.sole_ids)
         self._pelvis = d.oMi[1]
@@ -146,10 +147,10 @@ class WholeBodyIK:
         it = 0
         e2 = self._linearize(stance, M_stance, M_swing, com, R_pelvis)
         if v_tasks is not None:
-            self._rhs[:, 1] = v_tasks
+            self._rhs_v[:] = v_tasks
         while it < n_iter and (e2 >= cfg.tolerance or (it == 0 and v_tasks is not None)):
             ncol = 2 if (it == 0 and v_tasks is not None) else 1
-            _, _, x, info = _dgesv(self.J, self._rhs[:, :ncol])
+            _, _, x, info = _dgesv(self.J, self._rhs_cols[ncol])
             if info != 0:
                 raise SolverError("IK Jacobian is singular (a leg is straight?)", info=info)
             dq = x[:, 0]

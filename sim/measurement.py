@@ -59,6 +59,12 @@ class Measurement:
         # Views used by the 1 kHz refresh (the arrays keep their identity, so they stay valid).
         self.sole_rot9 = self.sole_rot.reshape(2, 9)
         """(2, 9) view of ``sole_rot``, one row-major rotation per sole."""
+        self.v_lin = self.v[:3]
+        """(3,) view of ``v``: pelvis linear velocity (pelvis frame) [m/s]."""
+        self.v_rest = self.v[3:]
+        """(15,) view of ``v``: pelvis angular velocity, then joint velocities."""
+        self.com_xy = self.com[:2]
+        """(2,) view of ``com``: its ground projection [m]."""
         self._eta2 = self.eta.reshape(2, 3)
         self._mu2 = self.mu.reshape(2, 2)
         self._sole_xy = self.sole_pos[:, :2]

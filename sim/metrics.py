@@ -100,7 +100,7 @@ class MetricsRecorder:
             return
         self.time_walked += self.dt
         if single_support:
-            x, y = float(cop_rel_stance[0]), float(cop_rel_stance[1])
+            x, y = cop_rel_stance.tolist()
             self._cop_sum += math.sqrt(x * x + y * y)
             self._cop_n += 1
             e = np.subtract(y_act, y_des, out=self._e)

@@ -78,6 +78,8 @@ class PassivityLaw:
         self.limited = False
         """The last torque hit the clip."""
         self._qd_r, self._qdd_r, self._F, self._w = (np.zeros(18) for _ in range(4))
+        self._F_base, self._F_joints = self._F[:6], self._F[6:]
+        self._targets: tuple = (None, None)
         self._abs = np.zeros(12)
         self._over = np.zeros(12, dtype=bool)
         self._dtau = np.zeros(12)
@@ -104,7 +106,9 @@ class PassivityLaw:
             SolverError: a contact Jacobian is singular.
         """
         model, data, rb = self.model, self.data, self.robot
-        q_dj, qd_dj = q_d[7:], qd_d[6:]
+        if q_d is not self._targets[0] or qd_d is not self._targets[1]:  # slices, made once
+            self._targets = (q_d, qd_d, q_d[7:], qd_d[6:])
+        q_dj, qd_dj = self._targets[2], self._targets[3]
         np.maximum(q_dj, rb.q_lower, out=q_dj)
         np.minimum(q_dj, rb.q_upper, out=q_dj)
         np.maximum(qd_dj, self._neg_qd_lim, out=qd_dj)
@@ -132,8 +136,8 @@ class PassivityLaw:
         self.limited = np.count_nonzero(np.greater(self._abs, self._tau_lim, out=self._over)) > 0
         np.maximum(tau, self._neg_tau_lim, out=tau)
         np.minimum(tau, self._tau_lim, out=tau)
-        # After the clip only NaN can be non-finite, and a NaN makes the sum NaN.
-        self.nonfinite = not math.isfinite(float(tau.sum()))
+        # After the clip only NaN can be non-finite, and a NaN makes tau . tau NaN.
+        self.nonfinite = not math.isfinite(float(np.dot(tau, tau)))
         if self.nonfinite:
             tau[:] = self.tau_last_good
         else:
@@ -143,7 +147,8 @@ class PassivityLaw:
     def _project(self, F: np.ndarray, st: int, double_support: bool) -> np.ndarray:
         """``tau = F_j - sum_feet J_cj^T f`` with ``f = J_cb^-T (w F_b)`` (w: weight share)."""
         tau = self.tau
-        tau[:] = F[6:]
+        np.copyto(tau, self._F_joints if F is self._F else F[6:])
+        F_b = self._F_base if F is self._F else F[:6]
         if not double_support:
             weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
         else:
@@ -153,7 +158,7 @@ class PassivityLaw:
             if w <= 0.0:
                 continue
             J = pin.getFrameJacobian(self.model, self.data, self.sole_ids[foot], LOCAL)
-            _, _, f, info = _dgesv(J[:, :6].T, w * F[:6])
+            _, _, f, info = _dgesv(J[:, :6].T, F_b if w == 1.0 else w * F_b)
             if info != 0:
                 raise SolverError("stance contact Jacobian is singular", info=info)
             tau -= J[:, 6:].T @ f

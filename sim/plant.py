@@ -67,6 +67,7 @@ class Plant:
         self._sites = np.array([m.site(s).id for s in model.sole_sites])
         d = self.data  # views into MjData's fixed buffers, bound once
         self._qpos, self._qvel = d.qpos, d.qvel
+        self._qvel_lin, self._qvel_rest = d.qvel[:3], d.qvel[3:]
         self._R_pelvis = d.xmat[self._pelvis].reshape(3, 3)
         self._com = d.subtree_com[self._pelvis]
         self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"),
@@ -170,8 +171,8 @@ class Plant:
         c = self._contacts
         out.t = float(d.time)
         self._qpos.take(_PIN_FROM_MJ, out=out.q)
-        np.dot(self._R_pelvis.T, self._qvel[:3], out=out.v[:3])
-        out.v[3:] = self._qvel[3:]
+        np.dot(self._R_pelvis.T, self._qvel_lin, out=out.v_lin)
+        out.v_rest[:] = self._qvel_rest
         out.joint_tau[:] = self._tau
         self._site_xpos.take(self._sites, axis=0, out=out.sole_pos)
         self._site_xmat.take(self._sites, axis=0, out=out.sole_rot9)
@@ -179,7 +180,7 @@ class Plant:
         out.sole_normal[:] = c.normal
         out.sole_force[:] = c.force
         out.sole_cop[:] = c.cop
-        c.total_cop(out.com[:2], out.cop)
+        c.total_cop(out.com_xy, out.cop)
         out.push[:] = self._push
         out.refresh_relative()
 

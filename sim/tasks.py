@@ -62,9 +62,10 @@ def segment_com(seg: Segment, tau: float) -> tuple[list[float], list[float]]:
     i = min(int(s), k_max - 1)
     a = s - i
     b = 1.0 - a
-    (p0, p1), (v0, v1) = seg.com[i : i + 2].tolist(), seg.com_vel[i : i + 2].tolist()
-    return ([b * p0[k] + a * p1[k] for k in range(3)],
-            [b * v0[k] + a * v1[k] for k in range(3)])
+    (x0, y0, z0), (x1, y1, z1) = seg.com[i : i + 2].tolist()
+    (u0, v0, w0), (u1, v1, w1) = seg.com_vel[i : i + 2].tolist()
+    return ([b * x0 + a * x1, b * y0 + a * y1, b * z0 + a * z1],
+            [b * u0 + a * u1, b * v0 + a * v1, b * w0 + a * w1])
 
 
 def desired_outputs(
@@ -125,48 +126,76 @@ class OutputKinematics:
 
     def __init__(self) -> None:
         self.M_swing = pin.SE3.Identity()
-        """Desired swing sole pose of the last :meth:`world_targets` (world) (reused)."""
+        """Desired swing sole pose of the last :meth:`targets` (world) (reused)."""
         self.com = np.zeros(3)
-        """(3,) desired CoM of the last :meth:`world_targets` (world) [m] (reused)."""
+        """(3,) desired CoM of the last :meth:`targets` (world) [m] (reused)."""
         self.R_pelvis = np.eye(3)
-        """(3, 3) desired pelvis rotation of the last :meth:`world_targets` (reused)."""
+        """(3, 3) desired pelvis rotation of the last :meth:`targets` (reused)."""
         self._v3 = np.zeros(3)
         self._v3b = np.zeros(3)
         self._m33 = np.zeros((3, 3))
+        self._bound: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._out: np.ndarray | None = None
 
-    def world_targets(self, anchor: pin.SE3, y: np.ndarray) -> None:
-        """Fills :attr:`M_swing`, :attr:`com`, :attr:`R_pelvis` from outputs ``y`` (12,)."""
+    def _bind(self, y: np.ndarray, yd: np.ndarray, v_tasks: np.ndarray) -> None:
+        """Slices of the caller's buffers, made once per set of buffers (the controller
+        passes the same ones every tick)."""
+        self._bound = (y, yd, v_tasks)
+        self._y_parts = (y[0:3], y[3:6], y[6:9], y[9:12])
+        self._yd_parts = (yd[0:3], yd[3:6], yd[6:9], yd[9:12])
+        self._v_parts = tuple(v_tasks[i : i + 3] for i in range(0, 18, 3))
+
+    def targets(self, anchor: pin.SE3, y: np.ndarray, yd: np.ndarray,
+                v_tasks: np.ndarray) -> None:
+        """:func:`world_targets` into :attr:`M_swing`, :attr:`com`, :attr:`R_pelvis`, then
+        :func:`task_velocities` into ``v_tasks`` (18,).
+
+        Args:
+            anchor: The stance frame.
+            y: (12,) desired outputs [m, rad].
+            yd: (12,) their rates [m/s, rad/s].
+            v_tasks: (18,) filled with the IK task velocities.
+        """
+        b = self._bound
+        if b is None or b[0] is not y or b[1] is not yd or b[2] is not v_tasks:
+            self._bind(y, yd, v_tasks)
+        y_com, y_pel, y_sw, y_swr = self._y_parts
         R, p, v = anchor.rotation, anchor.translation, self._v3
         r = y.tolist()  # zero rotations (the usual case) skip the rpy matrices
         rolled = r[9] or r[10] or r[11]
-        self.M_swing.rotation = R @ pin.rpy.rpyToMatrix(y[9:12]) if rolled else R
-        np.dot(R, y[6:9], out=v)
+        M_sw = self.M_swing
+        M_sw.rotation = R @ pin.rpy.rpyToMatrix(y_swr) if rolled else R
+        np.dot(R, y_sw, out=v)
         v += p
-        self.M_swing.translation = v
-        np.dot(R, y[0:3], out=self.com)
+        M_sw.translation = v
+        np.dot(R, y_com, out=self.com)
         self.com += p
         tilted = r[3] or r[4] or r[5]
-        self.R_pelvis[:] = R @ pin.rpy.rpyToMatrix(y[3:6]) if tilted else R
-
-    def task_velocities(self, out: np.ndarray, anchor: pin.SE3, yd: np.ndarray) -> None:
-        """:func:`task_velocities` with the swing pose of the last :meth:`world_targets`."""
-        R, v = anchor.rotation, self._v3
-        out[0:6] = 0.0
-        np.dot(R, yd[6:9], out=v)
-        np.dot(self.M_swing.rotation.T, v, out=out[6:9])
-        out[9:12] = yd[9:12]
-        np.dot(R, yd[0:3], out=out[12:15])
-        out[15:18] = yd[3:6]
+        self.R_pelvis[:] = R @ pin.rpy.rpyToMatrix(y_pel) if tilted else R
+        # Velocities: stance sole at rest; swing twist in its LOCAL frame; CoM in the world.
+        yd_com, yd_pel, yd_sw, yd_swr = self._yd_parts
+        v0, v1, v2, v3, v4, v5 = self._v_parts
+        v0[:] = 0.0
+        v1[:] = 0.0
+        np.dot(R, yd_sw, out=v)
+        # (M_sw.rotation is R when not rolled: same values, same memory layout.)
+        np.dot(M_sw.rotation.T if rolled else R.T, v, out=v2)
+        v3[:] = yd_swr
+        np.dot(R, yd_com, out=v4)
+        v5[:] = yd_pel
 
     def actual_outputs(self, out: np.ndarray, Rt: np.ndarray, p: np.ndarray, com: np.ndarray,
                        R_pelvis: np.ndarray, M_swing: pin.SE3) -> None:
         """:func:`actual_outputs` with the stance frame given as ``Rt`` (its rotation
         transposed) and ``p`` (its origin)."""
+        if out is not self._out:  # slices made once per output buffer
+            self._out, self._out_parts = out, (out[0:3], out[3:6], out[6:9], out[9:12])
+        o_com, o_pel, o_sw, o_swr = self._out_parts
         v, m33 = self._v3, self._m33
-        np.dot(Rt, np.subtract(com, p, out=v), out=out[0:3])
-        out[3:6] = pin.rpy.matrixToRpy(np.dot(Rt, R_pelvis, out=m33))
-        np.dot(Rt, np.subtract(M_swing.translation, p, out=self._v3b), out=out[6:9])
-        out[9:12] = pin.rpy.matrixToRpy(np.dot(Rt, M_swing.rotation, out=m33))
+        np.dot(Rt, np.subtract(com, p, out=v), out=o_com)
+        o_pel[:] = pin.rpy.matrixToRpy(np.dot(Rt, R_pelvis, out=m33))
+        np.dot(Rt, np.subtract(M_swing.translation, p, out=self._v3b), out=o_sw)
+        o_swr[:] = pin.rpy.matrixToRpy(np.dot(Rt, M_swing.rotation, out=m33))
 
 
 def actual_outputs(

@@ -34,16 +34,16 @@ def _parts(exo, repeats: int):
     ctl, m = exo.ctl, exo._meas
     q, v, f, t = m.q.copy(), m.v.copy(), m.sole_normal.copy(), m.t
     kin = OutputKinematics()  # the controller's fast path, on its own buffers
-    kin.world_targets(ctl.anchor, ctl.targets.y)
+    kin.targets(ctl.anchor, ctl.targets.y, ctl.targets.yd, ctl.v_tasks.copy())
     M_sw, com_w, R_p = kin.M_swing, kin.com, kin.R_pelvis
     q_ik = ctl.ik.q.copy()
+    v_tasks = ctl.v_tasks.copy()
     return {
         "controller.update (whole)": lambda: ctl.update(t, q, v, f),
         "task outputs desired": lambda: desired_outputs(
             ctl.targets, ctl.segment, ctl.phase, ctl.gait, ctl.swing_start),
-        "task targets to world": lambda: kin.world_targets(ctl.anchor, ctl.targets.y),
-        "task velocities": lambda: kin.task_velocities(ctl.v_tasks, ctl.anchor,
-                                                       ctl.targets.yd),
+        "task targets + velocities": lambda: kin.targets(ctl.anchor, ctl.targets.y,
+                                                         ctl.targets.yd, v_tasks),
         "IK linearization (18x18)": lambda: ctl.ik._linearize(ctl.stance, ctl.anchor, M_sw,
                                                               com_w, R_p),
         "IK solve (1 Newton step + qd_d)": lambda: ctl.ik.solve(
