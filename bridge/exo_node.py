@@ -24,9 +24,10 @@ from bridge.exo_commands import execute
 from bridge.exo_config import ExoBackend, ExoNodeConfig
 from bridge.keys import NODE_DEVICE, NODE_PLANNER
 from bridge.liveness import HeartbeatMonitor
+from bridge.loop_stats import LoopStats
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
-from bridge.seqwatch import SeqWatch, SlowPuts
+from bridge.seqwatch import SeqWatch
 from bridge.staleness import PlanGate
 from core.errors import DdpcError
 from core.types import ExoState, Fault
@@ -34,10 +35,6 @@ from core.types import ExoState, Fault
 __all__ = ["ExoBackend", "ExoNode", "ExoNodeConfig"]
 
 log = logging.getLogger("bridge.exo_node")
-
-SLOW_PUT = 0.0005
-"""A state publish taking this long waited on a full transmit queue (Zenoh's default
-``wait_before_drop`` is 1 ms, after which a DROP publisher discards the sample) [s]."""
 
 
 class ExoNode:
@@ -71,21 +68,12 @@ class ExoNode:
         self.plan_age = float("nan")
         self.lost_age = float("nan")
         """Planner heartbeat age when PLANNER_LOST was last latched [s]."""
-        self.tick_max = 0.0
-        self.round_trips_ms: deque[float] = deque(maxlen=200_000)
-        self.tick_ms: deque[float] = deque(maxlen=200_000)
-        """Work time of each tick [ms] (recorded with ``record_round_trips``, benchmark)."""
-        self.put_ms: deque[float] = deque(maxlen=200_000)
-        """Duration of each state publish [ms] (with ``record_round_trips``, benchmark)."""
+        self.stats = LoopStats(record=config.record_round_trips)
+        """Tick work, overruns, state-publish times (and round trips when recording)."""
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
         self._cmds: deque[s.CommandWire] = deque(maxlen=256)
-        self._pub_wall: dict[float, float] = {}
         self.plan_seq: dict[str, SeqWatch] = {}
         """Plan sequence accounting per planner boot id."""
-        self.slow_state_puts = SlowPuts(SLOW_PUT)
-        """State publishes that waited on a full transmit queue (likely dropped)."""
-        self.tick_overruns = 0
-        """Ticks whose work (commands, plans, backend, publish) took longer than a period."""
         self._next_hb = 0.0
         self._next_status = 0.0
         self._hb_seq = 0
@@ -107,10 +95,7 @@ class ExoNode:
         opened = watch.see(plan.segment.seq)
         if opened:
             self.counters.inc("plan_seq_gap", opened)
-        if self.config.record_round_trips:
-            sent = self._pub_wall.get(plan.segment.stamp)
-            if sent is not None:
-                self.round_trips_ms.append((now - sent) * 1e3)
+        self.stats.plan_arrived(plan.segment.stamp, now)
         if len(self._plans) == self._plans.maxlen:
             self.counters.inc("plan_queue_overflow")  # the oldest queued plan is dropped
         self._plans.append(plan)
@@ -191,17 +176,11 @@ class ExoNode:
         return st
 
     def _publish_state(self, st: ExoState) -> None:
-        if self.config.record_round_trips:
-            self._pub_wall[st.t] = time.perf_counter()
-            if len(self._pub_wall) > 4096:
-                del self._pub_wall[next(iter(self._pub_wall))]
+        wall = time.perf_counter()
         payload = self.codec.encode_state(st, self.config.device_id)
         t0 = time.perf_counter()
         self.io.put("state", payload)
-        took = time.perf_counter() - t0
-        self.slow_state_puts.record(st.seq, took)
-        if self.config.record_round_trips:
-            self.put_ms.append(took * 1e3)
+        self.stats.state_put(st.seq, st.t, wall, time.perf_counter() - t0)
         self.counters.inc("state_tx")
 
     def _take_plan(self, plan: DecodedPlan) -> None:
@@ -273,7 +252,7 @@ class ExoNode:
                 "planner": self.planner_boot,
                 "plan_age_ms": f"{self.plan_age * 1e3:.1f}",
                 "planner_hb_max_gap_ms": f"{self.planner.max_gap * 1e3:.1f}",
-                "tick_max_ms": f"{self.tick_max * 1e3:.2f}",
+                "tick_max_ms": f"{self.stats.tick_max * 1e3:.2f}",
             }
             st = self.state
             self.io.status(
@@ -306,12 +285,7 @@ class ExoNode:
         while not stop.is_set():
             t_tick = time.perf_counter()
             st = self.step()
-            took = time.perf_counter() - t_tick
-            self.tick_max = max(self.tick_max, took)
-            if 0.0 < pacer.period < took:
-                self.tick_overruns += 1
-            if self.config.record_round_trips:
-                self.tick_ms.append(took * 1e3)
+            self.stats.tick(time.perf_counter() - t_tick, pacer.period)
             if start_t is None and (not from_walking or st.mode == "walking"):
                 start_t = st.t
             if duration is not None and start_t is not None and st.t - start_t >= duration:

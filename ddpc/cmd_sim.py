@@ -113,17 +113,17 @@ def _report(path: str, node, wall_s: float) -> None:
         "counters": node.counters.snapshot(),
         "modes_seen": sorted(node.modes_seen),
         "planner_hb_max_gap_s": node.planner.max_gap,
-        "tick_max_s": node.tick_max,
-        "tick_overruns": node.tick_overruns,
+        "tick_max_s": node.stats.tick_max,
+        "tick_overruns": node.stats.tick_overruns,
         "rungs": list(node.rungs),
         "planner_lost_age_s": node.lost_age,
-        "slow_state_puts": node.slow_state_puts.as_dict(),
+        "slow_state_puts": node.stats.slow_puts.as_dict(),
         "plan_seq": {boot: w.report().as_dict() for boot, w in node.plan_seq.items()},
     }
     metrics = getattr(node.backend, "metrics", None)
     if metrics is not None:
         out["metrics"] = metrics().as_dict()
-    rt = np.asarray(node.round_trips_ms)
+    rt = np.asarray(node.stats.round_trips_ms)
     if rt.size:
         out["round_trip_ms"] = {
             "median": float(np.median(rt)),
@@ -131,9 +131,9 @@ def _report(path: str, node, wall_s: float) -> None:
             "n": int(rt.size),
             "samples": rt.tolist(),
         }
-    if node.tick_ms:
-        out["tick_ms"] = np.asarray(node.tick_ms).tolist()
-        out["put_ms"] = np.asarray(node.put_ms).tolist()
+    if node.stats.record:
+        out["tick_ms"] = list(node.stats.tick_ms)
+        out["put_ms"] = list(node.stats.put_ms)
     write_report(path, out)
 
 

@@ -1,4 +1,5 @@
-"""Receiver-side sequence accounting (loss vs reordering vs duplicates) and slow-put records."""
+"""Receiver-side sequence accounting (loss vs reordering vs duplicates), slow-put records and
+the device loop's own measurements."""
 
 import pytest
 
@@ -40,3 +41,26 @@ def test_slow_puts_keep_the_slow_seqs_and_the_max():
     assert (d["count"], d["seqs"], d["max_ms"], d["threshold_ms"]) == (3, [2, 4, 5], 3.0, 0.5)
     with pytest.raises(ConfigError, match="threshold"):
         SlowPuts(0.0)
+
+
+def test_loop_stats_count_overruns_and_match_round_trips():
+    from bridge.loop_stats import LoopStats
+
+    st = LoopStats(record=True)
+    for took in (0.0002, 0.0015, 0.0009, 0.003):
+        st.tick(took, 0.001)
+    st.tick(0.5, 0.0)  # unpaced: never an overrun
+    assert st.tick_overruns == 2 and st.tick_max == 0.5
+    assert list(st.tick_ms) == [0.2, 1.5, 0.9, 3.0, 500.0]
+    st.state_put(7, 0.007, wall=10.0, took=0.0006)
+    st.state_put(8, 0.008, wall=10.001, took=0.00001)
+    st.plan_arrived(0.007, 10.0025)  # the plan stamped with state 7
+    st.plan_arrived(0.100, 10.003)  # no such state: not a round trip
+    assert list(st.round_trips_ms) == [pytest.approx(2.5)]
+    assert st.slow_puts.seqs == [7] and list(st.put_ms) == [0.6, 0.01]
+    quiet = LoopStats()
+    quiet.tick(0.002, 0.001)
+    quiet.state_put(1, 0.001, 1.0, 0.001)
+    quiet.plan_arrived(0.001, 1.001)
+    assert quiet.tick_overruns == 1 and not quiet.tick_ms and not quiet.round_trips_ms
+    assert quiet.slow_puts.count == 1

@@ -160,6 +160,7 @@ def _figures(rep: dict) -> tuple[np.ndarray, dict]:
         "replans_skipped": pc.get("replan_skipped", 0),
         "lag_resyncs": dc.get("lag_resync", 0),
         "planner_lost": dc.get("planner_lost", 0),
+        "planner_hb_max_gap_ms": dv["planner_hb_max_gap_s"] * 1e3,
     }
 
 
@@ -213,7 +214,7 @@ def loss_note(r: dict) -> str:
         f"\n      device: tick max {r['tick_max_ms']:.2f} ms, {r['tick_overruns']} of {r['ticks']} "
         f"over 1 ms; {r['slow_puts']} state puts >= 0.5 ms (max {r['put_max_ms']:.2f} ms); "
         f"round trip max {r['max_ms']:.2f} ms; {r['lag_resyncs']} pacing resyncs; planner "
-        f"lost {r['planner_lost']}x"
+        f"heartbeat max gap {r['planner_hb_max_gap_ms']:.0f} ms, lost {r['planner_lost']}x"
     )
 
 
