@@ -1,0 +1,63 @@
+"""Settings of the 1 kHz low-level controller (:mod:`sim.controller`) and its standing
+posture segment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.errors import ConfigError
+from sim.gait import DOUBLE, Segment
+from sim.ik import IKConfig
+
+REANCHOR_ITERATIONS = 4
+"""Newton iterations on the tick after the stance frame was re-anchored (the targets jump by
+the difference between the planned and the landed foot pose) [-]."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and thresholds of the low-level controller."""
+
+    Lambda: float = 50.0
+    """Passivity-based position-error rate Lambda [1/s]."""
+    K_D: float = 150.0
+    """Passivity-based damping K_D on every generalized coordinate [N m s/rad, N s/m]."""
+    torque_limit: float = 400.0
+    """Joint torque clip applied last [N m] (the plant may limit further)."""
+    switch_force: float = 0.15
+    """Swing-sole normal force that triggers the stance switch [fraction of body weight]."""
+    switch_min_phase: float = 0.6
+    """Phase before which touchdown is ignored [-]."""
+    qdd_filter: float = 0.01
+    """Time constant of the low-pass on the differenced qd_d [s]."""
+    plan_filter: float = 0.08
+    """Time constant of the critically damped low-pass on a planner's CoM deviation from the
+    nominal CoM (:class:`sim.tasks.DeviationFilter`) [s]."""
+    plan_deviation_limit: float = 0.05
+    """Safety bound on each axis of the planner's CoM xy deviation from the nominal CoM that
+    reaches the IK [m]: a plan never reaches the joints unchecked. 5 cm holds DDPC on the
+    bound on 0-3 % of its planned ticks at 0.15 m steps (0-20 % at 0.10 and 0.19 m), so the
+    planner, not the bound, sets the CoM; 2 cm (the first value) clipped 13-41 %."""
+    dt: float = 1e-3
+    """Control period [s]."""
+    ik: IKConfig = field(default_factory=IKConfig)
+    """Inverse-kinematics settings."""
+
+    def __post_init__(self) -> None:
+        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "plan_filter",
+                     "plan_deviation_limit", "dt"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ConfigError(f"ControllerConfig.{name} must be finite and > 0", field=name)
+        if not 0.0 <= self.switch_min_phase < 1.0:
+            raise ConfigError("ControllerConfig.switch_min_phase must lie in [0, 1)")
+        if self.qdd_filter < 0:
+            raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
+
+
+def standing_segment(stance: int, com_rel: np.ndarray) -> Segment:
+    """A double-support segment that holds the CoM at ``com_rel`` (stance frame) forever."""
+    com = np.tile(np.asarray(com_rel, dtype=float), (2, 1))
+    z2 = np.zeros(2)
+    return Segment(DOUBLE, stance, np.inf, 0.0, z2, z2, z2, com, np.zeros((2, 3)))
