@@ -124,19 +124,26 @@ def _make():
 
 def _walk(seconds: float, instrument: bool, exo=None):
     """Walks ``seconds`` (the exoskeleton is built first unless given, outside any timing)."""
+    import sim.controller as controller_module
     from sim.walk_session import SessionConfig, walk_session
 
     exo = exo if exo is not None else _make()
     samples: dict[str, list[float]] = defaultdict(list)
+    original = controller_module.desired_outputs
     if instrument:
         _instrument(exo.plant, "step", "physics (Plant.step)", samples)
         _instrument(exo.plant, "_fill", "measurement (state refresh)", samples)
         _instrument(exo.ctl.ik, "solve", "IK (Newton solve)", samples)
-        _instrument(exo.ctl.ik, "velocities", "IK (task velocities)", samples)
         _instrument(exo.ctl.law, "torques", "control law (passivity+contact)", samples)
-        _instrument(exo.ctl, "outputs", "kinematics (task outputs)", samples)
+        _instrument(exo.ctl, "outputs", "kinematics (measured outputs)", samples)
+        _instrument(exo.ctl._kin, "targets", "kinematics (IK targets, rates)", samples)
+        _instrument(controller_module, "desired_outputs", "tasks (desired outputs)", samples)
+        _instrument(exo, "_state", "state (ExoState assembly)", samples)
         _instrument(exo, "tick", "whole tick", samples)
-    metrics = walk_session(exo, SessionConfig(duration=seconds))
+    try:
+        metrics = walk_session(exo, SessionConfig(duration=seconds))
+    finally:
+        controller_module.desired_outputs = original
     return metrics, samples
 
 
@@ -164,7 +171,7 @@ def bench_closed_loop(quick: bool) -> tuple[list, dict]:
         rows.append(summarize(part, f"{len(arr) / ticks:.0f} call(s)/tick", "walking 0.12 m", arr))
         shares[part] = float(arr.sum() / tick_total)
     named = sum(v for k, v in shares.items() if k != "whole tick")  # the parts are disjoint
-    shares["other (stance logic, tasks, state)"] = max(0.0, 1.0 - named)
+    shares["other (stance logic, fall check, metrics, loop)"] = max(0.0, 1.0 - named)
     out = {
         "real_time_factor": metrics.time_walked / wall if wall > 0 else float("nan"),
         "real_time_factor_cpu": metrics.time_walked / cpu if cpu > 0 else float("nan"),
