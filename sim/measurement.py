@@ -55,6 +55,14 @@ class Measurement:
     def __post_init__(self) -> None:
         self._bind_views()
 
+    def __getstate__(self) -> dict:
+        # Copies and pickles carry the fields only; the views are rebound to the new arrays.
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+
     def _bind_views(self) -> None:
         # Views used by the 1 kHz refresh (the arrays keep their identity, so they stay valid).
         self.sole_rot9 = self.sole_rot.reshape(2, 9)

@@ -103,3 +103,16 @@ def test_sole_contacts_read_own_centres_or_given_ones(walking):
     assert np.array_equal(own.cop[swing], d.site_xpos[m.site(sites[swing]).id, :2])
     with pytest.raises(ConfigError, match="needs sole_xy"):
         given.read(d)
+
+
+def test_measurement_copies_keep_their_views_consistent(walking):
+    import copy
+    import pickle
+
+    m = walking.plant.ground_truth()
+    for dup in (copy.deepcopy(m), pickle.loads(pickle.dumps(m))):
+        dup.com[:] = m.com + 1.0
+        dup.refresh_relative()
+        assert np.array_equal(dup.eta.reshape(2, 3), dup.com - dup.sole_pos)
+        assert np.shares_memory(dup.sole_rot9, dup.sole_rot)
+        assert np.array_equal(m.eta.reshape(2, 3), m.com - m.sole_pos)  # original untouched
