@@ -72,7 +72,7 @@ CASES = (
     Case("msgpack, MuJoCo device", fake=False, full_only=True),
     Case("1 CPU+busy, queue 2", tx_queue=2, starve=True, full_only=True),
     Case("1 CPU+busy, queue 16", starve=True, full_only=True),
-    Case("planner frozen 8 s", freeze=8.0, full_only=True),
+    Case("planner frozen 6 s", freeze=6.0, full_only=True),
 )
 
 
@@ -117,8 +117,13 @@ def run_pair(case: Case, duration: float, tmp: Path) -> dict:
 
 
 def _freeze_midway(pl, dev, duration: float, freeze: float) -> None:
-    """Stops the planner process for ``freeze`` [s] once the device has walked a while."""
-    time.sleep(2.0 + duration / 5)  # start-up (imports, session) plus a fifth of the walk
+    """Stops the planner process for ``freeze`` [s] about a second into the walk, so that it
+    reads again for a few seconds before the device ends (``freeze`` < ``duration`` - 3 s).
+
+    Loopback TCP buffers absorb about 4 s of the state stream; past that the device's
+    transmit queue fills and states are dropped (true congestion). The freeze stays under
+    Zenoh's 10 s lease, so the link survives."""
+    time.sleep(3.0)  # start-up (imports, session, arming) is 1.5-2.5 s
     if dev.poll() is None:
         pl.send_signal(signal.SIGSTOP)
         time.sleep(freeze)
