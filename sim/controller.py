@@ -74,7 +74,10 @@ class LowLevelController:
         """(2,) measured minus model CoM xy relative to the stance sole (stance frame) at the
         last :meth:`outputs` [m]: what turns a plan in measured coordinates into a target."""
         self._eta_meas = np.zeros(6)
+        self._eta_xy = (self._eta_meas[0:2], self._eta_meas[3:5])  # CoM xy rel. LEFT, RIGHT
+        self._y_xy = self.y_act[0:2]
         self._have_eta = False
+        self._frame: tuple = (None,)
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
@@ -284,12 +287,13 @@ class LowLevelController:
         Uses the kinematics :meth:`update` computed at the measured ``q``: call it right after
         :meth:`update` with the same ``q``.
         """
-        law = self.law  # frames and CoM at the measured q, updated by the law
-        y, Rt = self.y_act, self.anchor.rotation.T
-        self._kin.actual_outputs(y, Rt, self.anchor.translation, law.com,
-                                 law.pelvis.rotation, law.sole_frames[1 - self.stance])
+        law, y, frame = self.law, self.y_act, self._frame  # law: kinematics at the measured q
+        if frame[0] is not self.anchor:  # views of the stance frame, made once per anchor
+            Rt = self.anchor.rotation.T
+            frame = self._frame = (self.anchor, Rt, self.anchor.translation, Rt[:2, :2])
+        self._kin.actual_outputs(y, frame[1], frame[2], law.com, law.pelvis.rotation,
+                                 law.sole_frames[1 - self.stance])
         if self._have_eta:
-            j = 0 if self.stance == LEFT else 3
-            self.com_offset[:] = Rt[:2, :2] @ self._eta_meas[j : j + 2]
-            self.com_offset -= y[0:2]
+            self.com_offset[:] = frame[3] @ self._eta_xy[self.stance]
+            self.com_offset -= self._y_xy
         return y
