@@ -24,7 +24,7 @@ A refused command raises :class:`core.errors.FaultError` or :class:`core.errors.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from core.errors import ConfigError, FaultError, SolverError
 from core.reference import GaitReference
 from core.types import ExoState, Fault, PlanSegment
 from sim.controller import ControllerConfig, LowLevelController, RobotDescription
+from sim.exo_settings import ExoConfig, FallConfig
 from sim.gait import (
     DOUBLE,
     SINGLE,
@@ -48,41 +49,13 @@ from sim.plant import Plant, PlantOptions
 from sim.profile import UserProfile, load_profile
 from sim.push import Push, PushSchedule
 
+__all__ = ["CHUNK_STEPS", "WALKING_MODES", "ExoConfig", "FallConfig", "SimulatedExoskeleton"]
+
 WALKING_MODES = ("walking", "stopping", "estop")
 CHUNK_STEPS = 6
+"""Steps planned at a time while walking; the plan is extended before it runs out [-]."""
 _BASE_FROM_PIN_Q = np.array([0, 1, 2, 6, 3, 4, 5])
 """Pinocchio q (pelvis xyz, quaternion xyzw) -> ExoState.base (xyz, quaternion wxyz)."""
-"""Steps planned at a time while walking; the plan is extended before it runs out [-]."""
-
-
-@dataclass(frozen=True)
-class FallConfig:
-    """Fall detection thresholds (latching)."""
-
-    com_fraction: float = 0.75
-    """Fall when the CoM height drops below this fraction of the standing CoM height [-]."""
-    max_tilt: float = 0.5
-    """Fall when the pelvis z axis tilts more than this from vertical [rad]."""
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.com_fraction < 1.0:
-            raise ConfigError("FallConfig.com_fraction must lie in (0, 1)")
-        if not 0.0 < self.max_tilt < math.pi / 2:
-            raise ConfigError("FallConfig.max_tilt must lie in (0, pi/2) rad")
-
-
-@dataclass(frozen=True)
-class ExoConfig:
-    """Settings of the simulated exoskeleton beyond the plant and controller."""
-
-    step_length: float = 0.12
-    """Initial step length [m]."""
-    duration: float = 1.0
-    """Step duration [s]."""
-    fall: FallConfig = field(default_factory=FallConfig)
-    """Fall detection."""
-    limit_persistence: float = 0.05
-    """Torque saturation lasting this long latches :attr:`Fault.LIMIT` [s]."""
 
 
 def _model(profile_or_model: ExoModel | UserProfile | str) -> ExoModel:
