@@ -16,6 +16,10 @@ from core.errors import ConfigError
 KEEP = 256
 """Missing sequence numbers a receiver keeps for its report [-]."""
 
+RESTART_BELOW = 1000
+"""A number this far below the highest seen means the sender restarted (its counter began
+again): the accounting starts over instead of calling every later message a duplicate [-]."""
+
 KEEP_SLOW = 20_000
 """Slow-put sequence numbers a sender keeps for its report (enough for a 10 s benchmark run
 at 1 kHz where every put is slow) [-]."""
@@ -37,6 +41,9 @@ class SeqReport:
     """Messages that arrived after a higher number (reordered; not loss) [-]."""
     duplicates: int
     """Messages whose number had been received already [-]."""
+    restarts: int
+    """Times the sender's numbering began again (see :data:`RESTART_BELOW`); first, last,
+    missing and late then describe the numbering since the last restart [-]."""
     missing_seqs: tuple[int, ...]
     """The first :data:`KEEP` missing numbers, ascending [-]."""
 
@@ -49,6 +56,7 @@ class SeqReport:
             "missing": self.missing,
             "late": self.late,
             "duplicates": self.duplicates,
+            "restarts": self.restarts,
             "missing_seqs": list(self.missing_seqs),
         }
 
@@ -57,7 +65,9 @@ class SeqWatch:
     """Tracks the sequence numbers of one sender (call :meth:`see` from any one thread).
 
     A number above ``last + 1`` opens a hole; a late arrival fills it again, so
-    :attr:`missing` counts only numbers that never came.
+    :attr:`missing` counts only numbers that never came. A number more than
+    :data:`RESTART_BELOW` below the highest seen starts the accounting over (a restarted
+    sender), counted in :attr:`restarts`.
     """
 
     def __init__(self) -> None:
@@ -67,12 +77,17 @@ class SeqWatch:
         self.last = -1
         self.late = 0
         self.duplicates = 0
+        self.restarts = 0
         self._holes: set[int] = set()
 
     def see(self, seq: int) -> int:
         """Records number ``seq``; returns how many new holes it opened (0 in order)."""
         with self._lock:
             self.received += 1
+            if 0 <= seq < self.last - RESTART_BELOW:
+                self.restarts += 1
+                self.last = -1
+                self._holes.clear()
             if self.last < 0:
                 self.first = self.last = seq
                 return 0
@@ -103,6 +118,7 @@ class SeqWatch:
                 missing=len(self._holes),
                 late=self.late,
                 duplicates=self.duplicates,
+                restarts=self.restarts,
                 missing_seqs=tuple(sorted(self._holes)[:KEEP]),
             )
 

@@ -64,3 +64,17 @@ def test_loop_stats_count_overruns_and_match_round_trips():
     quiet.plan_arrived(0.001, 1.001)
     assert quiet.tick_overruns == 1 and not quiet.tick_ms and not quiet.round_trips_ms
     assert quiet.slow_puts.count == 1
+
+
+def test_a_restarted_sender_starts_the_accounting_over():
+    from bridge.seqwatch import RESTART_BELOW
+
+    w = SeqWatch()
+    for s in range(1, RESTART_BELOW + 10):
+        w.see(s)
+    w.see(RESTART_BELOW)  # within the window: a duplicate, not a restart
+    assert (w.duplicates, w.restarts) == (1, 0)
+    assert [w.see(s) for s in (1, 2, 4)] == [0, 0, 1]  # the sender began again at 1
+    r = w.report()
+    assert (r.restarts, r.first, r.last, r.missing, r.missing_seqs) == (1, 1, 4, 1, (3,))
+    assert r.received == RESTART_BELOW + 9 + 1 + 3
