@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -9,7 +10,7 @@ from pathlib import Path
 
 from core.errors import ConfigError
 from experiments.gprep import GJob, g_tasks
-from experiments.parallel import Task, run_tasks, write_json
+from experiments.parallel import Task, cpu_seconds, run_tasks, write_json
 from experiments.runs import RunSpec, run_walk
 
 
@@ -81,7 +82,11 @@ def execute(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]) -> dict:
     t2 = time.perf_counter()
     wall = {"g_stage_s": round(t1 - t0, 1), "run_stage_s": round(t2 - t1, 1),
             "total_s": round(t2 - t0, 1), "g_jobs": len(jobs), "runs": len(specs),
-            "workers": opts.workers, "models": opts.models, "quick": opts.quick}
+            "workers": opts.workers, "models": opts.models, "quick": opts.quick,
+            # CPU the tasks run now used: with W workers, wall ~ cpu / W on unshared cores;
+            # a longer wall means the cores were shared with other jobs
+            "g_cpu_s": cpu_seconds(g.values()), "run_cpu_s": cpu_seconds(runs.values()),
+            "load_average_end": round(os.getloadavg()[0], 2)}
     write_json(opts.out / "timing.json", wall)
     g_errors = [{"task": k, "error": f"G not built: {v['error']}"} for k, v in g.items()
                 if "error" in v]

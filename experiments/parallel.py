@@ -70,7 +70,7 @@ def _one_blas_thread() -> Iterator[None]:
 
 
 def _call(task: Task) -> tuple[str, dict]:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         result = task.fn(task.arg)
     except DdpcError as exc:  # a run that cannot be done is a result, reported as such
@@ -80,7 +80,13 @@ def _call(task: Task) -> tuple[str, dict]:
                   "traceback": traceback.format_exc(limit=8)}
     result.setdefault("task", task.name)
     result.setdefault("task_wall_s", round(time.perf_counter() - t0, 3))
+    result.setdefault("task_cpu_s", round(time.process_time() - c0, 3))  # this process only
     return task.name, result
+
+
+def cpu_seconds(results: Iterable[dict]) -> float:
+    """CPU time of the tasks run now (``task_cpu_s``; reused results are not counted) [s]."""
+    return round(sum(r.get("task_cpu_s") or 0.0 for r in results if not r.get("reused")), 1)
 
 
 def default_workers() -> int:
@@ -113,7 +119,7 @@ def run_tasks(tasks: Iterable[Task], raw_dir: str | Path, workers: int | None = 
     for t in tasks:
         f = raw / f"{t.name}.json"
         if resume and f.is_file():
-            results[t.name] = json.loads(f.read_text())
+            results[t.name] = {**json.loads(f.read_text()), "reused": True}  # not rewritten
         else:
             todo.append(t)
     n = workers or default_workers()

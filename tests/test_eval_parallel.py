@@ -34,3 +34,22 @@ def test_workers_start_with_one_blas_thread_and_the_parent_env_is_restored(tmp_p
     assert [r["env"] for r in res.values()] == ["1", "1"]
     assert [r["threads"] for r in res.values()] == [1, 1]
     assert not {"OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"} & set(os.environ)
+
+
+def _spin(n: int) -> dict:
+    """A task that uses some CPU."""
+    return {"s": sum(i * i for i in range(n))}
+
+
+def test_tasks_report_their_cpu_and_reused_results_are_not_counted(tmp_path):
+    from experiments.parallel import cpu_seconds
+
+    tasks = [Task("a", _spin, 200_000), Task("b", _spin, 10)]
+    first = run_tasks(tasks, tmp_path, workers=1)
+    assert first["a"]["s"] == sum(i * i for i in range(200_000))
+    assert first["a"]["task_cpu_s"] > 0 and "reused" not in first["a"]
+    again = run_tasks(tasks, tmp_path, workers=1)
+    assert again["a"]["reused"] and again["a"]["task_cpu_s"] == first["a"]["task_cpu_s"]
+    assert "reused" not in (tmp_path / "a.json").read_text()  # the flag is not written back
+    assert cpu_seconds(again.values()) == 0.0
+    assert cpu_seconds([{"task_cpu_s": 1.5}, {"task_cpu_s": 2.0, "reused": True}, {}]) == 1.5
