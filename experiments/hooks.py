@@ -100,8 +100,12 @@ class OnlineSpec:
     """Samples in each fit (the latest ones) [samples]."""
     rebuild_every: float = 1.5
     """Period of the G rebuilds [s]."""
-    ridge: float = 1e-8
-    """Relative ridge of each fit [-]."""
+    ridge: float = 1e-4
+    """Relative ridge of each fit [-]. The window holds a few seconds of one gait, less
+    excitation than the offline collection walks: under the paper's push, on tuning models
+    100-104 (not among the experiments' seeds), ridge 1e-8 fell on 2 of 5 and held the plans
+    at the controller's bound on 22-58 % of the ticks; 1e-5 to 1e-2 fell on none and never
+    reached the bound. 1e-4 sits inside that range."""
 
 
 class _Rebuild(threading.Thread):
