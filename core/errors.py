@@ -43,6 +43,10 @@ class NotPersistentlyExciting(DataError):
     """The data's Hankel matrix lacks the rank the fundamental lemma needs."""
 
 
+class CollectionFell(DataError):
+    """A data-collection walk fell: its data would not describe the gait."""
+
+
 class SolverError(DdpcError):
     """A QP or IK solve did not produce an accepted solution (carries the solver status)."""
 

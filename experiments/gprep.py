@@ -44,23 +44,41 @@ class GJob:
 
 
 def prepare_g(job: GJob) -> dict:
-    """Collects, writes the episodes, fits and writes the snapshot; returns the summary."""
+    """Collects, writes the episodes, fits and writes the snapshot; returns the summary.
+
+    A collection walk that falls is left out and listed in ``collection_fell`` (G is built
+    from the walks that did not fall; the fit still checks that their data suffice).
+
+    Raises:
+        CollectionFell: Every collection walk fell.
+        NotPersistentlyExciting: The walks that did not fall are too few for the fit.
+    """
+    from core.errors import CollectionFell
     from ddpc.store import DataStore
     from experiments.pipeline import fit_loaded
     from experiments.runs import RunSpec, plant_profile, randomization_of
-    from sim.collect import CollectConfig, collect
+    from sim.collect import CollectConfig, collect_episode
     from sim.dataset import read_dataset
 
     spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed)
     store = DataStore(job.data_root)
-    episodes = collect(plant_profile(spec),
-                       CollectConfig(job.step_lengths, job.step_duration, job.episode_duration),
-                       randomization_of(spec))
+    cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration)
+    episodes, fell = [], []
+    for length in cfg.step_lengths:
+        try:
+            episodes.append(collect_episode(plant_profile(spec), length, cfg,
+                                            randomization_of(spec)))
+        except CollectionFell as exc:  # this plant cannot walk that gait: use the others
+            fell.append({"step_length": length, "time": exc.diagnostics.get("time")})
+    if not episodes:
+        raise CollectionFell("every collection walk fell: no data to build G from",
+                             collection_fell=fell)
     paths = store.save_episodes(store.collection_dir(job.key), episodes)
     loaded = [(p, read_dataset(p)) for p in paths]
     report = fit_loaded(loaded, job.fit)
     store.save_snapshot(job.g_file, report, loaded)
-    return {"key": job.key, "g_file": job.g_file, **asdict(job), **report.summary()}
+    return {"key": job.key, "g_file": job.g_file, **asdict(job), **report.summary(),
+            "collection_fell": fell}
 
 
 def g_tasks(jobs: list[GJob]) -> list[Task]:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from core.errors import ConfigError, DataError
+from core.errors import CollectionFell, ConfigError, DataError
 from sim.dataset import Dataset, DatasetMeta, TickRecorder
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.model import ExoModel, build_model
@@ -161,7 +161,7 @@ def collect_episode(
         The episode.
 
     Raises:
-        DataError: The walk fell (its data would not describe the gait).
+        CollectionFell: The walk fell (its data would not describe the gait).
     """
     cfg = config or CollectConfig()
     model = build_model(profile, randomization)
@@ -177,7 +177,7 @@ def collect_episode(
 
     metrics = walk_session(exo, SessionConfig(duration=cfg.episode_duration), on_tick=on_tick)
     if metrics.fell:
-        raise DataError(
+        raise CollectionFell(
             f"the collection walk at step length {step_length:g} m fell after "
             f"{metrics.time_walked:.2f} s; its data would not describe the gait: use shorter "
             "steps or check the profile", step_length=step_length, time=metrics.time_walked)

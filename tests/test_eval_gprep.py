@@ -1,0 +1,39 @@
+"""experiments.gprep.prepare_g: a collection walk that falls is left out, not fatal."""
+
+import pytest
+
+import sim.collect
+from core.errors import CollectionFell
+from experiments.fitting import FitSpec
+from experiments.gprep import GJob, prepare_g
+
+real_collect = sim.collect.collect_episode
+
+
+def _falls_at(lengths):
+    def collect_episode(profile, length, config, *args, **kwargs):
+        if length in lengths:
+            raise CollectionFell("the collection walk fell", step_length=length, time=1.25)
+        return real_collect(profile, length, config, *args, **kwargs)
+    return collect_episode
+
+
+def test_fallen_walk_left_out_and_listed(tmp_path, monkeypatch):
+    monkeypatch.setattr(sim.collect, "collect_episode", _falls_at({0.10}))
+    job = GJob("m", str(tmp_path), step_lengths=(0.10, 0.12), episode_duration=8.0,
+               fit=FitSpec(T=150, t_ini=4, N=6))
+    out = prepare_g(job)
+    assert out["collection_fell"] == [{"step_length": 0.10, "time": 1.25}]
+    assert (tmp_path / "models" / "m.npz").is_file()
+    episodes = sorted(p.name for p in (tmp_path / "collections" / "m").glob("*.npz"))
+    assert episodes == ["default_L0.120.npz"]
+
+
+def test_every_walk_fell_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(sim.collect, "collect_episode", _falls_at({0.10, 0.12}))
+    job = GJob("m", str(tmp_path), step_lengths=(0.10, 0.12), episode_duration=8.0,
+               fit=FitSpec(T=150, t_ini=4, N=6))
+    with pytest.raises(CollectionFell, match="every collection walk fell") as info:
+        prepare_g(job)
+    assert [f["step_length"] for f in info.value.diagnostics["collection_fell"]] == [0.10, 0.12]
+    assert not (tmp_path / "models" / "m.npz").exists()
