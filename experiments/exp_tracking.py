@@ -10,6 +10,10 @@ all models (11 s when a run did not fall).
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from experiments.common import EvalOptions, execute
 from experiments.gprep import GJob
 from experiments.plots import errorbar_lines, grouped_bars
@@ -37,21 +41,41 @@ def plan(opts: EvalOptions) -> tuple[list[GJob], list[RunSpec]]:
     return list(jobs.values()), specs
 
 
+def _step_errors(runs: list[dict]) -> dict[tuple[str, float, int], float]:
+    """|achieved - desired step| [m] of each run that walked, by (controller, step, seed)."""
+    return {(r["controller"], r["step_length"], r["tags"]["seed"]):
+            abs(r["step_length_mean"] - r["step_length"])
+            for r in runs if not r["fell"] and r.get("step_length_mean") is not None}
+
+
+def _closer(mine: dict[int, float], err: dict, v: float) -> str:
+    """'k/n': of the n models where this controller and the nominal gait both walked at step
+    ``v``, on how many this controller's step length was at least as close to the desired."""
+    pairs = [(e, err[("nominal", v, seed)]) for seed, e in mine.items()
+             if ("nominal", v, seed) in err]
+    return f"{sum(e <= n for e, n in pairs)}/{len(pairs)}"
+
+
 def summarize(opts: EvalOptions, raw: dict) -> dict:
     """Tables and figures from the raw results."""
     runs = ok_runs(raw["runs"])
+    err = _step_errors(runs)
     rows = []
     for (c, v), rs in group(runs, "controller", "step_length").items():
         walked = [r for r in rs if not r["fell"]]
         sl, sl_sd, n_sl = mean_std(walked, "step_length_mean")
         tw, tw_sd, _ = mean_std(rs, "time_walked")
         falls = sum(bool(r["fell"]) for r in rs)
+        mine = {k[2]: e for k, e in err.items() if k[:2] == (c, v)}
         rows.append({"controller": c, "speed": v, "desired_step": v, "models": len(rs),
                      "falls": falls, "achieved_step_mean": sl, "achieved_step_std": sl_sd,
-                     "models_walked": n_sl, "abs_error_mean": mean_std(
-                         [{"e": abs(r["step_length_mean"] - v)} for r in walked
-                          if r.get("step_length_mean") is not None], "e")[0],
+                     "models_walked": n_sl,
+                     "abs_error_mm": 1e3 * float(np.mean(list(mine.values()))) if mine
+                     else math.nan,
+                     "closer_than_nominal": _closer(mine, err, v) if c != "nominal" else "-",
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
+                     "tracking_error_mean": mean_std(walked, "tracking_error")[0],
+                     "cop_offset_mm": 1e3 * mean_std(walked, "cop_offset_mean")[0],
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
                      "qp_solve_ms_median": mean_std(rs, "qp_solve_ms_median")[0],
                      "plan_clipped_mean": mean_std(rs, "plan_clipped_fraction")[0]})

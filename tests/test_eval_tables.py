@@ -31,6 +31,11 @@ def test_tracking_summary_uses_the_runs_that_walked(tmp_path):
     assert rows["ddpc"]["achieved_step_mean"] == pytest.approx(0.146)
     assert rows["ddpc"]["models_walked"] == 1 and rows["ddpc"]["falls"] == 1
     assert rows["ddpc"]["time_walked_mean"] == pytest.approx(7.5)
+    # |achieved - desired| over the runs that walked, and the paired count against nominal.
+    assert rows["nominal"]["abs_error_mm"] == pytest.approx(1.0)
+    assert rows["ddpc"]["abs_error_mm"] == pytest.approx(4.0)
+    assert rows["ddpc"]["closer_than_nominal"] == "0/1"
+    assert rows["nominal"]["closer_than_nominal"] == "-"
     assert out["errors"] == ["lip_x: G file missing"]
     with open(tmp_path / "tracking.csv") as f:
         table = list(csv.DictReader(f))
