@@ -2,10 +2,10 @@
 
 ``nominal`` plans nothing: every cycle the node sends a nominal segment and the device's
 low-level controller tracks its own nominal gait (the paper's first baseline). ``lip`` and
-``ddpc`` wrap the planner hooks of :mod:`experiments.hooks` (state sampling on the dt grid,
-the paper's references, the QPs of ``core``), the same objects ``ddpc walk``/``ddpc eval`` run
-in-process, so one planner serves both paths. This module only builds them; it holds no
-control math.
+``ddpc`` wrap the planner hooks of :mod:`core.ddpc_hook` and :mod:`core.lip_hook` (state
+sampling on the dt grid, the paper's references, the QPs of ``core``), the same objects
+``ddpc walk``/``ddpc eval`` run in-process, so one planner serves both paths. This module
+only builds them; it holds no control math.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class HookPlanner:
     """A ``walk_session`` planner hook (state -> segment or None) as a node backend.
 
     Args:
-        hook: ``experiments.hooks.DdpcHook`` or ``LipHook``.
+        hook: ``core.ddpc_hook.DdpcHook`` or ``LipHook``.
         model_id: Name of the G snapshot in use ("" for none).
     """
 
@@ -102,8 +102,9 @@ def build_planner(
         raise ConfigError(f"unknown controller {controller!r}; use one of {CONTROLLERS}")
     if controller == "nominal":
         return NominalPlanner()
+    from core.ddpc_hook import DdpcHook, OnlineSpec
+    from core.lip_hook import LipHook
     from experiments.controllers import LIP_CONFIG, hyper_for
-    from experiments.hooks import DdpcHook, LipHook, OnlineSpec
 
     gait = _gait(profile, step_length, duration)
     if controller == "lip":

@@ -9,10 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from core.ddpc_hook import DdpcHook, OnlineSpec
 from core.errors import ConfigError
 from core.hyper import Hyperparameters
+from core.lip_hook import LipHook
 from core.lip_mpc import LIPConfig
-from experiments.hooks import DdpcHook, LipHook, OnlineSpec
 from sim.exoskeleton import SimulatedExoskeleton
 from sim.gait_library import nominal_gait
 from sim.walk_session import Planner

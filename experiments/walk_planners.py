@@ -34,7 +34,8 @@ def add_walk_arguments(p: argparse.ArgumentParser) -> None:
 
 def make_planner(args: argparse.Namespace, exo: Any):
     """The lip or ddpc hook for ``exo`` (its ``stats`` go into the JSON)."""
-    from experiments.hooks import DdpcHook, LipHook, OnlineSpec
+    from core.ddpc_hook import DdpcHook, OnlineSpec
+    from core.lip_hook import LipHook
     from sim.gait_library import nominal_gait
 
     gait = nominal_gait(exo.controller_model, exo.gait.step_length, exo.gait.duration).reference

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.ddpc_hook import DdpcHook, OnlineSpec
 from core.hyper import Hyperparameters
 from core.reference import GaitReference
 from core.result import PlanResult
 from core.types import LEFT, ExoState
-from experiments.hooks import DdpcHook, OnlineSpec
 
 
 class RecordingPlanner:

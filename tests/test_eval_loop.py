@@ -9,10 +9,11 @@ import threading
 import numpy as np
 import pytest
 
+from core import ddpc_hook as hooks
+from core.ddpc_hook import DdpcHook, OnlineSpec
 from core.hyper import Hyperparameters
+from core.planner_stats import PlannerStats
 from core.result import PlanResult
-from experiments import hooks
-from experiments.hooks import DdpcHook, OnlineSpec, PlannerStats
 from experiments.parallel import Task, run_tasks
 from experiments.runs import RunSpec, build_exo, run_walk
 from sim.gait_library import nominal_gait

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.lip_hook import LipHook
 from core.lip_mpc import LIPMPC, LIPConfig
 from core.polygon import SoleGeometry
 from core.reference import GaitReference, ddpc_reference
-from experiments.hooks import LipHook
 
 
 def _gait() -> GaitReference:

@@ -1,4 +1,4 @@
-"""Planner hooks for :func:`sim.walk_session.walk_session`: DDPC (offline or online G) and LIP-MPC.
+"""The DDPC planner hook (offline or online G), called at 100 Hz with the latest state.
 
 A hook is called at 100 Hz with the latest :class:`core.types.ExoState` and returns a
 :class:`core.types.PlanSegment` or ``None``. ``None`` keeps the last accepted plan in the
@@ -20,74 +20,18 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from core.ddpc import DDPCPlanner
 from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
-from core.lip_frame import frame_from_swing
-from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_state_from
 from core.model import DataDrivenModel
-from core.polygon import SoleGeometry
+from core.planner_stats import PlannerStats
 from core.reference import GaitReference, ddpc_reference
-from core.result import PlanResult
+from core.segments import with_start
 from core.types import ExoState, PlanSegment
-
-
-def with_start(seg: PlanSegment, eta0: np.ndarray, mu0: np.ndarray) -> PlanSegment:
-    """The segment with the measured sample it starts from prepended at ``t0 - dt``.
-
-    A plan's first point lies one dt after its last measured sample; without the measured
-    point the controller, which replans every 10 ms, would never be inside a fresh segment.
-    """
-    return replace(seg, t0=seg.t0 - seg.dt, eta=np.vstack([eta0, seg.eta]),
-                   mu=np.vstack([mu0, seg.mu]))
-
-
-@dataclass
-class PlannerStats:
-    """What a hook measured over a run."""
-
-    solve_ms: list[float] = field(default_factory=list)
-    """OSQP update + solve time of every QP [ms]."""
-    cycle_ms: list[float] = field(default_factory=list)
-    """Wall time of every hook call that planned [ms]."""
-    failures: int = 0
-    """QPs not solved (the last accepted plan kept) [-]."""
-    statuses: dict[str, int] = field(default_factory=dict)
-    """Count of each failure status [-]."""
-    rebuilds: int = 0
-    """Online G rebuilds swapped in [-]."""
-    rebuild_ms: list[float] = field(default_factory=list)
-    """Wall time of each background rebuild (fit + QP setup) [ms]."""
-    rebuild_errors: list[str] = field(default_factory=list)
-    """Why rebuilds failed (the old G kept) [-]."""
-
-    def record(self, res: PlanResult, cycle_s: float) -> None:
-        """Adds one planning step."""
-        self.solve_ms.append(1e3 * res.solve_time)
-        self.cycle_ms.append(1e3 * cycle_s)
-        if not res.ok:
-            self.failures += 1
-            self.statuses[res.status] = self.statuses.get(res.status, 0) + 1
-
-    def as_dict(self) -> dict:
-        """The JSON fields of ``ddpc walk`` and the experiments."""
-        def q(x: list[float], p: float) -> float | None:
-            return float(np.percentile(x, p)) if x else None
-        return {
-            "qp_solve_ms_median": q(self.solve_ms, 50), "qp_solve_ms_p99": q(self.solve_ms, 99),
-            "qp_failures": self.failures, "qp_solves": len(self.solve_ms),
-            "qp_failure_statuses": dict(self.statuses),
-            "planner_cycle_ms_median": q(self.cycle_ms, 50),
-            "planner_cycle_ms_p99": q(self.cycle_ms, 99),
-            "planner_cycle_ms_max": max(self.cycle_ms) if self.cycle_ms else None,
-            "g_rebuilds": self.rebuilds,
-            "g_rebuild_ms_median": q(self.rebuild_ms, 50),
-            "g_rebuild_errors": list(self.rebuild_errors),
-        }
 
 
 @dataclass(frozen=True)
@@ -265,61 +209,3 @@ class DdpcHook:
         """Waits for a rebuild still running (end of a run)."""
         if self._job is not None:
             self._job.join()
-
-
-class LipHook:
-    """LIP-MPC baseline hook: the same references and interface as DDPC.
-
-    Args:
-        gait: The nominal step.
-        config: LIP-MPC settings (paper: z 0.8 m, dt 0.01 s, N 300).
-        sole: Sole and CoP margin.
-        active_from_step: As for :class:`DdpcHook` [-].
-    """
-
-    source = "lip"
-
-    def __init__(self, gait: GaitReference, config: LIPConfig | None = None,
-                 sole: SoleGeometry | None = None, active_from_step: int = 1):
-        self.gait, self.cfg = gait, config or LIPConfig()
-        self.active_from_step = active_from_step
-        self.mpc = LIPMPC(self.cfg)
-        self.half = (sole or SoleGeometry()).half_extent
-        self._prev: tuple[float, np.ndarray] | None = None
-        self._vel = np.zeros(2)
-        self.seq = 0
-        self.stats = PlannerStats()
-
-    def _velocity(self, s: ExoState) -> np.ndarray:
-        if self._prev is not None and s.t > self._prev[0]:
-            raw = (s.com[:2] - self._prev[1]) / (s.t - self._prev[0])
-            self._vel += 0.5 * (raw - self._vel)  # light low-pass of the difference
-        self._prev = (s.t, s.com[:2].copy())
-        return self._vel
-
-    def frame(self, stance: int, swing: np.ndarray, stances: np.ndarray) -> AnchorFrame:
-        """Feet along the horizon, the current stance sole at the origin: a new stance foot
-        lands where the last swing target was (:func:`core.lip_frame.frame_from_swing`)."""
-        return frame_from_swing(stances, swing)
-
-    def __call__(self, s: ExoState) -> PlanSegment | None:
-        c0 = time.perf_counter()
-        vel = self._velocity(s)
-        if s.step_index < self.active_from_step:
-            return None
-        cfg = self.cfg
-        ref = ddpc_reference(self.gait, s.stance, s.phase, cfg.dt, cfg.N)
-        frame = self.frame(s.stance, ref.swing, ref.stance)
-        res = self.mpc.plan(lip_state_from(s, vel), frame, ref.r_eta, ref.r_mu, self.half,
-                            stamp=s.t)
-        self.stats.record(res, time.perf_counter() - c0)
-        if not res.ok:
-            return None
-        self.seq += 1
-        return with_start(res.to_segment(s.t + cfg.dt, self.seq, s.stance), s.eta, s.mu)
-
-    def observe(self, s: ExoState) -> None:
-        """Every control tick: nothing to accumulate (the LIP state is read when planning)."""
-
-    def close(self) -> None:
-        """Nothing runs in the background."""
