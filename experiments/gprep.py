@@ -63,11 +63,11 @@ def prepare_g(job: GJob) -> dict:
     spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed)
     store = DataStore(job.data_root)
     cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration)
+    profile, randomization = plant_profile(spec), randomization_of(spec)
     episodes, fell = [], []
     for length in cfg.step_lengths:
         try:
-            episodes.append(collect_episode(plant_profile(spec), length, cfg,
-                                            randomization_of(spec)))
+            episodes.append(collect_episode(profile, length, cfg, randomization))
         except CollectionFell as exc:  # this plant cannot walk that gait: use the others
             fell.append({"step_length": length, "time": exc.diagnostics.get("time")})
     if not episodes:
