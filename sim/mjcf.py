@@ -5,6 +5,11 @@ Contact and solver settings follow the verified recipe (NOTES): 1 ms, implicitfa
 cones, Newton; sole friction 1.0, solref "0.005 1", solimp "0.95 0.99 0.001"; armature 0.1 and
 damping 1 on each hinge. Only the soles collide (with the floor, not with each other); every
 other geom is visual (contype = conaffinity = 0, group 1).
+
+The realistic plant may add a passive hinge in series before each hip roll (``hip_flex``, a
+:class:`sim.actuation_options.HipFlexibility`): a spring-damper in the hip's frontal plane
+on a near-zero-inertia (armature) degree of freedom, the flexibility model of Jiminy. Only
+the plant loads that variant; the controller's (Pinocchio) model stays rigid.
 """
 
 from __future__ import annotations
@@ -58,7 +63,14 @@ def _sole(side: str, geo: DeviceGeometry) -> str:
     )
 
 
-def mjcf_text(name: str, links: tuple[Link, ...], geo: DeviceGeometry, z0: float) -> str:
+def _flex_joint(joint: str, hip_flex) -> str:
+    return (f'<joint name="{joint}_flex" type="hinge" axis="1 0 0" limited="false" '
+            f'stiffness="{hip_flex.stiffness:.12g}" damping="{hip_flex.damping:.12g}" '
+            f'armature="{hip_flex.inertia:.12g}"/>')
+
+
+def mjcf_text(name: str, links: tuple[Link, ...], geo: DeviceGeometry, z0: float,
+              hip_flex=None) -> str:
     """The MJCF document for the model.
 
     Args:
@@ -66,6 +78,8 @@ def mjcf_text(name: str, links: tuple[Link, ...], geo: DeviceGeometry, z0: float
         links: Link specifications in tree order (:func:`sim.device.build_links`).
         geo: The device geometry (sole placement).
         z0: Initial pelvis height in the file [m] (the plant resets it anyway).
+        hip_flex: A :class:`sim.actuation_options.HipFlexibility` adds a passive hinge
+            ``<joint>_flex`` before each hip roll (the plant's variant); None: rigid.
 
     Returns:
         MJCF XML text.
@@ -82,6 +96,8 @@ def mjcf_text(name: str, links: tuple[Link, ...], geo: DeviceGeometry, z0: float
             out.append(f'{inner}<freejoint name="root"/>')
         elif link.joint is not None:
             lo, hi = link.limits
+            if hip_flex is not None and link.joint.endswith("hip_roll"):
+                out.append(inner + _flex_joint(link.joint, hip_flex))
             out.append(
                 f'{inner}<joint name="{link.joint}" type="hinge" axis="{_v(link.axis)}" '
                 f'range="{lo:.6g} {hi:.6g}" limited="true" armature="{ARMATURE}" '

@@ -10,6 +10,12 @@ controller's (Pinocchio) conventions. Sources of real-world mismatch are options
 * ``user_motion_*``: the user moves inside the device; the HAT's CoM (on the torso body)
   follows ``amplitude * sin(2 pi f t)``, done by moving the torso body's CoM (``body_ipos``)
   by ``m_hat / m_torso`` of that, so the whole-body CoM shifts by ``m_hat * shift / M``.
+* ``actuation``/``contact`` (:mod:`sim.actuation`): torque lag and torque-speed envelope
+  (per tick), joint Coulomb and viscous friction, ground friction and softness, and a
+  series spring-damper in each hip's frontal plane (the plant's own MjModel, with two extra
+  passive hinges; measurements keep the 19/18 layout of the rigid model: the encoders sit on
+  the actuated joints and do not see the flexibility). ``joint_tau`` is the torque the
+  actuators deliver (after lag and envelope, before joint friction).
 
 Noise, delay and user motion never touch :meth:`Plant.ground_truth`, which metrics use.
 
@@ -28,15 +34,13 @@ import numpy as np
 
 from core.errors import ConfigError, DataError
 from sim import anthropometry as anth
+from sim.actuation import TorquePath, plant_mj_model
 from sim.contact import SoleContacts
 from sim.convert import pin_to_mj_q, pin_to_mj_v
 from sim.measurement import Measurement
 from sim.model import ExoModel
 from sim.plant_options import PlantOptions, SensorNoise
 from sim.push import Push, PushSchedule, Staircase
-
-_PIN_FROM_MJ = np.r_[0:3, 4:7, 3, 7:19]
-"""Index map MuJoCo qpos -> Pinocchio q (quaternion wxyz -> xyzw), as in sim.convert."""
 
 __all__ = ["Measurement", "Plant", "PlantOptions", "Push", "PushSchedule", "SensorNoise",
            "Staircase"]
@@ -56,18 +60,36 @@ class Plant:
         self.model = model
         self.options = options or PlantOptions()
         self.pushes = pushes
-        m = model.mj_model
-        if self.options.user_moves or m.opt.timestep != self.options.timestep:
-            m = copy.deepcopy(m)
-            m.opt.timestep = self.options.timestep
+        opt = self.options
+        m = plant_mj_model(model, opt.actuation, opt.contact)
+        if m is None:
+            m = model.mj_model
+            if opt.user_moves or m.opt.timestep != opt.timestep:
+                m = copy.deepcopy(m)
+        if m.opt.timestep != opt.timestep:
+            m.opt.timestep = opt.timestep
         self.mj_model = m
         self.data = mujoco.MjData(m)
         self._pelvis = m.body(model.pelvis_body).id
         self._torso = m.body(model.torso_body).id
         self._sites = np.array([m.site(s).id for s in model.sole_sites])
+        jq = [int(m.jnt_qposadr[m.joint(n).id]) for n in model.joint_names]
+        jv = [int(m.jnt_dofadr[m.joint(n).id]) for n in model.joint_names]
+        self._q_idx = np.array([0, 1, 2, 4, 5, 6, 3, *jq])
+        """Pinocchio q (19) from MuJoCo qpos (nq >= 19 with flexible hips)."""
+        self._v_idx = np.array([0, 1, 2, 3, 4, 5, *jv])
+        """Pinocchio-ordered qvel entries (18) in MuJoCo's qvel."""
+        self._rigid = m.nq == 19
         d = self.data  # views into MjData's fixed buffers, bound once
         self._qpos, self._qvel = d.qpos, d.qvel
         self._qvel_lin, self._qvel_rest = d.qvel[:3], d.qvel[3:]
+        self._v_rest_idx = self._v_idx[3:]
+        self._joint_dofs = np.array(jv)
+        self._qd = np.zeros(12)
+        self._torque = TorquePath(opt.actuation, opt.timestep)
+        self._lagged = opt.actuation.torque_time_constant > 0.0 or (
+            opt.actuation.peak_torque is not None)
+        self._cmd = np.zeros(12)
         self._R_pelvis = d.xmat[self._pelvis].reshape(3, 3)
         self._com = d.subtree_com[self._pelvis]
         self._contacts = SoleContacts(m, ("l_sole_geom", "r_sole_geom"),
@@ -109,11 +131,18 @@ class Plant:
             raise DataError(f"reset q must be 19 finite values, got shape {q.shape}")
         d = self.data
         mujoco.mj_resetData(self.mj_model, d)
-        pin_to_mj_q(q, d.qpos)
-        d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
-        if v is not None:
-            pin_to_mj_v(q, np.asarray(v, float), d.qvel)
+        if self._rigid:
+            pin_to_mj_q(q, d.qpos)
+            d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+            if v is not None:
+                pin_to_mj_v(q, np.asarray(v, float), d.qvel)
+        else:  # flexible hips: the passive hinges start undeflected and at rest
+            d.qpos[self._q_idx] = q
+            d.qpos[3:7] = q[[6, 3, 4, 5]] / np.linalg.norm(q[3:7])
+            if v is not None:
+                d.qvel[self._v_idx] = pin_to_mj_v(q, np.asarray(v, float))
         self._tau[:] = 0.0
+        self._torque.reset()
         self._push[:] = 0.0
         self._pushing = False
         self.mj_model.body_ipos[self._torso] = self._ipos0
@@ -137,9 +166,16 @@ class Plant:
         tau_in = np.asarray(tau, float)
         if tau_in.shape != (12,) or not np.isfinite(tau_in).all():
             raise DataError(f"plant torques must be 12 finite values, got {tau_in!r}")
-        np.copyto(self._tau, tau_in)
-        if self._limit is not None:
-            np.clip(self._tau, -self._limit, self._limit, out=self._tau)
+        if self._lagged:
+            np.copyto(self._cmd, tau_in)
+            if self._limit is not None:
+                np.clip(self._cmd, -self._limit, self._limit, out=self._cmd)
+            self._qvel.take(self._joint_dofs, out=self._qd)
+            self._torque.apply(self._cmd, self._qd, self._tau)
+        else:
+            np.copyto(self._tau, tau_in)
+            if self._limit is not None:
+                np.clip(self._tau, -self._limit, self._limit, out=self._tau)
         m, d = self.mj_model, self.data
         self._ctrl[:] = self._tau
         if self.pushes is not None:
@@ -161,6 +197,20 @@ class Plant:
             self._k = (self._k + 1) % len(self._ring)
             self._fill(self._ring[self._k])
 
+    @property
+    def hip_flex_angles(self) -> np.ndarray:
+        """(2,) deflection of the LEFT and RIGHT hip flexibility [rad] (zeros when rigid)."""
+        m = self.mj_model
+        if self._rigid:
+            return np.zeros(2)
+        return np.array([self.data.qpos[m.jnt_qposadr[m.joint(f"{s}_hip_roll_flex").id]]
+                         for s in ("l", "r")])
+
+    @property
+    def delivered_torque(self) -> np.ndarray:
+        """(12,) torque the actuators delivered during the last step [N m] (a view)."""
+        return self._tau
+
     def _read_contacts(self) -> None:
         self._contacts.read(self.data)
 
@@ -170,9 +220,12 @@ class Plant:
         d = self.data
         c = self._contacts
         out.t = float(d.time)
-        self._qpos.take(_PIN_FROM_MJ, out=out.q)
+        self._qpos.take(self._q_idx, out=out.q)
         np.dot(self._R_pelvis.T, self._qvel_lin, out=out.v_lin)
-        out.v_rest[:] = self._qvel_rest
+        if self._rigid:
+            out.v_rest[:] = self._qvel_rest
+        else:
+            self._qvel.take(self._v_rest_idx, out=out.v_rest)
         out.joint_tau[:] = self._tau
         self._site_xpos.take(self._sites, axis=0, out=out.sole_pos)
         self._site_xmat.take(self._sites, axis=0, out=out.sole_rot9)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.errors import ConfigError
+from sim.actuation_options import ActuationOptions, ContactOptions
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,11 @@ class PlantOptions:
     """Frequency of the user's motion [Hz]."""
     seed: int = 0
     """Seed of the noise generator [-]."""
+    actuation: ActuationOptions = field(default_factory=ActuationOptions)
+    """Torque lag, torque-speed envelope, joint friction, hip flexibility (all off: ideal
+    actuators); :meth:`ActuationOptions.realistic` for the realistic plant."""
+    contact: ContactOptions = field(default_factory=ContactOptions)
+    """Ground friction and softness (off: the model's); :meth:`ContactOptions.realistic`."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timestep) and 1e-4 <= self.timestep <= 0.01):
