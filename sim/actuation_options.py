@@ -49,10 +49,14 @@ of a Wandercraft-origin simulator's exoskeleton+patient example (Jiminy); Atalan
 frontal-plane flexibility is documented by Vigne et al., IEEE RA-L 5(1), 2020."""
 HIP_FLEX_DAMPING = 10.0
 """Damping of that flexibility [N m s/rad] (same source)."""
-HIP_FLEX_INERTIA = 0.01
+HIP_FLEX_INERTIA = 0.3
 """Inertia of the small body the flexibility is attached to [kg m^2] (Jiminy's model of a
 flexibility: an extra passive joint with a near-zero-inertia body, equivalent to a series
-spring-damper as that inertia goes to 0)."""
+spring-damper as that inertia goes to 0). 0.3 is about 5 % of the leg's inertia about the
+hip roll axis; smaller values put the rotor-against-spring mode above 100 Hz, where the
+1 kHz controller's explicit damping excites it unless the torque lag filters it (measured on
+the default walk without the lag: 0.01 falls at 1.5 s, 0.1 tracks 100x worse, 0.3 walks as
+the rigid hip does)."""
 GROUND_FRICTION = 0.7
 """Ground Coulomb friction coefficient [-]: rubber sole on dry vinyl/linoleum/concrete,
 0.6-0.8 (middle value)."""

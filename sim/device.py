@@ -68,11 +68,18 @@ DEVICE_LATERAL = 0.05
 JOINT_SUFFIXES = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 """Per-leg joint order (left leg first, then right)."""
 
+HIP_EXTENSION_LIMIT = 0.05
+"""Hip pitch extension stop [rad]. In flat-footed walking the trailing leg's hip extends
+with the step length; this stop makes steps beyond about 0.2 m kinematically infeasible for
+the default user (0.17 m for a 1.50 m user, 0.22 m for a 1.90 m one), as on the paper's
+device ("the largest kinematically feasible step length ... is less than 0.2 m"), while
+0.15 m steps keep at least 0.04 rad to the stop for every user in the range."""
+
 # (lower, upper) for the LEFT leg [rad]; the right leg mirrors yaw and roll.
 _LIMITS_LEFT = {
     "hip_yaw": (-0.5, 0.5),
     "hip_roll": (-0.35, 0.5),
-    "hip_pitch": (-1.6, 0.5),
+    "hip_pitch": (-1.6, HIP_EXTENSION_LIMIT),
     "knee": (0.0, 2.0),
     "ankle_pitch": (-0.7, 0.5),
     "ankle_roll": (-0.35, 0.35),

@@ -3,9 +3,12 @@
 How a gait is made (our stand-in for FROST):
 
 1. :func:`gait_config_for` sizes the walk for the model: step width = distance between the
-   standing sole centres; constant CoM height = standing CoM height minus ``COM_DROP`` (with
-   the CoM over the sole centre an upright pelvis needs bent knees; at the standing height the
-   knees would straighten and the IK would go singular).
+   standing sole centres; constant CoM height = standing CoM height minus ``COM_DROP`` scaled
+   with the leg (with the CoM over the sole centre an upright pelvis needs bent knees; at the
+   standing height the knees would straighten and the IK would go singular); the ZMP sits
+   ``LEAN`` leg lengths ahead of the standing CoM. Both scale with the user's leg so that every
+   user of the range walks in the same posture (the same knee bend and ankle dorsiflexion);
+   at the default user's leg they are exactly the default's -0.035 m and -0.03 m.
 2. A straight walk of several steps is planned with ZMP preview control (:mod:`sim.gait`),
    and its periodic middle step (left stance, from ``-lambda`` to ``+lambda``) is taken.
 3. That step is run through the whole-body IK (:mod:`sim.ik`) at 201 phases: the IK must reach
@@ -36,11 +39,18 @@ from sim.ik import IKConfig, WholeBodyIK
 from sim.tasks import TaskTargets, actual_outputs, desired_outputs, flatten, world_targets
 
 COM_DROP = 0.035
-"""CoM height below the standing CoM while walking [m]."""
+"""CoM height below the standing CoM while walking, for the reference leg [m]."""
+REFERENCE_LEG = 0.4288 + 0.4305
+"""Thigh + shank of the default (1.75 m) user [m]: the leg the gait's lengths are set for."""
+LEAN = 0.09725
+"""ZMP reference ahead of the standing CoM, per metre of leg [-]: the device+user CoM sits
+far back (standing CoM about 0.11 m behind the sole centres) and the walking posture leans
+forward over the ZMP; a ZMP on the sole centre would need more ankle dorsiflexion than the
+joint limits allow. For the default user the ZMP lands 0.03 m behind the sole centre
+(rounded to 0.1 mm: exactly the default's former fixed offset); a 1.50 m / 40 kg user leans
+2 cm less (ZMP 5 cm behind), a 1.90 m / 90 kg user 1 cm more (2 cm behind)."""
 ZMP_OFFSET_X = -0.03
-"""ZMP reference behind the sole centre in single support [m]: the device+user CoM sits far
-back (standing CoM about 0.11 m behind the sole centres), and a ZMP on the sole centre would
-need more ankle dorsiflexion than the joint limits allow for short users at 0.15 m steps."""
+"""ZMP reference behind the sole centre of the default user [m] (what ``LEAN`` gives)."""
 BEZIER_DEGREE = 7
 """Degree of the paper's gait polynomials [-]."""
 KNEE_MIN = 0.1
@@ -70,15 +80,24 @@ def gait_config_for(model, step_length: float, duration: float = 1.0, **override
     com = pin.centerOfMass(pm, data, model.q_stand)
     pin.framesForwardKinematics(pm, data, model.q_stand)
     p = [data.oMf[pm.getFrameId(s)].translation for s in model.sole_sites]
+    leg = model.geometry.thigh + model.geometry.shank
     kw = {
         "step_length": step_length,
         "duration": duration,
         "step_width": float(abs(p[0][1] - p[1][1])),
-        "com_height": float(com[2] - 0.5 * (p[0][2] + p[1][2]) - COM_DROP),
-        "zmp_offset_x": ZMP_OFFSET_X,
+        "com_height": float(com[2] - 0.5 * (p[0][2] + p[1][2])
+                            - COM_DROP * (leg / REFERENCE_LEG)),
+        "zmp_offset_x": zmp_offset(float(com[0] - 0.5 * (p[0][0] + p[1][0])), leg),
     }
     kw.update(overrides)
     return GaitConfig(**kw)
+
+
+def zmp_offset(com_x: float, leg: float) -> float:
+    """ZMP reference relative to the stance sole centre [m] for a standing CoM ``com_x``
+    (relative to the sole centres) and a leg of ``leg`` [m]: ``LEAN`` legs ahead of the CoM,
+    rounded to 0.1 mm."""
+    return round(com_x + LEAN * leg, 4)
 
 
 def periodic_step(cfg: GaitConfig) -> Segment:

@@ -18,6 +18,12 @@ A profile is a small TOML file a clinician can read and edit::
 
 Shipped profiles live in ``sim/profiles/*.toml``; :func:`load_profile` takes one of their
 names or a path to any TOML file.
+
+The device's user range: height 1.50-1.90 m and mass 40-90 kg (the range Atalante-class
+exoskeletons are prescribed for, e.g. Wandercraft's indications for Atalante), and the
+adjustable link lengths that range needs (Winter's fractions of those heights, +-1 cm). A
+profile outside it is refused with a :class:`ProfileError` naming the limit: the gait
+generator, the joint limits and the controller are only checked inside it.
 """
 
 from __future__ import annotations
@@ -40,14 +46,14 @@ PAYLOAD_BODIES = (
 )
 """Bodies a payload may be attached to."""
 
-HEIGHT_RANGE = (1.40, 2.10)
-"""Accepted user heights [m]."""
-MASS_RANGE = (30.0, 150.0)
-"""Accepted user masses [kg] (0 is also accepted: the device without a user)."""
-THIGH_RANGE = (0.30, 0.55)
-"""Adjustable device thigh link length [m]."""
-SHANK_RANGE = (0.30, 0.55)
-"""Adjustable device shank link length [m]."""
+HEIGHT_RANGE = (1.50, 1.90)
+"""The device's user heights [m] (also for an empty device: the height sets its lengths)."""
+MASS_RANGE = (40.0, 90.0)
+"""The device's user masses [kg] (0 is also accepted: the device without a user)."""
+THIGH_RANGE = (0.36, 0.47)
+"""Adjustable device thigh link length [m]: 0.245 x 1.50-1.90 m, +-1 cm."""
+SHANK_RANGE = (0.36, 0.47)
+"""Adjustable device shank link length [m]: 0.246 x 1.50-1.90 m, +-1 cm."""
 PAYLOAD_MASS_RANGE = (0.0, 60.0)
 """Accepted payload masses [kg]."""
 PAYLOAD_OFFSET_MAX = 0.5
@@ -117,13 +123,19 @@ def _number(where: str, d: dict[str, Any], key: str, default: float | None = Non
     return float(value)
 
 
-def _check_range(where: str, key: str, value: float, lo: float, hi: float, unit: str) -> None:
+def _check_range(where: str, key: str, value: float, lo: float, hi: float, unit: str,
+                 what: str = "") -> None:
     if not lo <= value <= hi:
         raise ProfileError(
-            f"{where}: {key} {value:g} {unit} is outside {lo:g}-{hi:g} {unit}",
+            f"{where}: {key} {value:g} {unit} is outside {what}{lo:g}-{hi:g} {unit}",
             field=key,
             value=value,
+            limits=(lo, hi),
         )
+
+
+_USER_RANGE = "the device's user range "
+_ADJUST_RANGE = "the device's adjustable range "
 
 
 def _payload_from_dict(where: str, i: int, d: Any) -> Payload:
@@ -180,14 +192,14 @@ def profile_from_dict(d: dict[str, Any], source: str = "") -> UserProfile:
     if unknown:
         raise ProfileError(f"{where}: unknown field(s) {sorted(unknown)}; known: {sorted(known)}")
     height = _number(where, d, "height")
-    _check_range(where, "height", height, *HEIGHT_RANGE, "m")
+    _check_range(where, "height", height, *HEIGHT_RANGE, "m", _USER_RANGE)
     mass = _number(where, d, "mass")
     if mass != 0.0:
-        _check_range(where, "mass", mass, *MASS_RANGE, "kg")
+        _check_range(where, "mass", mass, *MASS_RANGE, "kg", _USER_RANGE)
     thigh = _number(where, d, "thigh_length", round(anth.THIGH_LENGTH * height, 4))
-    _check_range(where, "thigh_length", thigh, *THIGH_RANGE, "m")
+    _check_range(where, "thigh_length", thigh, *THIGH_RANGE, "m", _ADJUST_RANGE)
     shank = _number(where, d, "shank_length", round(anth.SHANK_LENGTH * height, 4))
-    _check_range(where, "shank_length", shank, *SHANK_RANGE, "m")
+    _check_range(where, "shank_length", shank, *SHANK_RANGE, "m", _ADJUST_RANGE)
     raw = d.get("payloads", [])
     if not isinstance(raw, list):
         raise ProfileError(f"{where}: payloads must be an array of tables ([[payloads]])")

@@ -33,12 +33,19 @@ def test_load_by_path(tmp_path):
 @pytest.mark.parametrize(
     ("table", "needle"),
     [
-        ({"height": 3.1, "mass": 70}, "profile 'x': height 3.1 m is outside 1.4-2.1 m"),
+        ({"height": 3.1, "mass": 70},
+         "profile 'x': height 3.1 m is outside the device's user range 1.5-1.9 m"),
+        ({"height": 1.49, "mass": 70}, "height 1.49 m is outside the device's user range"),
+        ({"height": 1.91, "mass": 0}, "height 1.91 m is outside the device's user range"),
+        ({"height": 1.8, "mass": 90.5},
+         "mass 90.5 kg is outside the device's user range 40-90 kg"),
+        ({"height": 1.8, "mass": 39}, "mass 39 kg is outside the device's user range 40-90 kg"),
         ({"mass": 70}, "field 'height' is missing"),
-        ({"height": 1.7, "mass": 10}, "mass 10 kg is outside 30-150 kg"),
+        ({"height": 1.7, "mass": 10}, "mass 10 kg is outside the device's user range"),
         ({"height": 1.7, "mass": "heavy"}, "field 'mass' must be a number"),
         ({"height": 1.7, "mass": float("nan")}, "field 'mass' must be finite"),
-        ({"height": 1.7, "mass": 70, "thigh_length": 0.9}, "thigh_length 0.9 m is outside"),
+        ({"height": 1.7, "mass": 70, "thigh_length": 0.9},
+         "thigh_length 0.9 m is outside the device's adjustable range 0.36-0.47 m"),
         ({"height": 1.7, "mass": 70, "shank_length": 0.1}, "shank_length 0.1 m is outside"),
         ({"height": 1.7, "mass": 70, "hieght": 1}, "unknown field(s) ['hieght']"),
         ({"height": 1.7, "mass": 70, "payloads": [{"mass": 5, "body": "head"}]},
@@ -65,6 +72,28 @@ def test_field_diagnostic():
     with pytest.raises(ProfileError) as err:
         profile_from_dict({"name": "x", "height": 1.2, "mass": 70})
     assert err.value.field == "height" and err.value.value == 1.2
+    assert err.value.limits == (1.50, 1.90)
+
+
+@pytest.mark.parametrize(("height", "mass"), [(1.50, 40.0), (1.90, 90.0), (1.50, 90.0),
+                                              (1.90, 40.0), (1.90, 0.0)])
+def test_the_whole_user_range_is_accepted(height, mass, tmp_path):
+    path = tmp_path / "user.toml"  # written by hand, as the README describes
+    path.write_text(f"height = {height}\nmass = {mass}\n")
+    p = load_profile(path)
+    assert (p.height, p.mass) == (height, mass)
+    assert p.thigh_length == round(0.245 * height, 4)
+
+
+def test_a_profile_outside_the_range_is_refused_by_the_cli(tmp_path, capsys):
+    from ddpc.cli import main
+
+    path = tmp_path / "tall.toml"
+    path.write_text("height = 1.95\nmass = 80\n")
+    assert main(["walk", "--profile", str(path), "--duration", "0.1", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "height 1.95 m is outside the device's user range 1.5-1.9 m" in err
+    assert "Traceback" not in err
 
 
 def test_unknown_name_and_bad_toml(tmp_path):
