@@ -26,8 +26,14 @@ class ControllerConfig:
     """Passivity-based damping K_D on every generalized coordinate [N m s/rad, N s/m]."""
     torque_limit: float = 400.0
     """Joint torque clip applied last [N m] (the plant may limit further)."""
-    switch_force: float = 0.15
-    """Swing-sole normal force that triggers the stance switch [fraction of body weight]."""
+    switch_force: float = 0.05
+    """Swing-sole normal force that triggers the stance switch [fraction of body weight]:
+    foot strike, as in the paper's guard (z_sw = 0, descending), well above the force
+    sensors' noise. At 0.15 (the first value) the phase waited at 1 until the swing sole
+    carried 15 % of the weight; the CoM target froze meanwhile and the stance sole rolled
+    over its inner edge for 20-150 ms, longer the taller and heavier the user (1.90 m /
+    90 kg fell at 4.2 s). Chosen on the default profile: tracking error 7.4e-4 -> 6.2e-6 at
+    0.12 m steps, same step lengths (+0.1 mm)."""
     switch_min_phase: float = 0.6
     """Phase before which touchdown is ignored [-]."""
     qdd_filter: float = 0.01

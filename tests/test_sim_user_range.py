@@ -1,0 +1,93 @@
+"""The device's whole user range: every user of 1.50-1.90 m and 40-90 kg walks the nominal gait.
+
+Fast tests check the gait generator (posture, largest feasible step) over the range corners;
+the slow grid walks 11 s for each corner and step length. Before the fixes a 1.90 m / 90 kg
+user fell at 4.2 s at 0.12 m steps (the stance sole rolled over its inner edge while the phase
+waited for 15 % of the weight on the landing sole) and a 1.50 m / 40 kg user had no feasible
+0.15 m step (ankle dorsiflexion beyond its limit).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from core.errors import ModelError
+from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
+from sim.gait_library import COM_DROP, ZMP_OFFSET_X, gait_config_for, generate
+from sim.model import build_model, standing_com
+from sim.profile import load_profile, profile_from_dict
+from sim.walk_session import SessionConfig, walk_session
+
+CORNERS = [(1.50, 40.0), (1.50, 90.0), (1.90, 40.0), (1.90, 90.0)]
+
+
+def _model(height: float, mass: float, tmp_path):
+    profile = profile_from_dict({"name": f"u{height:.2f}_{mass:g}", "height": height,
+                                 "mass": mass})
+    return build_model(profile, cache_dir=tmp_path)
+
+
+def test_default_user_keeps_its_gait_settings_exactly(tmp_path):
+    model = build_model(load_profile("default"), cache_dir=tmp_path)
+    cfg = gait_config_for(model, 0.12)
+    assert cfg.zmp_offset_x == ZMP_OFFSET_X == -0.03
+    assert cfg.com_height == pytest.approx(float(standing_com(model)[2]) - COM_DROP, abs=1e-12)
+
+
+@pytest.mark.parametrize(("height", "mass"), CORNERS)
+def test_posture_scales_with_the_user(height, mass, tmp_path):
+    """0.10-0.15 m steps are feasible in about the default user's posture."""
+    reference = build_model(load_profile("default"), cache_dir=tmp_path)
+    model = _model(height, mass, tmp_path)
+    for length in (0.10, 0.15):
+        default = generate(reference, length).joints
+        joints = generate(model, length).joints  # raises ModelError when infeasible
+        ankle, knee = joints[:, [4, 10]], joints[:, [3, 9]]
+        assert ankle.min() > model.lower_limits[4] + 0.015  # margin to the ankle stop
+        assert abs(ankle.min() - default[:, [4, 10]].min()) < 0.04
+        assert abs(knee.min() - default[:, [3, 9]].min()) < 0.05
+        assert joints[:, [2, 8]].max() < model.upper_limits[2] - 0.035  # hip extension
+
+
+def _largest_step(model) -> float:
+    lo, hi = 0.15, 0.25
+    while hi - lo > 0.005:
+        mid = 0.5 * (lo + hi)
+        try:
+            generate(model, mid)
+            lo = mid
+        except ModelError:
+            hi = mid
+    return lo
+
+
+def test_largest_feasible_step_is_about_02_m(tmp_path):
+    """The paper's device: "the largest kinematically feasible step length ... < 0.2 m"."""
+    default = _largest_step(build_model(load_profile("default"), cache_dir=tmp_path))
+    assert 0.19 <= default <= 0.21
+    short, tall = (_largest_step(_model(h, m, tmp_path)) for h, m in ((1.5, 40.0), (1.9, 90.0)))
+    assert 0.155 <= short < default < tall <= 0.23
+    with pytest.raises(ModelError, match="r_hip_pitch"):
+        generate(build_model(load_profile("default"), cache_dir=tmp_path), 0.22)
+
+
+GRID = [(h, m, length) for h in (1.50, 1.70, 1.90) for m in (40.0, 65.0, 90.0)
+        for length in (0.10, 0.15)] + [(1.90, 90.0, 0.12)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("height", "mass", "length"), GRID)
+def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
+    exo = SimulatedExoskeleton(_model(height, mass, tmp_path),
+                               config=ExoConfig(step_length=length))
+    m = walk_session(exo, SessionConfig(duration=11.0))
+    full = [s for s, is_full in exo.touchdowns if is_full]
+    print(json.dumps({"height": height, "mass": mass, "step": length, **m.as_dict(),
+                      "full_step_min": min(full), "full_step_max": max(full)}))
+    assert not m.fell and m.time_walked == pytest.approx(11.0)
+    assert m.steps == 9
+    assert np.allclose(full, length, atol=0.003)  # every full step, not only the mean
+    assert m.tracking_error < 1e-4  # the default user's: 6e-6 (0.12 m steps)
