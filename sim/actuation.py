@@ -14,14 +14,14 @@ Three parts, each used only when its option is on (the ideal plant runs none of 
   implicitly), the ground's friction and softness (``geom_friction``, ``geom_solref``) and,
   optionally, a passive series spring-damper in each hip's frontal plane (an extra hinge in
   the MJCF, before the actuated hip roll; the controller's model stays rigid).
-* :func:`contact_solref`: the MuJoCo (timeconst, dampratio) of a ground spring-damper.
+* :func:`contact_solref`: the MuJoCo (timeconst, dampratio) of a ground spring.
 
 MuJoCo's soft contact behaves like ``r'' = -d b r' - d k r + (1 - d) a0`` with
 ``b = 2 / (dmax tc)`` and ``k = d / (dmax^2 tc^2 zeta^2)``: a damped oscillator of natural
-frequency ``1 / (tc zeta)`` and damping ratio ``zeta`` (for ``d`` near ``dmax``). A spring
-``K`` and damper ``B`` per contact point, ``n`` points carrying a mass ``M``, oscillate at
-``omega = sqrt(n K / M)`` with ``zeta = n B / (2 M omega)``: hence ``tc = 2 M / (n B)``. The
-static sink is not reproduced (MuJoCo's impedance carries ``d`` of the weight rigidly).
+frequency ``1 / (tc zeta)`` and damping ratio ``zeta`` (for ``d`` near ``dmax``), the same
+for any mass. A spring ``K`` per contact point, ``n`` points carrying a mass ``M``,
+oscillates at ``omega = sqrt(n K / M)``: hence ``tc = 1 / (omega zeta)``. The static sink is
+not reproduced (MuJoCo's impedance carries ``d`` of the weight rigidly).
 """
 
 from __future__ import annotations
@@ -39,19 +39,18 @@ SOLE_GEOMS = ("l_sole_geom", "r_sole_geom")
 FLOOR_GEOM = "floor"
 
 
-def contact_solref(stiffness: float, damping: float, mass: float,
+def contact_solref(stiffness: float, damping_ratio: float, mass: float,
                    points: int = CONTACT_POINTS) -> tuple[float, float]:
-    """MuJoCo solref (timeconst [s], dampratio [-]) of a ground spring-damper.
+    """MuJoCo solref (timeconst [s], dampratio [-]) of a ground spring.
 
     Args:
         stiffness: Stiffness per contact point [N/m].
-        damping: Damping per contact point [N s/m].
+        damping_ratio: Damping ratio of the contact [-].
         mass: Mass the contact carries [kg].
         points: Contact points sharing it [-].
     """
     omega = math.sqrt(points * stiffness / mass)
-    zeta = points * damping / (2.0 * mass * omega)
-    return 1.0 / (omega * zeta), zeta
+    return 1.0 / (omega * damping_ratio), damping_ratio
 
 
 class TorquePath:
@@ -166,5 +165,5 @@ def plant_mj_model(model, actuation: ActuationOptions,
         m.geom_friction[geoms, 0] = contact.friction
     if contact.stiffness is not None:
         total = float(model.total_mass)
-        m.geom_solref[geoms] = contact_solref(contact.stiffness, contact.damping, total)
+        m.geom_solref[geoms] = contact_solref(contact.stiffness, contact.damping_ratio, total)
     return m

@@ -61,9 +61,14 @@ GROUND_FRICTION = 0.7
 """Ground Coulomb friction coefficient [-]: rubber sole on dry vinyl/linoleum/concrete,
 0.6-0.8 (middle value)."""
 GROUND_STIFFNESS = 1.0e6
-"""Ground stiffness per contact point [N/m] (Jiminy exoskeleton+patient example)."""
-GROUND_DAMPING = 2.0e3
-"""Ground damping per contact point [N s/m] (same source)."""
+"""Ground stiffness per contact point [N/m] (Jiminy exoskeleton+patient example): the device
+on one sole's 4 corners rings at 25 Hz (160 rad/s)."""
+GROUND_DAMPING_RATIO = 1.0
+"""Damping ratio of the ground contact [-]. The same source's 2000 N s/m per point is a
+damping ratio of 0.16 for the whole device on one sole but 0.5-0.8 for a landing lower leg;
+MuJoCo's contact has one mass-normalised ratio for both, and at 0.16 every landing bounced
+(restitution 0.6) and the rocking stance sole yawed (the default walk turned 2.7 deg in three
+steps, measured). A rubber outsole's impact is close to plastic: critically damped."""
 CONTACT_POINTS = 4
 """Contact points a flat sole rests on (the box corners MuJoCo's box-plane collision makes)."""
 
@@ -172,23 +177,25 @@ class ContactOptions:
     friction: float | None = None
     """Coulomb friction coefficient [-]; None = the model's (1.0)."""
     stiffness: float | None = None
-    """Ground stiffness per contact point [N/m]; with :attr:`damping` it replaces the model's
-    solref by the (timeconst, dampratio) of that spring-damper carrying the whole device on
-    one sole's :data:`CONTACT_POINTS` points (:func:`sim.actuation.contact_solref`)."""
-    damping: float | None = None
-    """Ground damping per contact point [N s/m]."""
+    """Ground stiffness per contact point [N/m]; it replaces the model's solref by the
+    (timeconst, dampratio) of that spring carrying the whole device on one sole's
+    :data:`CONTACT_POINTS` points with :attr:`damping_ratio`
+    (:func:`sim.actuation.contact_solref`); None = the model's solref."""
+    damping_ratio: float = GROUND_DAMPING_RATIO
+    """Damping ratio of that contact [-] (used with :attr:`stiffness`)."""
 
     def __post_init__(self) -> None:
         mu = self.friction
         if mu is not None and not (math.isfinite(mu) and 0.05 <= mu <= 2.0):
             raise ConfigError(f"ground friction {mu!r} is outside 0.05-2", field="friction")
-        if (self.stiffness is None) != (self.damping is None):
-            raise ConfigError("ground stiffness and damping go together (both or neither)",
+        k = self.stiffness
+        if k is not None and not (math.isfinite(k) and 1e3 <= k <= 1e9):
+            raise ConfigError(f"ground stiffness {k!r} N/m is outside 1e3-1e9 N/m",
                               field="stiffness")
-        for name in ("stiffness", "damping"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v > 0.0):
-                raise ConfigError(f"ground {name} must be finite and > 0, got {v!r}", field=name)
+        z = self.damping_ratio
+        if not (math.isfinite(z) and 0.05 <= z <= 5.0):
+            raise ConfigError(f"ground damping_ratio {z!r} is outside 0.05-5",
+                              field="damping_ratio")
 
     @property
     def any(self) -> bool:
@@ -198,7 +205,8 @@ class ContactOptions:
     @classmethod
     def realistic(cls) -> ContactOptions:
         """The realistic plant's contact (values and sources: module constants)."""
-        return cls(friction=GROUND_FRICTION, stiffness=GROUND_STIFFNESS, damping=GROUND_DAMPING)
+        return cls(friction=GROUND_FRICTION, stiffness=GROUND_STIFFNESS,
+                   damping_ratio=GROUND_DAMPING_RATIO)
 
 
 def realistic_mechanics() -> dict[str, ActuationOptions | ContactOptions]:

@@ -192,8 +192,8 @@ def test_ground_friction_coefficient_seen_in_a_sliding_test(model):
     assert mu == pytest.approx(1.0, rel=0.03) and ratio == pytest.approx(1.0, rel=0.01)
 
 
-def _drop_box(mass, stiffness, damping, v0=0.2):
-    tc, zeta = contact_solref(stiffness, damping, mass)
+def _drop_box(mass, stiffness, zeta, v0=0.2):
+    tc, zeta = contact_solref(stiffness, zeta, mass)
     xml = f"""<mujoco><option timestep="1e-4" integrator="implicitfast" cone="elliptic"/>
       <worldbody><geom type="plane" size="0 0 1" solref="{tc} {zeta}"/>
       <body pos="0 0 0.1"><freejoint/><geom type="box" size="0.15 0.07 0.01" mass="{mass}"
@@ -213,11 +213,11 @@ def _drop_box(mass, stiffness, damping, v0=0.2):
     return t_out - t_in, d.qvel[2] / v0, zeta
 
 
-def test_contact_softness_bounces_as_the_ground_spring_damper():
-    mass, k, b = 157.0, 1e6, 2e3  # one sole's 4 corners carry the device (single support)
-    duration, restitution, zeta = _drop_box(mass, k, b)
+@pytest.mark.parametrize("zeta", [0.16, 0.4])
+def test_contact_softness_bounces_as_the_ground_spring_damper(zeta):
+    mass, k = 157.0, 1e6  # one sole's 4 corners carry the device (single support)
+    duration, restitution, zeta = _drop_box(mass, k, zeta)
     omega = math.sqrt(4 * k / mass)
-    assert zeta == pytest.approx(4 * b / (2 * math.sqrt(4 * k * mass)))
     # half a damped period in contact, and the restitution of a damped oscillator
     assert duration == pytest.approx(math.pi / (omega * math.sqrt(1 - zeta**2)), rel=0.1)
     assert restitution == pytest.approx(math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)),
@@ -227,7 +227,8 @@ def test_contact_softness_bounces_as_the_ground_spring_damper():
 def test_contact_options_reach_the_floor_and_the_soles_only(model):
     plant = Plant(model, PlantOptions(contact=ContactOptions.realistic()))
     m = plant.mj_model
-    tc, zeta = contact_solref(1e6, 2e3, model.total_mass)
+    tc, zeta = contact_solref(1e6, 1.0, model.total_mass)
+    assert (tc, zeta) == pytest.approx((1 / math.sqrt(4e6 / 157.0), 1.0))
     for g in ("floor", "l_sole_geom", "r_sole_geom"):
         assert m.geom_friction[m.geom(g).id, 0] == GROUND_FRICTION
         np.testing.assert_allclose(m.geom_solref[m.geom(g).id], (tc, zeta))
@@ -271,7 +272,7 @@ def test_realistic_preset_values_and_bad_options():
         assert err.value.diagnostics["field"] == field
     with pytest.raises(ConfigError, match="friction"):
         ContactOptions(friction=5.0)
-    with pytest.raises(ConfigError, match="together"):
-        ContactOptions(stiffness=1e6)
+    with pytest.raises(ConfigError, match="damping_ratio"):
+        ContactOptions(stiffness=1e6, damping_ratio=0.0)
     with pytest.raises(ConfigError, match="stiffness"):
         HipFlexibility(stiffness=0.0)

@@ -14,6 +14,10 @@ Tables:
        measured on uninstrumented runs (the best of ``RUNS``), in wall-clock time and in this
        thread's CPU time (``time.thread_time``: on a machine shared with other jobs the wall
        figure includes the time the thread waited for a core; the CPU figure does not).
+    3. The same walk on the plant with the actuation and contact realism
+       (:func:`sim.actuation_options.realistic_mechanics`: torque lag, torque-speed envelope,
+       joint friction, hip flexibility, ground friction and softness) beside the ideal one,
+       in the same run: ``Plant.step`` per call and the closed-loop real-time factor.
 """
 
 from __future__ import annotations
@@ -116,10 +120,11 @@ def _instrument(obj, name: str, part: str, samples: dict) -> None:
     setattr(obj, name, timed)
 
 
-def _make():
+def _make(plant_options=None):
     from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 
-    return SimulatedExoskeleton("default", config=ExoConfig(step_length=0.12))
+    return SimulatedExoskeleton("default", config=ExoConfig(step_length=0.12),
+                                plant_options=plant_options)
 
 
 def _walk(seconds: float, instrument: bool, exo=None):
@@ -147,9 +152,9 @@ def _walk(seconds: float, instrument: bool, exo=None):
     return metrics, samples
 
 
-def _timed_walk(seconds: float):
+def _timed_walk(seconds: float, plant_options=None):
     """One uninstrumented walk: metrics, wall time and thread CPU time [s]."""
-    exo = _make()  # model load and gait planning are not part of the loop's cost
+    exo = _make(plant_options)  # model load and gait planning are not part of the loop's cost
     c0, wall0 = time.thread_time(), time.perf_counter()
     metrics, _ = _walk(seconds, False, exo)
     return metrics, time.perf_counter() - wall0, time.thread_time() - c0
@@ -187,9 +192,42 @@ def bench_closed_loop(quick: bool) -> tuple[list, dict]:
     return rows, out
 
 
+def bench_actuation(quick: bool) -> tuple[list, dict]:
+    """Ideal vs actuation+contact realism: Plant.step and the closed loop, side by side."""
+    from sim.actuation_options import realistic_mechanics
+    from sim.plant import PlantOptions
+
+    model = build_model(load_profile("default"))
+    hold = _hold_torques(model)
+    n = 300 if quick else 3000
+    rows = []
+    for label, opts in (("ideal", None), ("actuation realism", PlantOptions(
+            **realistic_mechanics()))):
+        plant = Plant(model, opts)
+
+        def restart(plant=plant):
+            if plant.time > 0.5:
+                plant.reset_standing()
+
+        rows.append(summarize("Plant.step (1 ms)", label,
+                              f"nq={plant.mj_model.nq}, {plant.data.ncon} contacts",
+                              time_calls(lambda plant=plant: plant.step(hold), n, setup=restart)))
+    seconds = 3.0 if quick else 11.0
+    out = {}
+    for label, opts in (("ideal", None), ("actuation", PlantOptions(**realistic_mechanics()))):
+        runs = [_timed_walk(seconds, opts) for _ in range(1 if quick else RUNS)]
+        wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
+        m = runs[0][0]
+        out[label] = {"real_time_factor": m.time_walked / wall,
+                      "real_time_factor_cpu": m.time_walked / cpu, "fell": m.fell,
+                      "time_walked_s": m.time_walked, "step_length_mean": m.step_length_mean}
+    return rows, out
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     plant_rows, plant_out = bench_plant(quick)
     loop_rows, loop_out = bench_closed_loop(quick)
+    act_rows, act_out = bench_actuation(quick)
     if not quiet:
         print_table("sim plant parts (standing, default profile)", plant_rows,
                     {"ours vs loop, max |force diff| [N]":
@@ -210,8 +248,14 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
             "cpu": f"{os.cpu_count()} cores visible, one thread used",
         }
         print_table("closed loop: plant + 1 kHz controller", loop_rows, notes)
+        print_table("ideal plant vs actuation+contact realism (same run)", act_rows, {
+            f"closed loop, {k}": f"wall {v['real_time_factor']:.2f}x, thread CPU "
+            f"{v['real_time_factor_cpu']:.2f}x (target >= {TARGET_RTF:g}x), walked "
+            f"{v['time_walked_s']:.1f} s, fell={v['fell']}, step {v['step_length_mean']:.5f} m"
+            for k, v in act_out.items()})
     return {"plant": [r.as_dict() for r in plant_rows], **plant_out,
-            "closed_loop": [r.as_dict() for r in loop_rows], **loop_out}
+            "closed_loop": [r.as_dict() for r in loop_rows], **loop_out,
+            "actuation": [r.as_dict() for r in act_rows], "actuation_closed_loop": act_out}
 
 
 if __name__ == "__main__":
