@@ -83,11 +83,22 @@ GRID = [(h, m, length) for h in (1.50, 1.70, 1.90) for m in (40.0, 65.0, 90.0)
 def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
     exo = SimulatedExoskeleton(_model(height, mass, tmp_path),
                                config=ExoConfig(step_length=length))
-    m = walk_session(exo, SessionConfig(duration=11.0))
-    full = [s for s, is_full in exo.touchdowns if is_full]
+    along = []  # each step along the walking direction: the landed sole's heading
+
+    def on_tick(state):
+        if exo.ctl.touchdown:
+            st, x_axis = state.stance, exo.ctl.anchor.rotation[:2, 0]
+            feet = (state.foot_l, state.foot_r)
+            along.append(float((feet[st][:2] - feet[1 - st][:2]) @ x_axis))
+
+    m = walk_session(exo, SessionConfig(duration=11.0), on_tick=on_tick)
+    heading = float(np.arctan2(exo.ctl.anchor.rotation[1, 0], exo.ctl.anchor.rotation[0, 0]))
+    full = [a for a, (_, is_full) in zip(along, exo.touchdowns, strict=True) if is_full]
     print(json.dumps({"height": height, "mass": mass, "step": length, **m.as_dict(),
-                      "full_step_min": min(full), "full_step_max": max(full)}))
+                      "full_step_min": min(full), "full_step_max": max(full),
+                      "heading_deg": np.degrees(heading)}))
     assert not m.fell and m.time_walked == pytest.approx(11.0)
     assert m.steps == 9
-    assert np.allclose(full, length, atol=0.003)  # every full step, not only the mean
+    assert np.allclose(full, length, atol=0.002)  # every full step, along the heading
+    assert abs(heading) < 0.035  # it walks straight on (within 2 deg)
     assert m.tracking_error < 1e-4  # the default user's: 6e-6 (0.12 m steps)
