@@ -198,6 +198,18 @@ class Plant:
             self._fill(self._ring[self._k])
 
     @property
+    def joint_qpos_index(self) -> np.ndarray:
+        """(12,) where the actuated joints' angles sit in ``data.qpos`` (``qpos[7:19]`` only for
+        rigid hips: the flexible hips add two passive hinges), joint order [-]."""
+        return self._q_idx[7:]
+
+    @property
+    def joint_dof_index(self) -> np.ndarray:
+        """(12,) where the actuated joints' rates sit in ``data.qvel`` (and their generalized
+        forces in ``qfrc_*``), joint order [-]."""
+        return self._joint_dofs
+
+    @property
     def hip_flex_angles(self) -> np.ndarray:
         """(2,) deflection of the LEFT and RIGHT hip flexibility [rad] (zeros when rigid)."""
         m = self.mj_model

@@ -240,6 +240,12 @@ def test_hip_flexibility_deflects_as_a_series_spring(model):
     flex = HipFlexibility(stiffness=2e4, damping=50.0)
     plant = Plant(model, PlantOptions(actuation=ActuationOptions(hip_flexibility=flex)))
     assert plant.mj_model.nq == 21 and plant.mj_model.nv == 20
+    names = [plant.mj_model.joint(i).name for i in range(plant.mj_model.njnt)]
+    assert [names.index(n) for n in model.joint_names] == [1, 3, 4, 5, 6, 7, 8, 10, 11, 12,
+                                                            13, 14]  # flex hinges at 2 and 9
+    np.testing.assert_array_equal(plant.joint_qpos_index, [7, 9, 10, 11, 12, 13, 14, 16, 17,
+                                                           18, 19, 20])
+    np.testing.assert_array_equal(Plant(model).joint_qpos_index, np.arange(7, 19))
     np.testing.assert_array_equal(plant.measure().q, model.q_stand)  # encoders: rigid layout
     ctrl = StandPD(model, kp=3000.0, kd=80.0)
     # a steady sideways push loads the hip roll joints
