@@ -144,8 +144,9 @@ class NodeIO:
         faults: int,
         counters: dict[str, int],
         info: dict[str, str],
+        config: s.PlannerConfigWire | None = None,
     ) -> None:
-        """Publishes this node's status with its counters."""
+        """Publishes this node's status with its counters (and a planner's configuration)."""
         self.put(
             "status",
             self.codec.dumps(
@@ -161,6 +162,7 @@ class NodeIO:
                     faults=faults,
                     counters=counters,
                     info=info,
+                    config=config,
                 )
             ),
         )

@@ -103,6 +103,8 @@ class PlannerNode:
         self.last_solve_ms = 0.0
         self.max_solve_ms = 0.0
         self.failing = False
+        self.solve_error = ""
+        """Why the last failed solve failed ("" before any)."""
         self._rng = random.Random(config.seed)
         self._states: deque[ExoState] = deque(maxlen=2000)
         self._wake = threading.Event()
@@ -211,6 +213,7 @@ class PlannerNode:
             seg = self.planner.plan(st)
         except DdpcError as exc:
             self.failing = True
+            self.solve_error = exc.message
             self.counters.inc("solve_failed")
             log.warning("plan failed at t=%.3f: %s", st.t, exc.message)
             return
@@ -274,10 +277,13 @@ class PlannerNode:
             "solve_ms": f"{self.last_solve_ms:.3f}",
             "solve_ms_max": f"{self.max_solve_ms:.3f}",
             "model_id": str(getattr(self.planner, "model_id", "")),
+            "solve_error": self.solve_error,
         }
         t = self.last_state.t if self.last_state is not None else -1.0
         faults = Fault.QP_FAILURE if self.failing else 0
-        self.io.status(self._hb_seq, t, "planning", faults, self.counters.snapshot(), info)
+        report = getattr(self.planner, "config_report", None)  # a configurable planner's
+        config = report() if report is not None else None
+        self.io.status(self._hb_seq, t, "planning", faults, self.counters.snapshot(), info, config)
 
     def stop(self) -> None:
         """Stops the worker (joins it) and undeclares the node's Zenoh entities."""

@@ -145,6 +145,24 @@ class HeartbeatWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     faults: int
 
 
+class PlannerConfigWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """What a planner runs, in its own status: how a client confirms a setting took effect."""
+
+    seq: int
+    """Sequence number of the last configuration request taken (its ``seq`` argument; 0 for
+    the start-up configuration)."""
+    state: str
+    """"building" (that request is being built), "applied" or "failed"."""
+    controller: str
+    """Controller in force."""
+    model_id: str = ""
+    """G snapshot in force ("" for none)."""
+    digest: str = ""
+    """Digest of the hyperparameters in force."""
+    error: str = ""
+    """Why the last request failed ("" when it did not); the previous planner runs on."""
+
+
 class StatusWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Slower status of a node: counters and free-form info."""
 
@@ -159,6 +177,8 @@ class StatusWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     faults: int
     counters: dict[str, int] = {}
     info: dict[str, str] = {}
+    config: PlannerConfigWire | None = None
+    """A configurable planner's report of what it runs (None from other nodes)."""
 
 
 class VersionProbe(msgspec.Struct):

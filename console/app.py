@@ -1,8 +1,10 @@
 """The Viser web console: layout of the page and its refresh loop.
 
 One :class:`ConsoleApp` serves every browser tab from the same server state (scene and GUI
-are broadcast), so several tabs see the same device; all actions go through the
-:class:`~console.session.ConsoleSession` and its lock.
+are broadcast), so several tabs see the same device. Long actions go through the
+:class:`~console.session.ConsoleSession` and its lock; E-STOP, stop, push and reset never wait
+for them. Messages describe the device as it is: latched faults are named with what to
+press, and an action's message clears once it is stale.
 """
 
 from __future__ import annotations
@@ -14,13 +16,16 @@ from dataclasses import dataclass
 
 import viser
 
-from console.session import ConsoleSession
-from console.ui_common import on_click, report, set_md
+from console.session import ConsoleSession, fault_advice
+from console.ui_common import MessageBox, on_click, set_md
 from console.ui_control import HyperPanel, WalkPanel, status_md
 from console.ui_plots import LivePlots
 from console.ui_setup import DataPanel, ModelPanel, ProfilePanel
 from console.view3d import DeviceView
 from core.errors import ConfigError
+
+LISTS_EVERY_S = 2.0
+"""Refresh period of the dataset and G lists (they read the data folder) [s]."""
 
 
 @dataclass(frozen=True)
@@ -30,7 +35,7 @@ class ConsoleConfig:
     host: str = "127.0.0.1"
     """Interface to bind (loopback unless the operator asks otherwise)."""
     port: int = 8080
-    """Requested port; a busy one moves to the next free one (see ConsoleApp.port)."""
+    """Requested port; a busy port moves to the next free one (see ConsoleApp.port)."""
     view_hz: float = 25.0
     """3D view refresh rate [Hz] (>= 20)."""
     panel_hz: float = 5.0
@@ -48,20 +53,33 @@ def guide_md(session: ConsoleSession) -> str:
     be = session.backend
     st = be.latest_state()
     if st is not None and st.faults:
-        return "**Faults are latched.** Bring the device to a stand, then press *Reset faults*."
+        return "**Faults are latched**: see the message under *Reset faults*."
+    progress = be.collect_progress()
+    if progress.running:
+        return (
+            f"Collecting data ({progress.message}): the device walks by itself. Wait for the "
+            "collection to finish (tab *Data*); *Stop walking* or *E-STOP* cancels it."
+        )
     if not be.datasets():
         return (
             "Step 1/4: the **nominal** controller walks without data (tab *Walk*). For DDPC, "
             "open tab *Data* and press *Run data collection*."
         )
+    cand = be.candidate()
+    if cand is not None:
+        return (
+            f"Step 3/4: G **{cand.id}** is fitted but not running: check its rank, "
+            "conditioning and error in tab *Model*, then press *Accept G*."
+        )
     models = be.models()
     if not models:
         return "Step 2/4: open tab *Model* and press *Rebuild G*."
     if not any(m.active for m in models):
-        return "Step 3/4: check rank, conditioning and error in tab *Model*, then *Accept G*."
-    if be.planner_status().controller != "ddpc":
+        return "Step 3/4: in tab *Model* press *Rebuild G*, check it, then *Accept G*."
+    ps = be.planner_status()
+    if ps.controller != "ddpc":
         return "Step 4/4: in tab *Tuning* pick controller **ddpc**, then *Start walking*."
-    return "DDPC is active with G **" + be.planner_status().model_id + "**."
+    return f"DDPC is active with G **{ps.model_id}** (the planner's report)."
 
 
 class ConsoleApp:
@@ -76,6 +94,9 @@ class ConsoleApp:
         self._stop = threading.Event()
         self.frames = 0
         """3D view updates so far (the refresh rate is frames / uptime)."""
+        self.errors = 0
+        """Refresh passes that failed (each is printed and shown) [-]."""
+        self._lists_at = 0.0
         self._thread = threading.Thread(target=self._loop, name="console-refresh", daemon=True)
         self._thread.start()
 
@@ -94,9 +115,10 @@ class ConsoleApp:
         gui.add_markdown("## exo-ddpc console")
         self.estop = gui.add_button("E-STOP", color="red", icon=viser.Icon.ALERT_OCTAGON)
         self.reset = gui.add_button("Reset faults", icon=viser.Icon.RESTORE)
-        self.top_msg = gui.add_markdown("")
-        on_click(self.estop, lambda c: report(self.top_msg, s.estop(), c))
-        on_click(self.reset, lambda c: report(self.top_msg, s.reset_faults(), c))
+        self.faults_md = gui.add_markdown("")
+        self.top_msg = MessageBox(gui)
+        on_click(self.estop, lambda c: self.top_msg.show(s.estop(), c, s.fault_edges))
+        on_click(self.reset, lambda c: self.top_msg.show(s.reset_faults(), c, s.fault_edges))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Walk", viser.Icon.WALK):
             self.walk = WalkPanel(gui, s)
@@ -111,10 +133,14 @@ class ConsoleApp:
         # Below the tabs: their text changes several times a second and must not move them.
         self.guide = gui.add_markdown(guide_md(s))
         self.status = gui.add_markdown("_waiting for the device..._")
+        self.reset_qp = gui.add_button("Reset QP max", icon=viser.Icon.RESTORE)
+        on_click(self.reset_qp, lambda _: s.backend.reset_qp_max())
         self.follow = gui.add_checkbox("Camera follows the device", True)
         with gui.add_folder("Live plots"):
             self.plots = LivePlots(gui)
         self.view = DeviceView(self.server, s.backend.mjcf_path())
+        self.messages = (self.top_msg, self.walk.msg, self.profile.msg, self.data.msg,
+                         self.model.msg, self.hyper.msg)  # fmt: skip
 
     def _loop(self) -> None:
         period = 1.0 / self.config.view_hz
@@ -124,11 +150,12 @@ class ConsoleApp:
             try:
                 self._refresh(panels=self.frames % every == 0)
             except Exception as exc:  # keep the page alive, but say what broke
+                self.errors += 1
                 msg = f"console refresh failed: {type(exc).__name__}: {exc}"
                 print(msg, file=sys.stderr)
                 self.session.log.append(msg)
                 self.status.content = f"**{msg}**"
-                time.sleep(1.0)
+                self._stop.wait(1.0)
             self.frames += 1
             next_t += period
             delay = next_t - time.perf_counter()
@@ -140,24 +167,31 @@ class ConsoleApp:
         snap = self.session.poll()
         if snap.state is not None:
             self.view.update(snap.state, snap.plan)
-        self.plots.add(snap.states)
+        self.plots.add(snap.states, snap.plans)
         if not panels:
             return
-        be = self.session.backend
-        rec = self.session.recorder
+        s, be = self.session, self.session.backend
+        rec = s.recorder
         metrics = rec.metrics() if rec is not None else None
-        if self.follow.value and snap.state is not None:
+        st = snap.state
+        if self.follow.value and st is not None and self.view.shown:
             for client in self.server.get_clients().values():
-                self.view.follow(client, snap.state)
-        set_md(self.status, status_md(snap.state, be.planner_status(), metrics))
-        set_md(self.guide, guide_md(self.session))
+                self.view.follow(client, st)
+        set_md(self.faults_md, fault_advice(st.faults, st.mode) if st is not None else "")
+        set_md(self.status, status_md(st, be.planner_status(), metrics, s.busy))
+        set_md(self.guide, guide_md(s))
+        for box in self.messages:
+            box.expire(s.fault_edges)
         self.plots.flush()
-        self.data.refresh()
-        self.model.refresh()
+        now = time.monotonic()
+        if now - self._lists_at > LISTS_EVERY_S or s.busy or be.collect_progress().running:
+            self._lists_at = now
+            self.data.refresh()
+            self.model.refresh()
         self.hyper.sync(keep_fields=True)
 
     def close(self) -> None:
         """Stops the refresh loop and the web server."""
         self._stop.set()
-        self._thread.join(timeout=3.0)
+        self._thread.join(timeout=1.0)
         self.server.stop()

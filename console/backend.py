@@ -50,6 +50,8 @@ class CollectProgress:
     """Last progress or error message."""
     failed: bool = False
     """Whether the last collection ended in an error."""
+    fraction: float = 0.0
+    """Share of the whole collection done, walking time included [-] (0..1)."""
 
 
 @dataclass(frozen=True)
@@ -96,11 +98,31 @@ class ModelReport:
     """Payload of the data it was built from [kg]."""
     active: bool = False
     """Whether the planner uses this G now."""
+    dt: float = 0.02
+    """Sample spacing of the fit [s]."""
 
     @property
     def exciting(self) -> bool:
         """Whether the data are persistently exciting (rank test passed)."""
         return self.rank >= self.rank_required
+
+
+@dataclass(frozen=True)
+class PlannerInForce:
+    """What the planner itself reports running (the console's confirmation of a change)."""
+
+    seq: int
+    """Number of the last configuration request it took (0: its start-up one) [-]."""
+    state: str
+    """"building" (that request is being built), "applied" or "failed"."""
+    controller: str
+    """Controller in force."""
+    model_id: str
+    """G snapshot in force ("" for none)."""
+    digest: str
+    """Digest of the hyperparameters in force (console.hyper_map.hyper_digest)."""
+    error: str = ""
+    """Why the last request failed ("" when it did not); the previous planner runs on."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +134,7 @@ class PlannerStatus:
     solve_ms: float
     """Last QP solve time [ms] (0 for the nominal controller)."""
     solve_ms_max: float
-    """Largest solve time since start [ms]."""
+    """Largest solve time since start or the last :meth:`Backend.reset_qp_max` [ms]."""
     plans: int
     """Plans received [-]."""
     stale: int
@@ -123,6 +145,8 @@ class PlannerStatus:
     """Active G snapshot (empty when none)."""
     alive: bool = True
     """Whether the planner heartbeat is fresh."""
+    in_force: PlannerInForce | None = None
+    """The planner's own report of what runs (None before its first status)."""
 
 
 @runtime_checkable
@@ -180,31 +204,45 @@ class Backend(Protocol):
     def models(self) -> list[ModelReport]:
         """Every G snapshot (candidates and accepted), oldest first."""
 
+    def candidate(self) -> ModelReport | None:
+        """The G fitted last and not accepted since (None when there is none)."""
+
     # --- hyperparameters and controller --------------------------------------------------
     def hyper(self) -> dict[str, HyperValue]:
         """The planner's current hyperparameters (flat names, see the hyper panel)."""
 
-    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue]:
-        """Validates then applies ``changes`` atomically; ConfigError leaves all untouched."""
+    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue] | ModelReport:
+        """Validates then applies ``changes`` atomically; ConfigError leaves all untouched.
+
+        A change of T, T_ini, N or dt while a G is accepted applies nothing yet: it fits a new
+        G for them and returns its report; accepting that G applies the change."""
 
     def set_controller(self, name: str) -> None:
         """Selects nominal, lip or ddpc (ConfigError for ddpc without an accepted G)."""
 
     # --- walking -------------------------------------------------------------------------
     def start_walk(self, step_length: float, step_duration: float) -> None:
-        """Starts walking (FaultError while a fault is latched)."""
+        """Starts walking; returns once the device walks (FaultError saying why it does not:
+        a latched fault, no valid plan, a stop or E-STOP pressed meanwhile)."""
 
     def stop_walk(self) -> None:
-        """Controlled stop to a stand at the end of the current step."""
+        """Controlled stop to a stand at the end of the current step (never waits for another
+        action; cancels a collection and any start under way)."""
 
     def push(self, force_n: float, duration_s: float) -> None:
-        """Pushes the torso along -x with ``force_n`` [N] for ``duration_s`` [s]."""
+        """Pushes the torso along -x with ``force_n`` [N] for ``duration_s`` [s] (FaultError
+        unless the device walks or stands without a latched fault)."""
 
     def estop(self) -> None:
-        """Emergency stop: controlled stop to a stand, latched until :meth:`reset_faults`."""
+        """Emergency stop: controlled stop to a stand, latched until :meth:`reset_faults`.
+
+        Never waits for another action; cancels a collection and any start under way."""
 
     def reset_faults(self) -> None:
         """Clears latched faults (the e-stop included)."""
+
+    def reset_qp_max(self) -> None:
+        """Starts the largest-solve-time figure of :meth:`planner_status` over."""
 
     def close(self) -> None:
         """Stops everything the backend started."""

@@ -3,7 +3,9 @@
 For developing the console and testing it fast without MuJoCo, the planner or Zenoh. It
 keeps the real backend's rules (profile changes only while standing, e-stop latched until
 reset, DDPC only with an accepted G, hyperparameters validated before anything changes) and
-fits G from its toy data with the same Hankel construction the planner uses.
+fits G from its toy data with the same Hankel construction the planner uses. Its
+hyperparameters are a :class:`core.hyper.Hyperparameters` (the one validator), edited through
+the same page fields as the real stack (:mod:`console.hyper_map`).
 """
 
 from __future__ import annotations
@@ -24,49 +26,25 @@ from console.backend import (
     DatasetInfo,
     HyperValue,
     ModelReport,
+    PlannerInForce,
     PlannerStatus,
     ProfileInfo,
 )
 from console.fake_model import fit_report
 from console.fake_walker import ToyWalker, toy_mjcf
+from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from core.errors import ConfigError, FaultError
+from core.hyper import Hyperparameters
 from core.types import ExoState, Fault, PlanSegment
+
+BLOCKING = Fault.FALL | Fault.ESTOP | Fault.PLANNER_LOST
+"""Faults that refuse walking until a reset (as the device's)."""
 
 PROFILES = {
     "adult-m-180": {"height [m]": 1.80, "mass [kg]": 80.0},
     "adult-f-165": {"height [m]": 1.65, "mass [kg]": 60.0},
     "teen-150": {"height [m]": 1.50, "mass [kg]": 45.0},
 }
-DEFAULT_HYPER: dict[str, HyperValue] = {
-    "T": 400,
-    "T_ini": 10,
-    "N": 20,
-    "dt": 0.02,
-    "Q": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "R": (0.1, 0.1, 0.1, 0.1),
-    "cop_margin": 0.025,
-    "com_box": 0.3,
-}
-
-
-def validate_hyper(h: Mapping[str, HyperValue]) -> None:
-    """The fake's validation rules (a subset of the planner's); raises ConfigError."""
-    for key in ("T", "T_ini", "N"):
-        if not isinstance(h[key], int) or h[key] < 1:
-            raise ConfigError(f"{key} must be a positive integer, got {h[key]!r}", field=key)
-    if not 0.001 <= float(h["dt"]) <= 0.1:
-        raise ConfigError(f"dt must lie in [0.001, 0.1] s, got {h['dt']}", field="dt")
-    need = (4 + 1) * (int(h["T_ini"]) + int(h["N"])) + 6 * int(h["T_ini"])
-    if int(h["T"]) < need:
-        raise ConfigError(
-            f"T={h['T']} is too short for T_ini={h['T_ini']}, N={h['N']}: the Hankel matrix "
-            f"needs T >= {need} samples; raise T or lower N/T_ini",
-            field="T",
-        )
-    for key, n in (("Q", 6), ("R", 4)):
-        diag = tuple(h[key])  # type: ignore[arg-type]
-        if len(diag) != n or min(diag) <= 0:
-            raise ConfigError(f"{key} must be {n} positive numbers, got {diag}", field=key)
 
 
 class FakeBackend:
@@ -83,7 +61,10 @@ class FakeBackend:
         self._latest: ExoState | None = None
         self._faults = 0
         self._profile = ProfileInfo("adult-m-180", PROFILES["adult-m-180"], 0.0)
-        self._hyper = dict(DEFAULT_HYPER)
+        self._hyper = Hyperparameters()
+        self._candidate = ""
+        self._pending: dict[str, Hyperparameters] = {}
+        self._epoch = 0
         self._controller = "nominal"
         self._datasets: list[tuple[DatasetInfo, np.ndarray, np.ndarray]] = []
         self._models: list[ModelReport] = []
@@ -125,7 +106,7 @@ class FakeBackend:
 
     def _replan(self, st: ExoState) -> None:
         t0 = time.perf_counter()
-        n, dt = int(self._hyper["N"]), float(self._hyper["dt"])
+        n, dt = self._hyper.N, self._hyper.dt
         ramp = np.linspace(0.0, 1.0, n)[:, None]
         eta = st.eta[None, :] + ramp * np.r_[0.01, 0, 0, 0.01, 0, 0][None, :]
         mu = np.repeat(st.mu[None, :], n, axis=0)
@@ -134,13 +115,15 @@ class FakeBackend:
         self._plan = PlanSegment(st.t, dt, eta, mu, source=src, seq=seq, stamp=st.t)
         self._plans.append(self._plan)
         ms = (time.perf_counter() - t0) * 1e3 if src != "nominal" else 0.0
+        model = self._active_model if src == "ddpc" else ""
         self._status = replace(
             self._status,
             controller=src,
             solve_ms=ms,
             solve_ms_max=max(self._status.solve_ms_max, ms),
             plans=seq,
-            model_id=self._active_model,
+            model_id=model,
+            in_force=PlannerInForce(seq, "applied", src, model, hyper_digest(self._hyper)),
         )
 
     def _next_collect_walk(self) -> None:
@@ -149,7 +132,8 @@ class FakeBackend:
         done = self._collect.done + 1
         running = bool(self._pending_walks)
         msg = f"walk {done}/{self._collect.total} at {length:.2f} m recorded"
-        self._collect = CollectProgress(running, done, self._collect.total, msg)
+        total = self._collect.total
+        self._collect = CollectProgress(running, done, total, msg, fraction=done / total)
 
     def _record_dataset(self, length: float) -> None:
         rng = np.random.default_rng(len(self._datasets))
@@ -246,24 +230,30 @@ class FakeBackend:
 
     def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
         with self._lock:
+            h = self._hyper
+        return self._fit(dataset_ids, h)
+
+    def _fit(self, dataset_ids: Sequence[str], h: Hyperparameters) -> ModelReport:
+        with self._lock:
             chosen = [d for d in self._datasets if d[0].id in dataset_ids]
             if not chosen:
                 raise ConfigError("pick at least one dataset to build G from (collect first)")
-            h = dict(self._hyper)
         u = np.concatenate([c[1] for c in chosen])
         y = np.concatenate([c[2] for c in chosen])
-        rep = fit_report(u, y, int(h["T"]), int(h["T_ini"]), int(h["N"]))
+        rep = fit_report(u, y, h.T, h.t_ini, h.N)
         with self._lock:
             report = ModelReport(
                 id=f"G{len(self._models) + 1:03d}",
                 datasets=tuple(c[0].id for c in chosen),
                 payload_kg=chosen[-1][0].payload_kg,
-                T=int(h["T"]),
-                T_ini=int(h["T_ini"]),
-                N=int(h["N"]),
+                T=h.T,
+                T_ini=h.t_ini,
+                N=h.N,
+                dt=h.dt,
                 **rep,
             )
             self._models.append(report)
+            self._candidate = report.id
             return report
 
     def accept_model(self, model_id: str) -> ModelReport:
@@ -271,12 +261,16 @@ class FakeBackend:
             found = [m for m in self._models if m.id == model_id]
             if not found:
                 raise ConfigError(f"unknown G snapshot {model_id!r}")
-            if not found[0].exciting:
+            m = found[0]
+            if not m.exciting:
                 raise ConfigError(
-                    f"G {model_id} is not persistently exciting (rank {found[0].rank} < "
-                    f"{found[0].rank_required}); collect more varied data"
+                    f"G {model_id} is not persistently exciting (rank {m.rank} < "
+                    f"{m.rank_required}); collect more varied data"
                 )
-            self._active_model = model_id
+            self._hyper = self._pending.get(model_id) or self._hyper.replace(
+                T=m.T, t_ini=m.T_ini, N=m.N, dt=m.dt
+            )
+            self._active_model, self._candidate, self._pending = model_id, "", {}
             self._models = [replace(m, active=m.id == model_id) for m in self._models]
             return next(m for m in self._models if m.id == model_id)
 
@@ -284,20 +278,28 @@ class FakeBackend:
         with self._lock:
             return list(self._models)
 
+    def candidate(self) -> ModelReport | None:
+        with self._lock:
+            return next((m for m in self._models if m.id == self._candidate), None)
+
     # --- hyperparameters -----------------------------------------------------------------
     def hyper(self) -> dict[str, HyperValue]:
         with self._lock:
-            return dict(self._hyper)
+            return flat_hyper(self._hyper)
 
-    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue]:
+    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue] | ModelReport:
         with self._lock:
-            unknown = set(changes) - set(self._hyper)
-            if unknown:
-                raise ConfigError(f"unknown hyperparameter(s) {sorted(unknown)}")
-            candidate = {**self._hyper, **changes}
-            validate_hyper(candidate)
-            self._hyper = candidate
-            return dict(candidate)
+            candidate = apply_changes(self._hyper, changes)  # the one validator
+            active = self._active_model
+            if active and needs_new_g(self._hyper, candidate):
+                datasets = next(m for m in self._models if m.id == active).datasets
+            else:
+                self._hyper = candidate
+                return flat_hyper(candidate)
+        rep = self._fit(datasets, candidate)
+        with self._lock:
+            self._pending = {rep.id: candidate}
+        return rep
 
     def set_controller(self, name: str) -> None:
         if name not in CONTROLLERS:
@@ -307,35 +309,65 @@ class FakeBackend:
                 raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
             self._controller = name
 
+    def reset_qp_max(self) -> None:
+        with self._lock:
+            self._status = replace(self._status, solve_ms_max=0.0)
+
     # --- walking -------------------------------------------------------------------------
     def start_walk(self, step_length: float, step_duration: float) -> None:
         with self._lock:
-            if self._faults:
-                raise FaultError("a fault is latched (e-stop?): reset faults before walking")
+            epoch = self._epoch
+            if self._faults & BLOCKING:
+                names = ", ".join(n for b, n in ((Fault.FALL, "FALL"), (Fault.ESTOP, "ESTOP"))
+                                  if self._faults & b)  # fmt: skip
+                raise FaultError(f"{names} latched: press *Reset faults* first")
             if self._collect.running:
                 raise FaultError("a collection is running; wait for it to finish")
             self._walker.cmd.step_length = float(step_length)
             self._walker.cmd.step_duration = float(step_duration)
             self._walker.cmd.walking = True
+        end = time.monotonic() + 5.0
+        while self.latest_state() is None or self.latest_state().mode != "walking":
+            if self._epoch != epoch:
+                raise FaultError("stop or E-STOP pressed while starting: the device was stopped")
+            if time.monotonic() > end:
+                self.stop_walk()
+                raise FaultError("the toy device did not walk within 5 s; it was stopped")
+            time.sleep(0.005)
 
     def stop_walk(self) -> None:
         with self._lock:
+            self._epoch += 1
+            self._pending_walks = []
             if self._walker.state.mode == "walking":
                 self._walker.request_stop()
             self._walker.cmd.walking = False
 
     def push(self, force_n: float, duration_s: float) -> None:
         with self._lock:
+            st = self._latest
+            if st is None or st.mode not in ("walking", "standing") or self._faults & BLOCKING:
+                mode = st.mode if st is not None else "unknown"
+                raise FaultError(
+                    f"push refused: the device is {mode}; push only while it walks or stands "
+                    "without a latched fault"
+                )
             self._walker.push(-force_n * duration_s / 150.0)
 
     def estop(self) -> None:
         with self._lock:
             self._faults |= Fault.ESTOP
             self._pending_walks = []
-            self.stop_walk()
+            if self._collect.running:
+                c = self._collect
+                self._collect = replace(c, running=False, failed=True,
+                                        message="collection cancelled by the E-STOP")  # fmt: skip
+        self.stop_walk()
 
     def reset_faults(self) -> None:
         with self._lock:
+            if self._walker.state.mode == "walking" and self._walker.cmd.walking:
+                raise FaultError("reset refused while walking: stop, wait for standing, reset")
             self._faults = 0
 
     def close(self) -> None:

@@ -19,7 +19,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from console.hyper_map import apply_changes, flat_hyper
+import msgspec
+
+from bridge import schema as wire
+from console.hyper_map import apply_changes, flat_hyper, hyper_digest
 from console.planner_switch import SwitchingPlanner
 from console.planners import default_factory
 from core.errors import ConfigError, DdpcError
@@ -70,6 +73,8 @@ class PlannerSpec:
     """Whose nominal gait."""
     step_length: float
     """Step length of the nominal gait [m]."""
+    seq: int = 0
+    """Sequence number of the request (echoed in the planner's status) [-]."""
 
 
 HYPER_KEYS = frozenset(flat_hyper(Hyperparameters()))
@@ -78,20 +83,23 @@ HYPER_KEYS = frozenset(flat_hyper(Hyperparameters()))
 
 def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     """Validates an ``apply`` setting (raises ConfigError/DataError naming what is wrong)."""
-    from ddpc.store import DataStore
-
-    known = HYPER_KEYS | {"controller", "model", "model_id", "profile", "step_length"}
+    known = HYPER_KEYS | {"controller", "model", "model_id", "profile", "step_length", "seq"}
     unknown = sorted(set(args) - known)
     if unknown:
         raise ConfigError(f"unknown planner setting(s) {unknown}")
     controller = str(args.get("controller", "nominal"))
     if controller not in ("nominal", "lip", "ddpc"):
         raise ConfigError(f"unknown controller {controller!r}; use nominal, lip or ddpc")
+    seq = args.get("seq", 0)
+    if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
+        raise ConfigError(f"seq must be an integer >= 0, got {seq!r}", field="seq")
     hyper = decode_hyper({k: v for k, v in args.items() if k in HYPER_KEYS})
     model, path = None, str(args.get("model", ""))
     if controller == "ddpc":
         if not path:
             raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
+        from ddpc.store import DataStore  # imported at start-up by main()
+
         model = DataStore().load_snapshot(path).model
         if (model.t_ini, model.horizon) != (hyper.t_ini, hyper.N):
             raise ConfigError(
@@ -102,19 +110,34 @@ def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     if not 0.0 < length <= 0.25:
         raise ConfigError(f"step length must lie in (0, 0.25] m, got {length}")
     profile = load_profile(str(args.get("profile", "default")))
-    return PlannerSpec(controller, hyper, model, str(args.get("model_id", "")), profile, length)
+    model_id = str(args.get("model_id", ""))
+    return PlannerSpec(controller, hyper, model, model_id, profile, length, seq)
 
 
 class ConfigurablePlanner(SwitchingPlanner):
-    """A :class:`SwitchingPlanner` that takes ``apply`` settings from the bridge."""
+    """A :class:`SwitchingPlanner` that takes ``apply`` settings from the bridge and reports
+    what is in force (:meth:`config_report`, published in the planner node's status)."""
 
     def __init__(self, factory=default_factory) -> None:
         self._factory = factory
         self._build_lock = threading.Lock()
-        self.last_error = ""
-        """Why the last build failed ("" when it did not)."""
+        self._report_lock = threading.Lock()
+        self._latest = 0
         nominal = factory("nominal", Hyperparameters(), None, load_profile("default"), 0.12)
         super().__init__(nominal)
+        self._report = wire.PlannerConfigWire(
+            0, "applied", "nominal", "", hyper_digest(Hyperparameters())
+        )
+
+    @property
+    def last_error(self) -> str:
+        """Why the last build failed ("" when it did not)."""
+        return self._report.error
+
+    def config_report(self) -> wire.PlannerConfigWire:
+        """The last request taken, its state, and the configuration in force."""
+        with self._report_lock:
+            return self._report
 
     @property
     def model_id(self) -> str:
@@ -126,27 +149,50 @@ class ConfigurablePlanner(SwitchingPlanner):
         if kind != "apply":
             raise ConfigError(f"unknown planner setting kind {kind!r}; the console sends 'apply'")
         spec = parse_apply(args)
+        with self._report_lock:
+            self._latest = spec.seq
+            self._report = msgspec.structs.replace(
+                self._report, seq=spec.seq, state="building", error=""
+            )
         threading.Thread(target=self._build, args=(spec,), daemon=True).start()
-        return f"accepted: {spec.controller} planner being built"
+        return f"accepted: {spec.controller} planner being built (configuration {spec.seq})"
 
     def _build(self, spec: PlannerSpec) -> None:
         with self._build_lock:  # one build at a time; the last request wins by order
+            if spec.seq != self._latest:
+                return  # a newer request came meanwhile: build that one only
             try:
                 planner = self._factory(
                     spec.controller, spec.hyper, spec.model, spec.profile, spec.step_length
                 )
                 if spec.model_id and hasattr(planner, "model_id"):
                     planner.model_id = spec.model_id
-            except DdpcError as exc:
-                self.last_error = exc.message
-                log.error("planner build failed: %s", exc.message)
+            except Exception as exc:  # reported, never a silent "building" forever
+                msg = exc.message if isinstance(exc, DdpcError) else f"{type(exc).__name__}: {exc}"
+                log.error("planner build %d failed: %s", spec.seq, msg)
+                self._finish(spec.seq, state="failed", error=msg)
+                return
+            if spec.seq != self._latest:  # superseded while building: not swapped in
+                _close(planner)
                 return
             old = self.current
             self.swap(planner)
-            self.last_error = ""
-            close = getattr(old, "close", None)
-            if close is not None:
-                close()
+            self._finish(
+                spec.seq, state="applied", controller=spec.controller, model_id=spec.model_id,
+                digest=hyper_digest(spec.hyper), error="",
+            )  # fmt: skip
+            _close(old)
+
+    def _finish(self, seq: int, **changes: Any) -> None:
+        with self._report_lock:
+            if seq == self._latest:
+                self._report = msgspec.structs.replace(self._report, **changes)
+
+
+def _close(planner: Any) -> None:
+    close = getattr(planner, "close", None)
+    if close is not None:
+        close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -165,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     stop = stop_on_signals()
     ident = CertificateFolder(args.tls_dir).identity("planner", create=False)
+    import ddpc.store  # noqa: F401 (now, not in the first G swap on the planning thread)
+
     planner = ConfigurablePlanner()
     cfg = SessionConfig(
         listen=(loopback(args.port, ident),),

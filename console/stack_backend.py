@@ -1,24 +1,25 @@
 """The real stack behind the console: the simulated exoskeleton node and the planner node
 (two child processes) and the bridge client, on one embedded, loopback-only Zenoh session.
 
-The console reaches both only through :class:`bridge.client.BridgeClient`: device commands
-with acknowledgements, the state and plan streams, node status, and planner settings
-(:meth:`~bridge.client.BridgeClient.configure_planner`, answered by
-:class:`console.planner_host.ConfigurablePlanner`), which swaps an accepted G, a new
-hyperparameter set or another controller in between two planning cycles.
+The console reaches both only through :class:`console.stack_link.DeviceLink` over
+:class:`bridge.client.BridgeClient`: device commands confirmed by the device's own reports,
+the state and plan streams, and planner settings confirmed by the planner's own status
+(:class:`console.planner_host.ConfigurablePlanner` swaps an accepted G, a new hyperparameter
+set or another controller in between two planning cycles). E-STOP and stop never take the
+action lock: they cancel what runs and go straight to the device.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bridge.client import BridgeClient
 from bridge.session import free_port, open_session
+from bridge.staleness import BLOCKING_FAULTS
 from console.backend import (
     CONTROLLERS,
     CollectProgress,
@@ -28,17 +29,17 @@ from console.backend import (
     PlannerStatus,
     ProfileInfo,
 )
-from console.hyper_map import apply_changes, flat_hyper
-from console.nodes import console_session, planner_node, sim_node
+from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
+from console.nodes import console_session, planner_node, sim_node, stop_all
 from console.planner_host import encode_hyper
+from console.session import fault_names
 from console.stack_collect import CollectionRun, episode_meta
 from console.stack_data import DataStore
+from console.stack_link import STANDING, DeviceLink
 from console.stack_profiles import ProfileBook
 from core.errors import ConfigError, FaultError
 from core.hyper import Hyperparameters
 from core.types import ExoState, PlanSegment
-
-STANDING = ("idle", "standing")
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,8 @@ class StackConfig:
     """Wall time allowed for the device node to come up [s]."""
     planner_timeout: float = 0.5
     """Planner heartbeat age after which the device stands and latches PLANNER_LOST [s]."""
+    build_timeout: float = 60.0
+    """Wall time allowed for the planner to build and report a configuration [s]."""
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.speed <= 10.0:
@@ -80,7 +83,7 @@ class StackBackend:
 
     def __init__(self, config: StackConfig) -> None:
         self.config = cfg = config
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()  # long actions only; never the streams or the E-STOP
         self.store = DataStore(cfg.data_dir)
         self.profiles_book = ProfileBook(self.store.profiles_dir)
         self._profile = self.profiles_book.info(cfg.profile or "default", 0.0)
@@ -88,6 +91,8 @@ class StackBackend:
         self._model_id = ""
         self._controller = "nominal"
         self._step_length = cfg.step_length
+        self._candidate = ""
+        self._pending: dict[str, Hyperparameters] = {}  # candidate G -> the change it serves
         # Zenoh peers do not route for each other: a full mesh on loopback (the sim and the
         # planner listen, the planner connects to the sim, the console to both).
         sim_port, planner_port = free_port(), free_port()
@@ -95,12 +100,8 @@ class StackBackend:
         self.planner = planner_node(cfg, planner_port, sim_port)
         self.session = open_session(console_session(cfg.data_dir, (sim_port, planner_port)), 10.0)
         self.client = BridgeClient(self.session, cfg.device_id)
-        self._states: deque[ExoState] = deque(maxlen=20000)
-        self._plans: deque[PlanSegment] = deque(maxlen=5000)
+        self.link = DeviceLink(self.client)
         self._collect: CollectionRun | None = None
-        self._stop = threading.Event()
-        self._pump = threading.Thread(target=self._run_pump, name="stack-pump", daemon=True)
-        self._pump.start()
         try:
             self.planner.wait_up(lambda: self.client.peer("planner").alive, cfg.start_timeout)
             self.sim.wait_up(lambda: self.client.latest_state() is not None, cfg.start_timeout)
@@ -109,17 +110,6 @@ class StackBackend:
             raise
 
     # --- plumbing ------------------------------------------------------------------------
-    def _run_pump(self) -> None:
-        while not self._stop.wait(0.01):
-            states = self.client.drain_states()
-            plans = self.client.drain_plans()
-            run = self._collect
-            if run is not None and states:
-                run.tap(states)
-            with self._lock:
-                self._states.extend(states)
-                self._plans.extend(p.segment for p in plans)
-
     def _apply(
         self,
         controller: str,
@@ -128,7 +118,7 @@ class StackBackend:
         profile: ProfileInfo | None = None,
         step_length: float | None = None,
     ) -> None:
-        """Sends the whole planner description; returns once the planner runs it."""
+        """Sends the whole planner description; returns once the planner reports it in force."""
         profile = profile or self._profile
         length = self._step_length if step_length is None else step_length
         model = str(self.store.folder.model_path(model_id)) if model_id else ""
@@ -137,29 +127,8 @@ class StackBackend:
             "model_id": model_id, "profile": self.profiles_book.path(profile),
             "step_length": float(length),
         }  # fmt: skip
-        res = self.client.configure_planner("apply", timeout=10.0, **args)
-        if not res.acked:
-            raise FaultError(f"the planner did not answer: {res.message}")
-        if not res.ok:
-            raise ConfigError(res.message)
-        end = time.monotonic() + 60.0
-        while time.monotonic() < end:
-            st = self.client.status("planner")
-            info = st.info if st is not None else {}
-            if info.get("controller") == controller and info.get("model_id", "") == model_id:
-                return
-            time.sleep(0.02)
-        raise FaultError(f"the planner did not switch to {controller}; see {self.planner.log_path}")
-
-    def _send(self, kind: str, **kw) -> tuple[bool, str]:
-        res = self.client.send(kind, **kw, timeout=5.0)
-        return res.ok, res.message
-
-    def _command(self, kind: str, **kw) -> str:
-        ok, msg = self._send(kind, **kw)
-        if not ok:
-            raise FaultError(f"the device refused {kind}: {msg}")
-        return msg
+        expect = (controller, model_id, hyper_digest(hyper))
+        self.link.configure(expect, self.config.build_timeout, **args)
 
     def _settle(self, ticks: int = 500, timeout: float = 30.0) -> None:
         """Waits until ``ticks`` more device states arrived (the node runs again)."""
@@ -170,47 +139,41 @@ class StackBackend:
                 raise FaultError(f"the device sent no states for {timeout:g} s after the command")
             time.sleep(0.02)
 
-    def _mode(self) -> str:
-        st = self.client.latest_state()
-        return st.mode if st is not None else "idle"
-
     # --- streams -------------------------------------------------------------------------
     def latest_state(self) -> ExoState | None:
         return self.client.latest_state()
 
     def drain_states(self) -> list[ExoState]:
-        with self._lock:
-            out = list(self._states)
-            self._states.clear()
-        return out
+        return self.link.drain_states()
 
     def latest_plan(self) -> PlanSegment | None:
         return self.client.latest_plan()
 
     def drain_plans(self) -> list[PlanSegment]:
-        with self._lock:
-            out = list(self._plans)
-            self._plans.clear()
-        return out
+        return self.link.drain_plans()
 
     def planner_status(self) -> PlannerStatus:
         st = self.client.status("planner")
         dev = self.client.status("device")
         info = st.info if st is not None else {}
         counters = st.counters if st is not None else {}
-        remote = info.get("controller", "?")
         dcount = dev.counters if dev is not None else {}
         stale = sum(v for k, v in dcount.items() if k.startswith("plan_rejected"))
+        in_force = self.link.in_force()
         return PlannerStatus(
-            controller=remote,
+            controller=in_force.controller if in_force else info.get("controller", "?"),
             solve_ms=float(info.get("solve_ms", 0.0)),
-            solve_ms_max=float(info.get("solve_ms_max", 0.0)),
+            solve_ms_max=self.link.qp_max_ms,
             plans=int(counters.get("plan_solved", 0)),
             stale=int(stale + dcount.get("ladder_to_nominal", 0)),
             failed=int(counters.get("solve_failed", 0)),
-            model_id=self._model_id,
+            model_id=in_force.model_id if in_force else "",
             alive=self.client.peer("planner").alive,
+            in_force=in_force,
         )
+
+    def reset_qp_max(self) -> None:
+        self.link.reset_qp_max()
 
     def mjcf_path(self) -> str:
         return self.profiles_book.mjcf_path(self._profile)
@@ -227,15 +190,16 @@ class StackBackend:
 
     def apply_profile(self, name: str, payload_kg: float) -> ProfileInfo:
         with self._lock:
-            if self._mode() not in STANDING or self._collect_running():
+            if self.link.mode() not in STANDING or self._collect_running():
                 raise FaultError("the profile can only change while the device stands; stop first")
             info = self.profiles_book.info(name, payload_kg)
             path = self.profiles_book.path(info)  # writes the payload variant if needed
             controller = "nominal" if self._controller == "ddpc" else self._controller
-            self._command("profile", profile=str(path))
+            self.link.command("profile", profile=str(path))
             self._settle()  # the device rebuilt its model: let it hear the planner again
             self._apply(controller, self._hyper, "", profile=info)  # G was another user's
             self._profile, self._controller, self._model_id = info, controller, ""
+            self._candidate, self._pending = "", {}
             return info
 
     # --- data and model ------------------------------------------------------------------
@@ -257,10 +221,11 @@ class StackBackend:
             profile = self.profiles_book.load(self._profile)
             cfg = self.config
             self._collect = CollectionRun(
-                self._send, self.store, lengths, cfg.episode_s,
+                self.link.send, self.store, lengths, cfg.episode_s,
                 lambda L: episode_meta(profile, L, cfg.step_duration, cfg.episode_s),
                 wall_timeout=10 * cfg.episode_s / cfg.speed + 60,
             )  # fmt: skip
+            self.link.tap = self._collect.tap
 
     def collect_progress(self) -> CollectProgress:
         run = self._collect
@@ -274,7 +239,9 @@ class StackBackend:
     def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
         with self._lock:
             hyper = self._hyper
-        return self.store.fit(list(dataset_ids), hyper)
+            rep = self.store.fit(list(dataset_ids), hyper)
+            self._candidate = rep.id
+            return rep
 
     def accept_model(self, model_id: str) -> ModelReport:
         with self._lock:
@@ -287,29 +254,38 @@ class StackBackend:
                     f"G {model_id} is not persistently exciting (rank {rep.rank} < "
                     f"{rep.rank_required}); collect more varied data"
                 )
-            hyper = self._hyper.replace(t_ini=rep.T_ini, N=rep.N, T=rep.T)
+            hyper = self._pending.get(model_id) or self._hyper.replace(
+                t_ini=rep.T_ini, N=rep.N, T=rep.T, dt=rep.dt
+            )
             self._apply(self._controller, hyper, model_id if self._controller == "ddpc" else "")
             self._hyper, self._model_id = hyper, model_id
+            self._candidate, self._pending = "", {}
             return replace(rep, active=True)
 
     def models(self) -> list[ModelReport]:
         return [replace(m, active=m.id == self._model_id) for m in self.store.models()]
 
+    def candidate(self) -> ModelReport | None:
+        found = [m for m in self.store.models() if m.id == self._candidate]
+        return found[0] if found else None
+
     # --- hyperparameters and controller --------------------------------------------------
     def hyper(self) -> dict[str, HyperValue]:
         return flat_hyper(self._hyper)
 
-    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue]:
+    def set_hyper(self, changes: Mapping[str, HyperValue]) -> dict[str, HyperValue] | ModelReport:
         with self._lock:
             hyper = apply_changes(self._hyper, changes)  # validates: ConfigError on failure
-            model_id = self._model_id
-            refit = model_id and (hyper.t_ini, hyper.N, hyper.T, hyper.dt) != (
-                self._hyper.t_ini, self._hyper.N, self._hyper.T, self._hyper.dt)  # fmt: skip
-            if refit:  # G depends on T, T_ini, N, dt: rebuild it from the same data first
-                datasets = next(m for m in self.store.models() if m.id == model_id).datasets
-                model_id = self.store.fit(list(datasets), hyper).id
-            self._apply(self._controller, hyper, model_id if self._controller == "ddpc" else "")
-            self._hyper, self._model_id = hyper, model_id
+            if self._model_id and needs_new_g(self._hyper, hyper):
+                # G depends on T, T_ini, N, dt: fit one from the same data, show it, and
+                # apply the change only when the operator accepts it.
+                datasets = next(m for m in self.store.models() if m.id == self._model_id).datasets
+                rep = self.store.fit(list(datasets), hyper)
+                self._candidate, self._pending = rep.id, {rep.id: hyper}
+                return rep
+            model_id = self._model_id if self._controller == "ddpc" else ""
+            self._apply(self._controller, hyper, model_id)
+            self._hyper = hyper
             return flat_hyper(hyper)
 
     def set_controller(self, name: str) -> None:
@@ -323,6 +299,7 @@ class StackBackend:
 
     # --- walking -------------------------------------------------------------------------
     def start_walk(self, step_length: float, step_duration: float) -> None:
+        epoch = self.link.epoch  # a stop or E-STOP from now on cancels this start
         if abs(step_duration - self.config.step_duration) > 1e-9:
             raise ConfigError(
                 f"the device's step duration is fixed at {self.config.step_duration:g} s; "
@@ -335,31 +312,43 @@ class StackBackend:
                 model_id = self._model_id if self._controller == "ddpc" else ""
                 self._apply(self._controller, self._hyper, model_id, step_length=step_length)
                 self._step_length = float(step_length)
-            self._command("set_step_length", value=float(step_length))  # collection changes it
-        self._command("start")
+            self.link.check_epoch(epoch, "the start")
+            self.link.command("set_step_length", value=float(step_length))
+            self.link.start(epoch)
+
+    def _cancel_collection(self) -> None:
+        run = self._collect
+        if run is not None:
+            run.cancel()
 
     def stop_walk(self) -> None:
-        self._command("stop")
+        self._cancel_collection()
+        self.link.stop()
 
     def push(self, force_n: float, duration_s: float) -> None:
         if not 0.0 < force_n <= 200.0 or not 0.0 < duration_s <= 2.0:
             raise ConfigError("push force must lie in (0, 200] N and duration in (0, 2] s")
-        self._command("push", value=float(force_n), duration=float(duration_s))
+        st = self.client.latest_state()
+        if st is None or st.mode not in ("walking", "standing") or st.faults & BLOCKING_FAULTS:
+            mode = st.mode if st is not None else "unknown"
+            faults = ", ".join(fault_names(st.faults)) if st is not None else ""
+            raise FaultError(
+                f"push refused: the device is {mode}{' with ' + faults if faults else ''}; "
+                "push only while it walks or stands without a latched fault"
+            )
+        self.link.command("push", value=float(force_n), duration=float(duration_s))
 
     def estop(self) -> None:
-        run = self._collect
-        if run is not None:
-            run.cancel()
-        self._command("estop")
+        self._cancel_collection()
+        self.link.estop()
 
     def reset_faults(self) -> None:
-        self._command("reset")
+        self.link.command("reset")
 
     def close(self) -> None:
-        self._stop.set()
-        if self._pump.is_alive():
-            self._pump.join(timeout=2.0)
-        self.sim.stop()
-        self.planner.stop()
+        """Ends both nodes (at once, within about a second) and the bridge."""
+        self._cancel_collection()
+        self.link.close()
+        stop_all([self.sim, self.planner])
         self.client.close()
         self.session.close()

@@ -75,8 +75,8 @@ class CollectionRun:
         """Longest gap [ticks]."""
         self._last: ExoState | None = None
         self.progress = CollectProgress(True, 0, len(self._lengths), "starting...")
-        self.saved: list[str] = []
         self._cancel = threading.Event()
+        self.saved: list[str] = []
         self._thread = threading.Thread(target=self._run, name="collect", daemon=True)
         self._thread.start()
 
@@ -126,36 +126,70 @@ class CollectionRun:
         """Whether the thread is still working."""
         return self._thread.is_alive()
 
-    def _wait(self, cond: Callable[[ExoState], bool], what: str, timeout: float) -> ExoState:
+    def _wait(
+        self,
+        cond: Callable[[ExoState], bool],
+        what: str,
+        timeout: float,
+        on_state: Callable[[ExoState], None] | None = None,
+    ) -> ExoState:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if self._cancel.is_set():
-                raise FaultError(f"collection cancelled while waiting for {what}")
+            self._check_cancel(what)
             st = self._last
             if st is not None and st.mode == "fallen":
                 raise FaultError("the device fell during collection; reset and retry shorter steps")
             if st is not None and cond(st):
                 return st
+            if st is not None and on_state is not None:
+                on_state(st)
             time.sleep(0.01)
         raise FaultError(f"collection timed out waiting for {what}")
+
+    def _check_cancel(self, what: str) -> None:
+        if self._cancel.is_set():
+            raise FaultError(f"collection cancelled (stop or E-STOP) while waiting for {what}")
 
     def _command(self, kind: str, **kw: float) -> None:
         ok, msg = self._send(kind, **kw)
         if not ok:
             raise FaultError(f"the device refused {kind}: {msg}")
 
+    def _start(self) -> None:
+        """Starts one walk, unless a stop or E-STOP came (then, or if one came while the
+        start was on its way, the walk is stopped again)."""
+        self._check_cancel("the start")
+        self._command("start")
+        if self._cancel.is_set():
+            self._send("stop")
+            self._check_cancel("the start")
+
+    def _show(self, i: int, text: str, within: float = 0.0) -> None:
+        n = len(self._lengths)
+        frac = (i + min(max(within, 0.0), 1.0)) / n
+        self.progress = CollectProgress(True, i, n, text, fraction=frac)
+
     def _episode(self, i: int, length: float) -> None:
         n = len(self._lengths)
-        self.progress = CollectProgress(True, i, n, f"walk {i + 1}/{n} at {length:.2f} m...")
+        text = f"walk {i + 1}/{n} at {length:.2f} m"
+        self._show(i, f"{text}: waiting for a stand...")
         self._wait(lambda s: s.mode in ("idle", "standing"), "a standing device", 30.0)
         self._command("set_step_length", value=length)
         with self._lock:
             self._rec = TickRecorder(FIELDS, capacity=round(self._episode_s * 1000) + 4000)
             self._step0 = self._last.step_index if self._last is not None else 0
             self.gaps = self.filled = self.max_gap = 0
-        self._command("start")
+        self._start()
         t0 = self._wait(lambda s: s.mode == "walking", "walking", 30.0).t
-        self._wait(lambda s: s.t - t0 >= self._episode_s, "the episode's end", self._wall_timeout)
+        share = self._episode_s / (self._episode_s + 2.0)  # the stop takes about 2 s more
+
+        def walked(s: ExoState) -> None:
+            self._show(i, f"{text}: {s.t - t0:.1f} / {self._episode_s:g} s", share * (s.t - t0)
+                       / self._episode_s)  # fmt: skip
+
+        self._wait(lambda s: s.t - t0 >= self._episode_s, "the episode's end", self._wall_timeout,
+                   walked)  # fmt: skip
+        self._show(i, f"{text}: stopping...", share)
         self._command("stop")
         self._wait(lambda s: s.mode in ("standing", "idle"), "the stand", 60.0)
         with self._lock:
@@ -182,13 +216,16 @@ class CollectionRun:
         try:
             for i, length in enumerate(self._lengths):
                 self._episode(i, length)
-            self.progress = CollectProgress(False, n, n, f"{n} walk(s) recorded: {self.saved}")
+            self.progress = CollectProgress(
+                False, n, n, f"{n} walk(s) recorded: {self.saved}", fraction=1.0
+            )
         except DdpcError as exc:
             with self._lock:
                 self._rec = None
             self.progress = CollectProgress(
-                False, len(self.saved), n, f"collection failed: {exc.message}", failed=True
-            )
+                False, len(self.saved), n, f"collection failed: {exc.message}", failed=True,
+                fraction=len(self.saved) / n,
+            )  # fmt: skip
 
 
 def episode_meta(profile, step_length: float, step_duration: float, episode_s: float):

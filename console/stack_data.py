@@ -36,6 +36,7 @@ def write_atomic(path: Path, data: bytes) -> None:
     """Writes ``data`` to ``path`` atomically (:func:`sim.atomic.write_bytes_atomic`)."""
     write_bytes_atomic(path, data)
 
+
 def report_of(
     model_id: str, fit: FitReport, datasets: Sequence[str], payload: float
 ) -> ModelReport:

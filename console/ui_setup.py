@@ -7,8 +7,8 @@ from typing import Any
 import viser
 
 from console.backend import DatasetInfo
-from console.session import ConsoleSession, describe_model
-from console.ui_common import on_click, parse_floats, report, set_md
+from console.session import ActionResult, ConsoleSession, describe_model
+from console.ui_common import MessageBox, on_click, parse_floats, set_md
 
 
 def _profile_md(info: Any) -> str:
@@ -28,7 +28,7 @@ class ProfilePanel:
         self.payload = gui.add_number("Payload [kg]", active.payload_kg, step=1.0)
         self.apply = gui.add_button("Apply profile", icon=viser.Icon.USER_CHECK)
         self.active = gui.add_markdown(f"Active: **{active.name}**, payload {active.payload_kg} kg")
-        self.msg = gui.add_markdown("")
+        self.msg = MessageBox(gui)
 
         @self.dropdown.on_update
         def _(_: viser.GuiEvent) -> None:
@@ -62,8 +62,9 @@ class ProfilePanel:
                 modal.close()
 
     def _apply(self, name: str, payload: float, client: Any) -> None:
+        self.msg.note(f"_switching to {name}: the device rebuilds its model..._")
         result = self._s.apply_profile(name, payload)
-        report(self.msg, result, client)
+        self.msg.show(result, client, self._s.fault_edges)
         p = self._s.backend.active_profile()
         self.active.content = f"Active: **{p.name}**, payload {p.payload_kg} kg"
 
@@ -93,7 +94,7 @@ class DataPanel:
         self.progress = gui.add_progress_bar(0.0)
         self.status = gui.add_markdown("")
         self.table = gui.add_markdown(datasets_md(session.backend.datasets()))
-        self.msg = gui.add_markdown("")
+        self.msg = MessageBox(gui)
         self._n_seen = -1
         on_click(self.run, self._run)
 
@@ -101,23 +102,18 @@ class DataPanel:
         try:
             lengths = parse_floats(self.lengths.value, "step lengths")
         except Exception as exc:
-            report(self.msg, self._s_fail(exc), client)
+            self.msg.show(ActionResult(False, getattr(exc, "message", str(exc))), client)
             return
-        report(self.msg, self._s.start_collect(lengths), client)
-
-    @staticmethod
-    def _s_fail(exc: Exception) -> Any:
-        from console.session import ActionResult
-
-        return ActionResult(False, getattr(exc, "message", str(exc)))
+        self.msg.show(self._s.start_collect(lengths), client, self._s.fault_edges)
 
     def refresh(self) -> None:
         """Updates progress and, when it changed, the dataset list."""
         p = self._s.backend.collect_progress()
-        value = 100.0 * p.done / p.total if p.total else 0.0
+        value = round(100.0 * p.fraction, 1)
         if self.progress.value != value:
             self.progress.value = value
-        set_md(self.status, f"{'running' if p.running else 'idle'}: {p.message}")
+        state = "running" if p.running else ("failed" if p.failed else "idle")
+        set_md(self.status, f"{state}: {p.message}")
         items = self._s.backend.datasets()
         if len(items) != self._n_seen:
             self._n_seen = len(items)
@@ -125,7 +121,11 @@ class DataPanel:
 
 
 class ModelPanel:
-    """Rebuild G from chosen datasets, inspect it, accept it; pick earlier snapshots."""
+    """Rebuild G from chosen datasets, inspect it, accept it; pick earlier snapshots.
+
+    The candidate shown is the backend's (a rebuild here, or a hyperparameter change that
+    needs a new G): nothing runs it until *Accept G*.
+    """
 
     def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
         self._s = session
@@ -133,9 +133,10 @@ class ModelPanel:
         self.rebuild = gui.add_button("Rebuild G", icon=viser.Icon.REFRESH)
         self.report = gui.add_markdown("_No candidate G yet._")
         self.accept = gui.add_button("Accept G", icon=viser.Icon.CHECK, disabled=True)
+        self.active = gui.add_markdown("")
         self.snapshots = gui.add_dropdown("G snapshots", ["(none)"])
         self.use = gui.add_button("Use selected snapshot")
-        self.msg = gui.add_markdown("")
+        self.msg = MessageBox(gui)
         self._candidate = ""
         self._n_models = -1
         on_click(self.rebuild, self._rebuild)
@@ -153,28 +154,35 @@ class ModelPanel:
         return [t.strip() for t in text.split(",") if t.strip()]
 
     def _rebuild(self, client: Any) -> None:
+        self.msg.note("_fitting G..._")
         result = self._s.fit_model(self._chosen())
-        report(self.msg, result, client)
-        if result.ok:
-            m = result.value
-            self._candidate = m.id
-            self.report.content = "Candidate: " + describe_model(m)
-            self.accept.disabled = not m.exciting
+        self.msg.show(result, client, self._s.fault_edges)
         self.refresh()
 
     def _accept(self, model_id: str, client: Any) -> None:
-        report(self.msg, self._s.accept_model(model_id), client)
+        self.msg.note(f"_swapping G {model_id} in: waiting for the planner..._")
+        self.msg.show(self._s.accept_model(model_id), client, self._s.fault_edges)
         self._n_models = -1
         self.refresh()
 
     def refresh(self) -> None:
-        """Updates the snapshot list when it changed."""
-        models = self._s.backend.models()
-        key = (
-            len(models) * 1000
-            + sum(m.active for m in models)
-            + hash(tuple(m.id for m in models if m.active)) % 997
-        )
+        """Shows the backend's candidate and the active G; updates the snapshot list."""
+        be = self._s.backend
+        cand = be.candidate()
+        if cand is not None:
+            self._candidate = cand.id
+            text = "Candidate (not running until accepted): " + describe_model(cand)
+            disabled = not cand.exciting
+        else:
+            self._candidate = ""
+            text, disabled = "_No candidate G waiting._", True
+        set_md(self.report, text)
+        if self.accept.disabled != disabled:
+            self.accept.disabled = disabled
+        models = be.models()
+        active = next((m for m in models if m.active), None)
+        set_md(self.active, f"Accepted: {describe_model(active)}" if active else "")
+        key = (tuple(m.id for m in models), active.id if active else "")
         if key == self._n_models or not models:
             return
         self._n_models = key

@@ -4,6 +4,11 @@ The geometry comes from the same MJCF file the plant and Pinocchio load; a priva
 used for kinematics only (``mj_kinematics``: no dynamics, nothing shared with any plant).
 The qpos layout is the free joint (position, quaternion w,x,y,z = ``ExoState.base``) then the
 12 hinges in ``ExoState.q`` order.
+
+A fallen device is not drawn as posed (only its soles collide in the plant, so its links sink
+through the floor): the view hides it and shows a red marker where it fell. The plan path is
+drawn only while a planner's plan covers the device's time; a stale or nominal one is hidden.
+An unchanged pose (a standing device) is not sent again.
 """
 
 from __future__ import annotations
@@ -17,8 +22,10 @@ import viser
 from core.errors import ModelError
 from core.types import ExoState, PlanSegment
 
-COLORS = {"device": (150, 160, 175), "sole": (70, 80, 95)}
-"""Colours of link geoms and sole boxes (RGB)."""
+COLORS = {"device": (150, 160, 175), "sole": (70, 80, 95), "fallen": (220, 40, 40)}
+"""Colours of link geoms, sole boxes and the fallen marker (RGB)."""
+POSE_TOL = 1e-5
+"""Joint/base change below which the device is not redrawn [m, rad]."""
 
 
 def lathe(profile: list[tuple[float, float]], segments: int = 14) -> tuple[np.ndarray, np.ndarray]:
@@ -113,30 +120,65 @@ class DeviceView:
         self._plan = scene.add_line_segments(
             "/markers/plan", np.zeros((1, 2, 3)), colors=(250, 170, 30), thickness=0.012
         )
+        self._fallen = scene.add_box(
+            "/markers/fallen", color=COLORS["fallen"], dimensions=(0.9, 0.35, 0.12),
+            visible=False,
+        )  # fmt: skip
         self.nodes = ViewNodes(
             geoms=tuple(f"/device/geom{g}" for g, _ in self._geoms),
             markers=("/markers/com", "/markers/cop", "/markers/foot_l", "/markers/foot_r",
-                     "/markers/plan"),
+                     "/markers/plan", "/markers/fallen"),
         )  # fmt: skip
         self._quat = np.zeros(4)
+        self._drawn = np.full(19, np.nan)
+        self.shown = True
+        """Whether the device is drawn (False while fallen)."""
+        self.plan_shown = False
+        """Whether a plan path is drawn."""
 
     def update(self, state: ExoState, plan: PlanSegment | None) -> None:
         """Poses every geom and marker from ``state`` and draws ``plan``'s CoM path."""
-        d = self._data
-        d.qpos[:7] = state.base
-        d.qpos[7:] = state.q
-        mujoco.mj_kinematics(self._model, d)
+        fallen = state.mode == "fallen" or not np.isfinite(state.base).all()
+        show_plan = (
+            plan is not None and not fallen and plan.source != "nominal" and plan.covers(state.t)
+        )
+        pose = np.concatenate([state.base, state.q])
+        moved = not np.allclose(pose, self._drawn, atol=POSE_TOL, rtol=0.0)
         with self._server.atomic():
-            for g, h in self._geoms:
-                mujoco.mju_mat2Quat(self._quat, d.geom_xmat[g])
-                h.position = d.geom_xpos[g].copy()
-                h.wxyz = self._quat.copy()
-            self._com.position = state.com.copy()
-            self._cop.position = np.array([state.cop[0], state.cop[1], 0.0])
-            self._feet[0].position = state.foot_l.copy()
-            self._feet[1].position = state.foot_r.copy()
-            if plan is not None:
+            if fallen != (not self.shown):
+                self._set_fallen(fallen, state)
+            if not fallen and moved:
+                self._pose(pose)
+                self._com.position = state.com.copy()
+                self._cop.position = np.array([state.cop[0], state.cop[1], 0.0])
+                self._feet[0].position = state.foot_l.copy()
+                self._feet[1].position = state.foot_r.copy()
+            if show_plan:
                 self._plan.points = plan_segments(plan, state)
+            if show_plan != self.plan_shown:
+                self._plan.visible = self.plan_shown = show_plan
+
+    def _pose(self, pose: np.ndarray) -> None:
+        d = self._data
+        d.qpos[:] = pose
+        mujoco.mj_kinematics(self._model, d)
+        for g, h in self._geoms:
+            mujoco.mju_mat2Quat(self._quat, d.geom_xmat[g])
+            h.position = d.geom_xpos[g].copy()
+            h.wxyz = self._quat.copy()
+        self._drawn = pose
+
+    def _set_fallen(self, fallen: bool, state: ExoState) -> None:
+        self.shown = not fallen
+        for _, h in self._geoms:
+            h.visible = not fallen
+        for m in (self._com, self._cop, *self._feet):
+            m.visible = not fallen
+        if fallen:
+            x, y = (float(v) if np.isfinite(v) else 0.0 for v in state.com[:2])
+            self._fallen.position = (x, y, 0.06)
+        self._fallen.visible = fallen
+        self._drawn = np.full(19, np.nan)  # redraw the pose once it stands again
 
     def follow(self, client: viser.ClientHandle, state: ExoState) -> None:
         """Points ``client``'s camera at the device from the front-left side."""

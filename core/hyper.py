@@ -11,7 +11,7 @@ import numpy as np
 from core.errors import ConfigError
 from core.types import ETA_DIM, MU_DIM
 
-__all__ = ["HARDWARE_SET", "PAPER_DEFAULTS", "Hyperparameters"]
+__all__ = ["HARDWARE_SET", "PAPER_DEFAULTS", "Hyperparameters", "check_fit_fields"]
 
 _INF = math.inf
 
@@ -35,6 +35,43 @@ def _as_weight(value: object, dim: int, name: str) -> tuple[tuple[float, ...], .
             field=name,
         )
     return tuple(tuple(float(x) for x in row) for row in arr)
+
+
+_UNITS = {
+    "dt": "s",
+    "control_period": "s",
+    "planner_period": "s",
+    "sole_length": "m",
+    "sole_width": "m",
+}
+
+
+def check_positive_int(name: str, v: object) -> None:
+    """Raises ConfigError unless ``v`` is an integer >= 1 (bools refused)."""
+    if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
+        raise ConfigError(f"{name} must be a positive integer, got {v!r}", field=name)
+
+
+def check_positive(name: str, v: object) -> None:
+    """Raises ConfigError unless ``v`` is a finite number > 0 (message with its unit)."""
+    if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+        unit = f" [{_UNITS[name]}]" if name in _UNITS else ""
+        raise ConfigError(f"{name} must be finite and > 0{unit}, got {v!r}", field=name)
+
+
+def check_ridge(v: object) -> None:
+    """Raises ConfigError unless the relative ridge ``v`` is finite and >= 0."""
+    if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+        raise ConfigError(f"ridge must be finite and >= 0, got {v!r}", field="ridge")
+
+
+def check_fit_fields(T: object, t_ini: object, N: object, dt: object, ridge: object) -> None:
+    """The rules of the fit's quantities (T, T_ini, N, dt, ridge), the same ones
+    :class:`Hyperparameters` applies (``experiments.fitting.FitSpec`` uses them)."""
+    for name, v in (("T", T), ("t_ini", t_ini), ("N", N)):
+        check_positive_int(name, v)
+    check_positive("dt", dt)
+    check_ridge(ridge)
 
 
 def _is_multiple(value: float, period: float) -> bool:
@@ -108,13 +145,9 @@ class Hyperparameters:
 
     def __post_init__(self) -> None:
         for name in ("T", "t_ini", "N", "max_iter", "move_block", "com_bound_stride"):
-            v = getattr(self, name)
-            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}", field=name)
+            check_positive_int(name, getattr(self, name))
         for name in ("dt", "control_period", "planner_period", "sole_length", "sole_width"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be finite and > 0 [s or m], got {v!r}", field=name)
+            check_positive(name, getattr(self, name))
         self._check_timing()
         self._check_data_size()
         object.__setattr__(self, "Q", _as_weight(self.Q, ETA_DIM, "Q"))
@@ -170,8 +203,7 @@ class Hyperparameters:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be finite and > 0, got {v}", field=name)
-        if not (math.isfinite(self.ridge) and self.ridge >= 0):
-            raise ConfigError(f"ridge must be finite and >= 0, got {self.ridge}", field="ridge")
+        check_ridge(self.ridge)
         if self.solver not in ("osqp", "daqp"):
             raise ConfigError(
                 f"solver must be 'osqp' or 'daqp', got {self.solver!r}", field="solver"

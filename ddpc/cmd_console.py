@@ -30,6 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fake", action="store_true", help="toy backend (no MuJoCo/planner)")
     p.add_argument("--duration", type=at.positive(), default=None,
                    help="exit after this many seconds")
+    p.add_argument("--slow-exit", action="store_true",
+                   help="return after shutdown instead of ending the process at once")  # fmt: skip
 
 
 def _backend(args: argparse.Namespace):
@@ -71,14 +73,26 @@ def run(args: argparse.Namespace) -> int:
     if args.rerun_port is not None:
         print(f"rerun: rerun+http://127.0.0.1:{args.rerun_port}/proxy", flush=True)
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    for sig in (signal.SIGTERM, signal.SIGINT):  # SIGINT too: it may come as a signal only
+        signal.signal(sig, lambda *_: done.set())
     try:
         done.wait(args.duration)
-    except KeyboardInterrupt:
-        pass
     finally:
-        app.close()
-        backend.close()
-        metrics = recorder.close()
-        print(f"session metrics: {metrics.as_dict()}", flush=True)
+        _shutdown(app, backend, recorder)
+    if not args.slow_exit:
+        from bridge.cli_support import exit_now
+
+        exit_now(0)  # everything is closed; the interpreter's teardown would take seconds
     return 0
+
+
+def _shutdown(app, backend, recorder) -> None:
+    """Closes the page, both nodes and the recording, the slow parts side by side."""
+    t0 = time.monotonic()
+    nodes = threading.Thread(target=backend.close, name="close-nodes")
+    nodes.start()  # SIGTERM to both nodes at once; they end while the rest closes
+    app.close()
+    metrics = recorder.close()
+    nodes.join(timeout=5.0)
+    print(f"session metrics: {metrics.as_dict()}", flush=True)
+    print(f"shutdown took {time.monotonic() - t0:.2f} s", flush=True)

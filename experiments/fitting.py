@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import ConfigError, DataError, NotPersistentlyExciting
+from core.errors import DataError, NotPersistentlyExciting
 from core.hankel import numerical_rank
+from core.hyper import Hyperparameters, check_fit_fields
 from core.model import DataDrivenModel, gram_upper, solve_gram, split_hankel
 from sim.collect import Samples
 
@@ -30,7 +31,8 @@ CHOL_RCOND = 1e-14
 
 @dataclass(frozen=True)
 class FitSpec:
-    """Hyperparameters of one fit of G (paper, section IV-A)."""
+    """Hyperparameters of one fit of G (paper, section IV-A): the fit's share of
+    :class:`core.hyper.Hyperparameters`, validated by the same rules (:meth:`of` builds one)."""
 
     T: int = 400
     """Number of data samples shared by the episodes [samples]."""
@@ -47,14 +49,12 @@ class FitSpec:
     of the plain pseudo-inverse [-]."""
 
     def __post_init__(self) -> None:
-        for name in ("T", "t_ini", "N"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}", field=name)
-        if not (math.isfinite(self.dt) and self.dt > 0):
-            raise ConfigError(f"dt must be > 0 s, got {self.dt}", field="dt")
-        if not (math.isfinite(self.ridge) and self.ridge >= 0):
-            raise ConfigError(f"ridge must be >= 0, got {self.ridge}", field="ridge")
+        check_fit_fields(self.T, self.t_ini, self.N, self.dt, self.ridge)  # Hyperparameters' rules
+
+    @classmethod
+    def of(cls, h: Hyperparameters, causal: bool = False) -> FitSpec:
+        """The fit quantities of a planner's hyperparameter set (same names, same values)."""
+        return cls(T=h.T, t_ini=h.t_ini, N=h.N, dt=h.dt, ridge=h.ridge, causal=causal)
 
     @property
     def depth(self) -> int:

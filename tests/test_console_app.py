@@ -1,10 +1,12 @@
 """The Viser app on the fake backend, driven through its panels (no browser)."""
 
 import time
+from dataclasses import replace
 
 import mujoco
 import numpy as np
 import pytest
+import viser
 
 from console.app import ConsoleApp, ConsoleConfig, guide_md
 from console.fake_backend import FakeBackend
@@ -36,20 +38,53 @@ def test_binds_loopback(app):
 def test_typed_invalid_hyperparameter_is_refused_and_shown(app):
     be = app.session.backend
     before = be.hyper()
-    app.hyper.fields["N"].value = "-3"
+    app.hyper.fields["N"].value = -3
     app.hyper._apply(None)
     assert be.hyper() == before
     assert "REFUSED" in app.hyper.msg.content and "N must be a positive integer" in (
         app.hyper.msg.content
     )
-    assert app.hyper.fields["N"].value == "-3"  # the rejected edit stays visible
-    app.hyper.fields["Q"].value = "1, 1, x"
+    assert app.hyper.fields["N"].value == -3  # the rejected edit stays visible
+    app.hyper.fields["T_ini"].value = 0
+    app.hyper.fields["N"].value = 20
     app.hyper._apply(None)
-    assert "Q: '1, 1, x' is not a list of numbers" in app.hyper.msg.content
-    app.hyper.fields["Q"].value = "1, 1, 1, 1, 1, 1"
-    app.hyper.fields["N"].value = "30"
+    assert "T_ini must be a positive integer" in app.hyper.msg.content  # as the page spells it
+    app.hyper.fields["T_ini"].value = 10
+    app.hyper.fields["Q"][0].value = 300.0
+    app.hyper.fields["N"].value = 30
     app.hyper._apply(None)
-    assert be.hyper()["N"] == 30 and "OK" in app.hyper.msg.content
+    assert be.hyper()["N"] == 30 and be.hyper()["Q"][0] == 300.0 and "OK" in app.hyper.msg.content
+
+
+def test_every_field_has_a_unit():
+    from console.hyper_map import FIELDS
+
+    for f in FIELDS:
+        assert f.label.endswith("]") and "[" in f.label
+    assert [f.label for f in FIELDS if f.key == "dt"] == ["dt [s]"]
+    assert [f.label for f in FIELDS if f.key == "T_ini"] == ["T_ini [samples]"]
+
+
+def test_stale_messages_clear():
+    from console.session import ActionResult
+    from console.ui_common import OK_TTL, MessageBox
+
+    server = viser.ViserServer(host="127.0.0.1", port=18495)
+    try:
+        box = MessageBox(server.gui)
+        box.show(ActionResult(True, "walking: step 0.120 m"), fault_edges=3)
+        box.expire(fault_edges=3)
+        assert "walking" in box.content
+        box.expire(fault_edges=4)  # a fault was latched since: the OK no longer holds
+        assert box.content == ""
+        box.show(ActionResult(True, "faults reset"), fault_edges=4)
+        box.expire(4, now=time.monotonic() + OK_TTL + 1)
+        assert box.content == ""
+        box.show(ActionResult(False, "refused: stand first"), fault_edges=4)
+        box.expire(9)  # a refusal stays until it times out
+        assert "refused" in box.content
+    finally:
+        server.stop()
 
 
 def test_guide_walks_the_operator_through_the_steps(app):
@@ -67,6 +102,41 @@ def test_view_poses_feet_from_joint_state(app):
         # toy sole box centre: 5 cm ahead of the ankle, half its height above the ground
         np.testing.assert_allclose(pos, foot + np.array([0.05, 0.0, ANKLE_H / 2]), atol=1e-9)
     assert len(app.view.nodes.geoms) == 7
+
+
+def test_fallen_device_is_hidden_and_stale_plans_dropped(app):
+    view = app.view
+    st = app.session.backend.latest_state()
+    eta = np.tile(st.eta, (20, 1))
+    plan = PlanSegment(st.t, 0.02, eta, np.zeros((20, 4)), source="ddpc", stamp=st.t)
+    view.update(st, plan)
+    assert view.shown and view.plan_shown
+    later = replace(st, t=plan.t_end + 0.1)
+    view.update(later, plan)  # the plan no longer covers the device's time
+    assert not view.plan_shown
+    upside_down = replace(st, mode="fallen", base=np.array([0.3, 0.0, -0.4, 0.0, 1.0, 0.0, 0.0]))
+    view.update(upside_down, plan)
+    assert not view.shown and not view.plan_shown
+    view.update(st, None)  # reset: stands again
+    assert view.shown
+
+
+def test_plots_overlay_the_plan_and_pause(app):
+    plots = app.plots
+    st = app.session.backend.latest_state()
+    eta = np.tile(st.eta + 0.01, (50, 1))
+    plan = PlanSegment(st.t, 0.02, eta, np.zeros((50, 4)), source="ddpc", stamp=st.t)
+    states = tuple(replace(st, t=st.t + 0.02 * k, seq=st.seq + k) for k in range(1, 20))
+    plots.add(states, (plan,))
+    data = plots._data(0)
+    np.testing.assert_allclose(data[5][-1], st.eta[0] + 0.01)  # plan CoM x rel. L
+    np.testing.assert_allclose(data[1][-1], st.eta[0])  # measured CoM x rel. L
+    plots.paused.value = True
+    before = plots.com_plot.data
+    plots.add(tuple(replace(s, t=s.t + 1.0) for s in states), ())
+    plots.flush()
+    assert plots.com_plot.data is before  # paused: the page keeps what it shows
+    plots.paused.value = False
 
 
 def test_plan_path_is_placed_on_the_stance_foot():

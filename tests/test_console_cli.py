@@ -6,7 +6,7 @@ from ddpc.cli import main
 
 def test_console_command_records_a_session(tmp_path, capsys):
     rc = main(["console", "--fake", "--data", str(tmp_path), "--port", "18660",
-               "--duration", "1.5", "--speed", "2"])  # fmt: skip
+               "--duration", "1.5", "--speed", "2", "--slow-exit"])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0
     assert "console: http://127.0.0.1:" in out
