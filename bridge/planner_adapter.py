@@ -85,6 +85,7 @@ def build_planner(
     duration: float = 1.0,
     online: bool = False,
     model_id: str = "",
+    gait: Any = None,
 ) -> Any:
     """A planner backend for ``controller``.
 
@@ -97,6 +98,8 @@ def build_planner(
         duration: Step duration of the nominal gait [s].
         online: DDPC learns G online (paper V-A: 5 s nominal, then T=250, rebuilt every 1.5 s).
         model_id: Name of the G snapshot (status display).
+        gait: The nominal gait's ``core.reference.GaitReference`` if already made (None:
+            made here from ``profile``, ``step_length`` and ``duration``).
     """
     if controller not in CONTROLLERS:
         raise ConfigError(f"unknown controller {controller!r}; use one of {CONTROLLERS}")
@@ -106,7 +109,8 @@ def build_planner(
     from core.lip_hook import LipHook
     from experiments.controllers import LIP_CONFIG, hyper_for
 
-    gait = _gait(profile, step_length, duration)
+    if gait is None:
+        gait = _gait(profile, step_length, duration)
     if controller == "lip":
         return HookPlanner(LipHook(gait, LIP_CONFIG))
     if online:

@@ -165,9 +165,10 @@ class ConsoleApp:
 
     def _refresh(self, panels: bool) -> None:
         snap = self.session.poll()
-        if snap.state is not None:
-            self.view.update(snap.state, snap.plan)
         self.plots.add(snap.states, snap.plans)
+        watched = bool(self.server.get_clients())
+        if snap.state is not None and watched:  # nobody watching: the scene can wait
+            self.view.update(snap.state, snap.plan)
         if not panels:
             return
         s, be = self.session, self.session.backend
@@ -182,7 +183,8 @@ class ConsoleApp:
         set_md(self.guide, guide_md(s))
         for box in self.messages:
             box.expire(s.fault_edges)
-        self.plots.flush()
+        if watched:
+            self.plots.flush()
         now = time.monotonic()
         if now - self._lists_at > LISTS_EVERY_S or s.busy or be.collect_progress().running:
             self._lists_at = now
@@ -191,7 +193,8 @@ class ConsoleApp:
         self.hyper.sync(keep_fields=True)
 
     def close(self) -> None:
-        """Stops the refresh loop and the web server."""
+        """Stops the refresh loop and the web server; hands the last states to the recorder."""
         self._stop.set()
         self._thread.join(timeout=1.0)
         self.server.stop()
+        self.session.flush_recording()

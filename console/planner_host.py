@@ -211,7 +211,14 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     stop = stop_on_signals()
     ident = CertificateFolder(args.tls_dir).identity("planner", create=False)
-    import ddpc.store  # noqa: F401 (now, not in the first G swap on the planning thread)
+    # Imported now, not in the first swap: imports hold the GIL the heartbeat needs.
+    import bridge.planner_adapter  # noqa: F401
+    import ddpc.store  # noqa: F401
+    import experiments.controllers  # noqa: F401
+    from console.planners import GAITS
+
+    default = load_profile("default")
+    threading.Thread(target=GAITS.reference, args=(default, 0.12), daemon=True).start()
 
     planner = ConfigurablePlanner()
     cfg = SessionConfig(
@@ -228,6 +235,10 @@ def main(argv: list[str] | None = None) -> int:
                 pass
         finally:
             node.stop()
+            GAITS.close()
+    from bridge.cli_support import exit_now
+
+    exit_now(0)  # closed; the interpreter's teardown of the planners would take seconds
     return 0
 
 

@@ -92,12 +92,26 @@ class Snapshot:
     """Every plan drained by this poll (oldest first)."""
 
 
+RECORD_EVERY_S = 0.25
+"""Streams go to the recorder in batches of this much wall time [s]: a few large Rerun
+chunks instead of one small one per refresh (the per-call cost dominated the console's CPU)."""
+
+
 class ConsoleSession:
     """Operator actions on a backend, with Rerun logging of streams and events."""
 
-    def __init__(self, backend: Backend, recorder: Recorder | None = None) -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        recorder: Recorder | None = None,
+        record_every: float = RECORD_EVERY_S,
+    ) -> None:
         self.backend = backend
         self.recorder = recorder
+        self.record_every = record_every
+        self._rec_states: list[ExoState] = []
+        self._rec_plans: list[PlanSegment] = []
+        self._rec_at = 0.0
         self._lock = threading.Lock()
         self._busy = ""
         self._faults = 0
@@ -117,7 +131,12 @@ class ConsoleSession:
         states = self.backend.drain_states()
         plans = self.backend.drain_plans()
         if self.recorder is not None:
-            self.recorder.submit(states, plans, self.backend.planner_status())
+            self._rec_states += states
+            self._rec_plans += plans
+            now = time.monotonic()
+            if now - self._rec_at >= self.record_every:
+                self.flush_recording()
+                self._rec_at = now
         for st in states:
             if st.faults != self._faults:
                 raised = fault_names(st.faults & ~self._faults)
@@ -131,6 +150,13 @@ class ConsoleSession:
         return Snapshot(
             self.backend.latest_state(), self.backend.latest_plan(), tuple(states), tuple(plans)
         )
+
+    def flush_recording(self) -> None:
+        """Hands what :meth:`poll` gathered to the recorder (the poll thread; at shutdown)."""
+        if self.recorder is not None and (self._rec_states or self._rec_plans):
+            states, plans = self._rec_states, self._rec_plans
+            self._rec_states, self._rec_plans = [], []
+            self.recorder.submit(states, plans, self.backend.planner_status())
 
     # --- actions -------------------------------------------------------------------------
     def _event(self, text: str, level: str = "INFO") -> None:

@@ -60,7 +60,7 @@ class StackConfig:
     """Step duration of the device's gait [s] (fixed by the simulator)."""
     step_length: float = 0.12
     """Initial step length [m] (the simulator's default)."""
-    start_timeout: float = 90.0
+    start_timeout: float = 240.0
     """Wall time allowed for the device node to come up [s]."""
     planner_timeout: float = 0.5
     """Planner heartbeat age after which the device stands and latches PLANNER_LOST [s]."""

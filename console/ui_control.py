@@ -125,6 +125,9 @@ class HyperPanel:
                 self._syncing = False
 
 
+_DIGESTS: dict = {}
+
+
 def in_force_md(ps: PlannerStatus, hyper: dict[str, HyperValue]) -> str:
     """What the planner itself reports running, and the last failure if any."""
     from console.hyper_map import BY_KEY, apply_changes, hyper_digest
@@ -133,7 +136,10 @@ def in_force_md(ps: PlannerStatus, hyper: dict[str, HyperValue]) -> str:
     f = ps.in_force
     if f is None:
         return "_waiting for the planner's report..._"
-    asked = hyper_digest(apply_changes(Hyperparameters(), hyper))
+    key = tuple(hyper.items())
+    if _DIGESTS.get("key") != key:  # validating a set costs ~1 ms: once per change
+        _DIGESTS.update(key=key, digest=hyper_digest(apply_changes(Hyperparameters(), hyper)))
+    asked = _DIGESTS["digest"]
     same = "= the list below" if f.digest == asked else "**differs from the list below**"
     text = (
         f"**In force** (the planner's report, configuration {f.seq} {f.state}): controller "

@@ -92,7 +92,10 @@ def _shutdown(app, backend, recorder) -> None:
     nodes = threading.Thread(target=backend.close, name="close-nodes")
     nodes.start()  # SIGTERM to both nodes at once; they end while the rest closes
     app.close()
+    t_app = time.monotonic() - t0
     metrics = recorder.close()
+    t_rec = time.monotonic() - t0
     nodes.join(timeout=5.0)
     print(f"session metrics: {metrics.as_dict()}", flush=True)
-    print(f"shutdown took {time.monotonic() - t0:.2f} s", flush=True)
+    print(f"shutdown took {time.monotonic() - t0:.2f} s (page {t_app:.2f} s, recording "
+          f"{t_rec:.2f} s)", flush=True)  # fmt: skip

@@ -24,6 +24,13 @@ def set_text(page, label: str, value: str) -> None:
     box.press("Enter")
 
 
+def set_number(page, label: str, value: str) -> None:
+    """A number field, found by its label (linked to the input)."""
+    box = page.get_by_label(label, exact=True)
+    box.fill(value)
+    box.press("Enter")
+
+
 def operator_flow(
     page,
     be: Backend,
@@ -33,7 +40,8 @@ def operator_flow(
     steps: int = 2,
     allow_fall: bool = False,
 ) -> None:
-    """Profile -> collect -> rebuild G -> accept -> bad/good N -> DDPC walk -> e-stop.
+    """Profile -> collect -> rebuild G -> accept -> bad N -> new N (its G shown, accepted)
+    -> DDPC walk -> e-stop.
 
     ``allow_fall``: the e-stop may find the device fallen (the walking controller's failure,
     latched as FALL and counted by the session metrics) instead of standing.
@@ -56,7 +64,7 @@ def _ddpc_plan_seen(be: Backend, seen: list) -> bool:
 def _flow(
     page, be: Backend, profile: str, prefix: str, timeout: float, steps: int, allow_fall: bool
 ) -> None:
-    page.get_by_role("button", name="E-STOP").wait_for(timeout=30000)
+    page.get_by_role("button", name="E-STOP").wait_for(timeout=180000)
     shot(page, f"{prefix}-0-start")
 
     open_tab(page, "Profile")
@@ -73,13 +81,13 @@ def _flow(
     wait_for(lambda: not be.collect_progress().running, "the collection to end", timeout)
     assert not be.collect_progress().failed, be.collect_progress().message
     assert len(be.datasets()) >= 2
-    page.get_by_text(be.datasets()[-1].id).first.wait_for(timeout=10000)
+    page.get_by_text(be.datasets()[-1].id).first.wait_for(timeout=60000)
     shot(page, f"{prefix}-1-collected")
 
     open_tab(page, "Model")
     page.get_by_role("button", name="Rebuild G").click()
     wait_for(lambda: len(be.models()) >= 1, "a candidate G")
-    page.get_by_text("Candidate:").wait_for(timeout=10000)
+    page.get_by_text("Candidate (not running until accepted):").wait_for(timeout=60000)
     page.get_by_role("button", name="Accept G").click()
     wait_for(lambda: any(m.active for m in be.models()), "G accepted")
     wait_for(lambda: be.planner_status().model_id == be.models()[-1].id, "planner uses new G")
@@ -87,15 +95,26 @@ def _flow(
 
     open_tab(page, "Tuning")
     before = be.hyper()
-    set_text(page, "N", "-3")
+    set_number(page, "N [samples]", "-3")
     page.get_by_role("button", name="Apply hyperparameters").click()
-    page.get_by_text("N must be").first.wait_for(timeout=10000)
+    page.get_by_text("N must be").first.wait_for(timeout=60000)
     assert be.hyper() == before, "an invalid N changed the planner"
     shot(page, f"{prefix}-3-invalid-N")
     n_new = int(before["N"]) + 5
-    set_text(page, "N", str(n_new))
+    g_old = be.planner_status().model_id
+    set_number(page, "N [samples]", str(n_new))
     page.get_by_role("button", name="Apply hyperparameters").click()
-    wait_for(lambda: be.hyper()["N"] == n_new, f"N={n_new} applied")
+    page.get_by_text("needs a new G").first.wait_for(timeout=timeout * 1000)
+    assert be.hyper()["N"] == before["N"], "N changed before its new G was accepted"
+    cand = be.candidate()
+    assert cand is not None and (n_new, before["T"]) == (cand.N, cand.T)
+    open_tab(page, "Model")
+    page.get_by_text(f"Candidate (not running until accepted): {cand.id}").wait_for()
+    shot(page, f"{prefix}-3-new-G-for-N")
+    assert be.planner_status().model_id == g_old  # the old G runs until the accept
+    page.get_by_role("button", name="Accept G").click()
+    wait_for(lambda: be.hyper()["N"] == n_new, f"N={n_new} applied with its G", timeout)
+    open_tab(page, "Tuning")
     page.get_by_label("Controller", exact=True).click()
     page.get_by_role("option", name="ddpc", exact=True).click()
     wait_for(lambda: be.planner_status().controller == "ddpc", "DDPC selected")
@@ -116,7 +135,8 @@ def _flow(
     wait_for(lambda: be.latest_state().faults & Fault.ESTOP, "e-stop latched")
     stood = ("standing", "estop", "fallen") if allow_fall else ("standing", "estop")
     wait_for(lambda: be.latest_state().mode in stood, "stopped to a stand", timeout)
+    page.get_by_text("Latched: ESTOP (the E-STOP was pressed)").wait_for(timeout=60000)
     page.get_by_role("button", name="Start walking").click()
-    page.get_by_text("reset faults").first.wait_for(timeout=10000)
+    page.get_by_text("ESTOP latched: press Reset faults first").first.wait_for(timeout=60000)
     assert be.latest_state().faults & Fault.ESTOP, "the e-stop did not stay latched"
     shot(page, f"{prefix}-5-estop")

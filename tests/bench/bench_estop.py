@@ -1,0 +1,165 @@
+"""E-STOP and Stop clicked in chromium on the real stack: click to the device's own report of
+the effect, with nothing else running and during each long action (a collection walk, a G
+rebuild, a profile switch), side by side with the naive path (the old console: E-STOP and
+stop taken through the one action lock, so they wait for the long action).
+
+Effect: E-STOP, the latched bit in the device's state stream; Stop, its mode leaving
+walking (Stop during a profile switch has no effect to see: the device stands). Each sample
+is one click (:mod:`tests.browser.latch`). Needs Debian chromium; takes minutes (``--quick``:
+3 samples per case).
+"""
+
+from __future__ import annotations
+
+import random
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tests.bench.common import print_table, summarize
+
+CASES = ("walking", "collection", "G rebuild", "profile switch")
+
+
+def _stack(data: Path):
+    from console.app import ConsoleApp, ConsoleConfig
+    from console.latency import freeze_heap
+    from console.session import ConsoleSession
+    from console.stack_backend import StackBackend, StackConfig
+
+    be = StackBackend(StackConfig(data_dir=data, episode_s=10.0, planner_timeout=2.0))
+    s = ConsoleSession(be)
+    app = ConsoleApp(s, ConsoleConfig(port=18760, view_hz=20.0, panel_hz=2.0))
+    freeze_heap()
+    return be, s, app
+
+
+def _naive(s) -> None:
+    """The old console's path: E-STOP and stop wait for the action lock."""
+    be = s.backend
+    s.estop = lambda: s._do("e-stop", be.estop, lambda _: "E-STOP pressed (latched)")
+    s.stop_walk = lambda: s._do("stop", be.stop_walk, lambda _: "stop requested")
+
+
+class Bench:
+    def __init__(self, page, be, s):
+        self.page, self.be, self.s = page, be, s
+
+    def wait(self, cond, what, timeout=120.0):
+        from tests.browser.harness import wait_for
+
+        wait_for(cond, what, timeout)
+
+    def tab(self, name):
+        self.page.get_by_role("tab", name=name).click()
+
+    def click(self, name):
+        self.page.get_by_role("button", name=name, exact=True).click()
+
+    def reset(self):
+        be = self.be
+        self.wait(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand")
+        self.wait(lambda: not self.s.busy, "the long action to end", 300.0)
+        self.click("Reset faults")
+        self.wait(lambda: not be.latest_state().faults, "faults reset")
+        self.wait(lambda: be.latest_state().mode in ("standing", "idle"), "standing")
+
+    def walk(self):
+        self.tab("Walk")
+        self.click("Start walking")
+        self.wait(lambda: self.be.latest_state().mode == "walking", "walking")
+
+    def collect(self, lengths="0.12", wait_walking=True):
+        from tests.browser.flow import set_text
+
+        self.tab("Data")
+        set_text(self.page, "Step lengths [m]", lengths)
+        self.click("Run data collection")
+        if wait_walking:
+            self.wait(lambda: self.be.latest_state().mode == "walking", "the collection walk")
+
+    def start(self, case: str, button: str) -> bool:
+        """Starts the long action of ``case``; False when it cannot be timed for ``button``."""
+        be, s = self.be, self.s
+        if case == "walking":
+            self.walk()
+        elif case == "collection":
+            self.collect()
+        elif case == "G rebuild":
+            self.walk()
+            self.tab("Model")
+            self.click("Rebuild G")
+            self.wait(lambda: s.busy == "G rebuild", "the rebuild")
+        elif case == "profile switch":
+            if button != "E-STOP":
+                return False  # the device stands: a stop has nothing to show
+            self.tab("Profile")
+            current = be.active_profile().name
+            other = next(p for p in be.profiles() if p != current)
+            self.page.get_by_label("Profile", exact=True).click()
+            self.page.get_by_role("option", name=other, exact=True).click()
+            self.click("Apply profile")
+            self.click("Confirm profile change")
+            self.wait(lambda: s.busy == "profile change", "the profile switch")
+            time.sleep(random.uniform(0.0, 1.0))
+        if button == "Stop walking":
+            self.tab("Walk")
+        return True
+
+    def sample(self, case: str, button: str, timeout: float):
+        from tests.browser.latch import estopped, not_walking, timed_click
+
+        if not self.start(case, button):
+            return None
+        effect = estopped if button == "E-STOP" else not_walking
+        during = self.s.busy
+        latch = timed_click(self.page, self.be, button, effect, during, timeout)
+        after = self.s.busy
+        self.reset()
+        return latch.latency_s * 1e3, during == after or case in ("walking", "collection")
+
+
+def main(quick: bool = False, quiet: bool = False) -> dict:
+    from tests.browser.harness import browser_page
+
+    random.seed(0)
+    n = 3 if quick else 8
+    rows, out = [], {}
+    with tempfile.TemporaryDirectory() as d:
+        be, s, app = _stack(Path(d))
+        try:
+            with browser_page(app.url, 1100, 760, timeout_s=300) as page:
+                page.get_by_role("button", name="E-STOP").wait_for()
+                b = Bench(page, be, s)
+                b.collect(wait_walking=False)  # data for the rebuilds
+                b.wait(lambda: be.collect_progress().running, "the collection to start")
+                b.wait(lambda: not be.collect_progress().running, "the collection", 600.0)
+                for impl in ("ours", "naive (one lock)"):
+                    if impl != "ours":
+                        _naive(s)
+                    for case in CASES:
+                        if impl != "ours" and case in ("walking", "collection"):
+                            continue  # no lock is held: the same path as ours
+                        for button in ("E-STOP", "Stop walking"):
+                            got = [b.sample(case, button, 5.0 if impl == "ours" else 300.0)
+                                   for _ in range(n)]  # fmt: skip
+                            got = [g for g in got if g is not None]
+                            if not got:
+                                continue
+                            ms = np.array([g[0] for g in got])
+                            size = f"{sum(g[1] for g in got)}/{len(got)} in the action"
+                            rows.append(summarize(f"{button} during {case}", impl, size, ms))
+        finally:
+            app.close()
+            be.close()
+    if not quiet:
+        print_table("Click to the device's report (chromium, real stack)", rows)
+    for r in rows:
+        out[f"{r.case} [{r.impl}]"] = r.as_dict()
+    return out
+
+
+if __name__ == "__main__":
+    main()
