@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import traceback
 from dataclasses import dataclass
 
 import viser
@@ -153,6 +154,7 @@ class ConsoleApp:
                 self.errors += 1
                 msg = f"console refresh failed: {type(exc).__name__}: {exc}"
                 print(msg, file=sys.stderr)
+                traceback.print_exc(file=sys.stderr)
                 self.session.log.append(msg)
                 self.status.content = f"**{msg}**"
                 self._stop.wait(1.0)

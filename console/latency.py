@@ -6,12 +6,17 @@ planner heartbeats and to lose ~100 ms of the 1 kHz state stream. :func:`freeze_
 everything alive after start-up into the permanent generation (never scanned again) and
 raises the young-generation threshold, so collections only ever walk what was allocated since;
 it also shortens the GIL switch interval so the bridge's receive callbacks are not held up.
+:func:`lower_thread_priority` lowers the CPU priority of the console's own bulk threads (the
+page refresh, the Rerun recorder) so that, when the cores are short, the device and planner
+processes and the console's E-STOP path (its receive and web threads) are served first.
 """
 
 from __future__ import annotations
 
 import gc
+import os
 import sys
+import threading
 
 GEN0_THRESHOLD = 50_000
 """Allocations between young collections (Python's default is 700) [-]."""
@@ -27,3 +32,26 @@ def freeze_heap() -> None:
     _, g1, g2 = gc.get_threshold()
     gc.set_threshold(GEN0_THRESHOLD, g1, g2)
     sys.setswitchinterval(SWITCH_INTERVAL)
+
+
+BULK_NICE = 5
+"""Nice increment of the console's bulk threads [-] (Linux: per thread)."""
+BULK_THREADS = ("console-refresh", "rerun-recorder")
+"""Names of the console's bulk threads."""
+
+
+def lower_thread_priority(names: tuple[str, ...] = BULK_THREADS, nice: int = BULK_NICE) -> int:
+    """Raises the nice value of the running threads called ``names`` by ``nice`` (Linux sets
+    it per thread; elsewhere nothing happens); returns how many were lowered."""
+    if not sys.platform.startswith("linux"):
+        return 0
+    done = 0
+    for th in threading.enumerate():
+        if th.name in names and th.native_id is not None:
+            try:
+                now = os.getpriority(os.PRIO_PROCESS, th.native_id)
+                os.setpriority(os.PRIO_PROCESS, th.native_id, min(19, now + nice))
+                done += 1
+            except OSError:  # the thread just ended
+                pass
+    return done

@@ -15,6 +15,7 @@ operator's, and the access policy of :mod:`bridge.access` decides who may publis
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -26,6 +27,9 @@ from bridge.credentials import ROLES, CertificateFolder
 from bridge.session import SessionConfig, loopback
 from core.errors import BridgeError
 
+ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""BLAS/OpenMP thread counts set to 1 in the nodes (unless set): the 1 kHz loop and the QP
+are small; a pool of BLAS threads per process only fights the other nodes for the cores."""
 STOP_GRACE = 1.2
 """Wall time a node gets to end after SIGTERM before SIGKILL [s] (nodes close their Zenoh
 session and exit in well under a second; the console must be gone within 2 s)."""
@@ -69,8 +73,9 @@ class NodeProcess:
         self.name = name
         self.log_path = logs / time.strftime(f"{name}-%Y%m%d-%H%M%S.log")
         self._log = open(self.log_path, "wb")  # noqa: SIM115 (closed in stop())
+        env = {**os.environ, **{k: os.environ.get(k, "1") for k in ONE_THREAD}}
         self.proc = subprocess.Popen(
-            cmd, stdout=self._log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent
+            cmd, stdout=self._log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent
         )
 
     def tail(self, n: int = 2000) -> str:

@@ -73,17 +73,3 @@ def on_click(button: viser.GuiButtonHandle, fn: Callable[[Any], None]) -> None:
     @button.on_click
     def _(event: viser.GuiEvent) -> None:
         fn(event.client)
-
-
-def parse_floats(text: str, what: str, n: int | None = None) -> tuple[float, ...]:
-    """Parses "1, 2.5, 3" into floats; raises ConfigError naming ``what`` when malformed."""
-    from core.errors import ConfigError
-
-    parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p]
-    try:
-        values = tuple(float(p) for p in parts)
-    except ValueError as exc:
-        raise ConfigError(f"{what}: {text!r} is not a list of numbers", field=what) from exc
-    if n is not None and len(values) != n:
-        raise ConfigError(f"{what} needs {n} numbers, got {len(values)}", field=what)
-    return values

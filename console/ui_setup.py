@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import viser
 
 from console.backend import DatasetInfo
 from console.session import ActionResult, ConsoleSession, describe_model
-from console.ui_common import MessageBox, on_click, parse_floats, set_md
+from console.ui_common import MessageBox, on_click, set_md
 
 
 def _profile_md(info: Any) -> str:
@@ -69,6 +70,10 @@ class ProfilePanel:
         self.active.content = f"Active: **{p.name}**, payload {p.payload_kg} kg"
 
 
+WALKS = (0.10, 0.15, 0.0)
+"""Step lengths of the collection walks offered at start [m] (0: no walk)."""
+
+
 def datasets_md(items: list[DatasetInfo]) -> str:
     """The dataset table shown under the collection button."""
     if not items:
@@ -89,7 +94,11 @@ class DataPanel:
 
     def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
         self._s = session
-        self.lengths = gui.add_text("Step lengths [m]", "0.10, 0.15")
+        self.lengths = [
+            gui.add_number(f"Walk {i + 1} step length [m]", v, step=0.01, min=0.0, max=0.2,
+                           hint="one collection walk per step length; 0: no such walk")
+            for i, v in enumerate(WALKS)
+        ]  # fmt: skip
         self.run = gui.add_button("Run data collection", icon=viser.Icon.PLAYER_RECORD)
         self.progress = gui.add_progress_bar(0.0)
         self.status = gui.add_markdown("")
@@ -99,12 +108,12 @@ class DataPanel:
         on_click(self.run, self._run)
 
     def _run(self, client: Any) -> None:
-        try:
-            lengths = parse_floats(self.lengths.value, "step lengths")
-        except Exception as exc:
-            self.msg.show(ActionResult(False, getattr(exc, "message", str(exc))), client)
-            return
-        self.msg.show(self._s.start_collect(lengths), client, self._s.fault_edges)
+        lengths = [float(h.value) for h in self.lengths if float(h.value) != 0.0]
+        if not lengths:
+            result = ActionResult(False, "set at least one walk's step length (0.05-0.20 m)")
+        else:
+            result = self._s.start_collect(lengths)
+        self.msg.show(result, client, self._s.fault_edges)
 
     def refresh(self) -> None:
         """Updates progress and, when it changed, the dataset list."""
@@ -129,7 +138,9 @@ class ModelPanel:
 
     def __init__(self, gui: viser.GuiApi, session: ConsoleSession) -> None:
         self._s = session
-        self.choose = gui.add_text("Datasets (ids, 'all' or 'payload')", "all")
+        self._gui = gui
+        self.choose = gui.add_folder("Datasets to build G from")
+        self.picks: dict[str, viser.GuiCheckboxHandle] = {}
         self.rebuild = gui.add_button("Rebuild G", icon=viser.Icon.REFRESH)
         self.report = gui.add_markdown("_No candidate G yet._")
         self.accept = gui.add_button("Accept G", icon=viser.Icon.CHECK, disabled=True)
@@ -139,19 +150,27 @@ class ModelPanel:
         self.msg = MessageBox(gui)
         self._candidate = ""
         self._n_models = -1
+        self._refresh_lock = threading.Lock()
         on_click(self.rebuild, self._rebuild)
         on_click(self.accept, lambda c: self._accept(self._candidate, c))
         on_click(self.use, lambda c: self._accept(self.snapshots.value.split(" ")[0], c))
 
     def _chosen(self) -> list[str]:
+        return [ds for ds, box in self.picks.items() if box.value]
+
+    def _sync_picks(self) -> None:
+        """One checkbox per dataset (new ones ticked when they match the profile's payload)."""
         items = self._s.backend.datasets()
-        text = self.choose.value.strip()
-        if text in ("", "all"):
-            return [d.id for d in items]
-        if text == "payload":
-            payload = self._s.backend.active_profile().payload_kg
-            return [d.id for d in items if d.payload_kg == payload]
-        return [t.strip() for t in text.split(",") if t.strip()]
+        if [d.id for d in items] == list(self.picks):
+            return
+        payload = self._s.backend.active_profile().payload_kg
+        for ds in set(self.picks) - {d.id for d in items}:
+            self.picks.pop(ds).remove()
+        with self.choose:
+            for d in items:
+                if d.id not in self.picks:
+                    label = f"{d.id} ({d.step_length:.2f} m, {d.payload_kg:.0f} kg)"
+                    self.picks[d.id] = self._gui.add_checkbox(label, d.payload_kg == payload)
 
     def _rebuild(self, client: Any) -> None:
         self.msg.note("_fitting G..._")
@@ -167,7 +186,12 @@ class ModelPanel:
 
     def refresh(self) -> None:
         """Shows the backend's candidate and the active G; updates the snapshot list."""
+        with self._refresh_lock:  # the refresh thread and the buttons' callbacks
+            self._refresh()
+
+    def _refresh(self) -> None:
         be = self._s.backend
+        self._sync_picks()
         cand = be.candidate()
         if cand is not None:
             self._candidate = cand.id

@@ -65,9 +65,10 @@ def run(args: argparse.Namespace) -> int:
     backend = _backend(args)
     recorder = Recorder(RecorderConfig(rrd, session_id, args.rerun_port))
     app = ConsoleApp(ConsoleSession(backend, recorder), ConsoleConfig(args.host, args.port))
-    from console.latency import freeze_heap
+    from console.latency import freeze_heap, lower_thread_priority
 
     freeze_heap()  # full GC passes would stall the state stream ~100 ms
+    lower_thread_priority()  # the page and the recording yield to the device and planner
     print(f"console: {app.url}", flush=True)
     print(f"recording: {rrd}", flush=True)
     if args.rerun_port is not None:

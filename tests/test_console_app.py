@@ -155,3 +155,28 @@ def test_geom_mesh_and_config_errors():
     assert f.max() < len(v)
     with pytest.raises(ConfigError, match="view_hz"):
         ConsoleConfig(view_hz=10.0)
+
+
+def test_collection_walks_and_dataset_picks(app):
+    """The walks are number fields (0: none); the datasets to fit G from are checkboxes."""
+    be = app.session.backend
+    data, model = app.data, app.model
+    data.lengths[0].value, data.lengths[1].value, data.lengths[2].value = 0.0, 0.0, 0.0
+    data._run(None)
+    assert "REFUSED" in data.msg.content and "at least one walk" in data.msg.content
+    data.lengths[0].value, data.lengths[1].value = 0.10, 0.15
+    data._run(None)
+    assert "OK" in data.msg.content
+    deadline = time.monotonic() + 30
+    while (len(be.datasets()) < 2 or be.collect_progress().running) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    model.refresh()
+    assert list(model.picks) == [d.id for d in be.datasets()][: len(model.picks)]
+    assert all(box.value for box in model.picks.values())
+    first = next(iter(model.picks))
+    for ds, box in model.picks.items():
+        box.value = ds == first
+    model._rebuild(None)
+    cand = be.candidate()
+    assert cand is not None and cand.datasets == (first,)
+    assert "Candidate (not running until accepted)" in model.report.content

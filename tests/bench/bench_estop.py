@@ -71,11 +71,11 @@ class Bench:
         self.click("Start walking")
         self.wait(lambda: self.be.latest_state().mode == "walking", "walking")
 
-    def collect(self, lengths="0.12", wait_walking=True):
-        from tests.browser.flow import set_text
+    def collect(self, lengths=(0.12,), wait_walking=True):
+        from tests.browser.flow import set_walks
 
         self.tab("Data")
-        set_text(self.page, "Step lengths [m]", lengths)
+        set_walks(self.page, lengths)
         self.click("Run data collection")
         if wait_walking:
             self.wait(lambda: self.be.latest_state().mode == "walking", "the collection walk")

@@ -1,7 +1,8 @@
 """Makes the README screenshots: the console on the real stack, then the replay of its session.
 
-``python -m tests.browser.docs_images [--out docs/img]``: starts the simulated stack, walks the
-nominal gait for a few steps with the console open in chromium, saves ``console.png``; then
+``python -m tests.browser.docs_images [--out docs/img]``: starts the simulated stack, walks on
+LIP-MPC (plans, overlaid on the live plots, with no data needed) for a few steps with the
+console open in chromium, pushes, saves ``console.png``; then
 opens the session's .rrd in the Rerun web viewer with the replay layout, saves ``replay.png``.
 """
 
@@ -24,22 +25,28 @@ from tests.browser.harness import browser_page, wait_for
 
 def console_shot(data: Path, out: Path, walk_s: float) -> Path:
     """Walks with the console open and saves its screenshot; returns the session .rrd."""
-    be = StackBackend(StackConfig(data_dir=data, speed=1.0, planner_timeout=2.0))
+    be = StackBackend(StackConfig(data_dir=data, speed=1.0))
     rrd = data / "sessions" / "docs.rrd"
     rec = Recorder(RecorderConfig(rrd, "docs-session"))
     app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18700))
     freeze_heap()
     try:
-        with browser_page(app.url, 1400, 860) as page:
+        with browser_page(app.url, 1400, 1150, timeout_s=300) as page:
             page.get_by_role("button", name="E-STOP").wait_for()
+            page.get_by_role("tab", name="Tuning").click()  # LIP-MPC: plans without data
+            page.get_by_label("Controller", exact=True).click()
+            page.get_by_role("option", name="lip", exact=True).click()
+            wait_for(lambda: be.planner_status().controller == "lip", "LIP-MPC in force", 300)
+            page.get_by_role("tab", name="Walk").click()
             page.get_by_role("button", name="Start walking").click()
-            wait_for(lambda: be.latest_state().mode == "walking", "walking")
-            time.sleep(walk_s)
+            wait_for(lambda: be.latest_state().mode == "walking", "walking", 120)
+            walked = be.latest_state().t
+            wait_for(lambda: be.latest_state().t - walked >= walk_s, "the walk", 60 * walk_s)
             page.get_by_role("button", name="Push").click()
             time.sleep(1.5)
             page.screenshot(path=str(out / "console.png"))
             page.get_by_role("button", name="Stop walking").click()
-            wait_for(lambda: be.latest_state().mode == "standing", "standing", 30.0)
+            wait_for(lambda: be.latest_state().mode == "standing", "standing", 120.0)
     finally:
         app.close()
         be.close()

@@ -24,6 +24,14 @@ def set_text(page, label: str, value: str) -> None:
     box.press("Enter")
 
 
+def set_walks(page, lengths: tuple[float, ...]) -> None:
+    """The collection walks' step lengths (tab Data; the unused ones 0)."""
+    for i in range(3):
+        set_number(
+            page, f"Walk {i + 1} step length [m]", f"{lengths[i] if i < len(lengths) else 0}"
+        )
+
+
 def set_number(page, label: str, value: str) -> None:
     """A number field, found by its label (linked to the input)."""
     box = page.get_by_label(label, exact=True)
@@ -54,6 +62,23 @@ def operator_flow(
         raise
 
 
+UNLABELLED_JS = """() => [...document.querySelectorAll('input, textarea')]
+    .filter(e => e.type !== 'hidden' && e.offsetParent !== null && e.labels.length === 0
+                 && !e.getAttribute('aria-label'))
+    .map(e => (e.closest('div') || e).outerHTML.slice(0, 120))"""
+"""The visible inputs no <label> points at (Playwright's get_by_label cannot find them)."""
+
+
+def unlabelled_inputs(page, tabs=("Walk", "Profile", "Data", "Model", "Tuning")) -> list[str]:
+    """Opens each tab and lists its visible inputs without a linked label."""
+    found: list[str] = []
+    for tab in tabs:
+        open_tab(page, tab)
+        page.wait_for_timeout(300)
+        found += [f"{tab}: {html}" for html in page.evaluate(UNLABELLED_JS)]
+    return found
+
+
 def _ddpc_plan_seen(be: Backend, seen: list) -> bool:
     plan = be.latest_plan()
     if plan is not None:
@@ -66,6 +91,7 @@ def _flow(
 ) -> None:
     page.get_by_role("button", name="E-STOP").wait_for(timeout=180000)
     shot(page, f"{prefix}-0-start")
+    assert not unlabelled_inputs(page), "fields whose label is not linked to their input"
 
     open_tab(page, "Profile")
     page.get_by_label("Profile", exact=True).click()
@@ -75,7 +101,7 @@ def _flow(
     wait_for(lambda: be.active_profile().name == profile, f"profile {profile} applied")
 
     open_tab(page, "Data")
-    set_text(page, "Step lengths [m]", "0.10, 0.15")
+    set_walks(page, (0.10, 0.15))
     page.get_by_role("button", name="Run data collection").click()
     wait_for(lambda: be.collect_progress().total == 2, "the collection to start")
     wait_for(lambda: not be.collect_progress().running, "the collection to end", timeout)

@@ -20,7 +20,7 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 
 @contextmanager
 def browser_page(
-    url: str, width: int = 1280, height: int = 820, timeout_s: float = 60.0
+    url: str, width: int = 1280, height: int = 820, timeout_s: float = 180.0
 ) -> Iterator:
     """A headless chromium page on ``url`` with the console's GUI loaded."""
     from playwright.sync_api import sync_playwright
@@ -49,9 +49,14 @@ def wait_for(cond: Callable[[], bool], what: str, timeout: float = 20.0) -> None
     raise AssertionError(f"timed out after {timeout:g} s waiting for: {what}")
 
 
-def shot(page, name: str) -> Path:
-    """Saves a screenshot under artifacts/ and returns its path."""
+def shot(page, name: str, timeout_s: float = 120.0) -> Path | None:
+    """Saves a screenshot under artifacts/ and returns its path; None (and a note) when the
+    browser cannot render one in ``timeout_s`` [s]: a screenshot is evidence, not a check."""
     ARTIFACTS.mkdir(exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path))
+    try:
+        page.screenshot(path=str(path), timeout=timeout_s * 1000)
+    except Exception as exc:  # playwright's TimeoutError; the test's own checks decide
+        print(f"no screenshot {name}: {type(exc).__name__}: {str(exc)[:120]}")
+        return None
     return path

@@ -16,7 +16,7 @@ from console.app import ConsoleApp, ConsoleConfig
 from console.latency import freeze_heap
 from console.recorder import Recorder, RecorderConfig
 from console.session import ConsoleSession, fault_names
-from tests.browser.flow import open_tab, set_text
+from tests.browser.flow import open_tab, set_walks
 from tests.browser.harness import browser_page, shot, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -35,7 +35,7 @@ def _setup(page, be, timeout: float) -> None:
     page.get_by_role("button", name="Confirm profile change").click()
     wait_for(lambda: be.active_profile().name == PROFILE, "the profile", timeout)
     open_tab(page, "Data")
-    set_text(page, "Step lengths [m]", "0.10, 0.15")
+    set_walks(page, (0.10, 0.15))
     page.get_by_role("button", name="Run data collection").click()
     wait_for(lambda: be.collect_progress().running, "the collection to start", timeout)
     wait_for(lambda: not be.collect_progress().running, "the collection", 10 * timeout)

@@ -17,7 +17,7 @@ from console.app import ConsoleApp, ConsoleConfig
 from console.latency import freeze_heap
 from console.session import ConsoleSession
 from core.types import Fault
-from tests.browser.flow import open_tab, set_text
+from tests.browser.flow import open_tab, set_walks
 from tests.browser.harness import browser_page, shot, wait_for
 from tests.browser.latch import estopped, not_walking, timed_click
 
@@ -75,7 +75,7 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
             page.get_by_role("button", name="E-STOP").wait_for()
             # 1. E-STOP during a collection walk: latched at once, the collection cancelled.
             open_tab(page, "Data")
-            set_text(page, "Step lengths [m]", "0.12")
+            set_walks(page, (0.12,))
             page.get_by_role("button", name="Run data collection").click()
             wait_for(lambda: be.latest_state().mode == "walking", "the collection walk", 90.0)
             latches.append(timed_click(page, be, "E-STOP", estopped, "collection"))
