@@ -195,7 +195,8 @@ class StackBackend:
             info = self.profiles_book.info(name, payload_kg)
             path = self.profiles_book.path(info)  # writes the payload variant if needed
             controller = "nominal" if self._controller == "ddpc" else self._controller
-            self.link.command("profile", profile=str(path))
+            # The device rebuilds its model before it answers: seconds, more when loaded.
+            self.link.command("profile", timeout=self.config.build_timeout, profile=str(path))
             self._settle()  # the device rebuilt its model: let it hear the planner again
             self._apply(controller, self._hyper, "", profile=info)  # G was another user's
             self._profile, self._controller, self._model_id = info, controller, ""

@@ -149,14 +149,14 @@ class DeviceLink:
         return self.command("stop")
 
     # --- commands ------------------------------------------------------------------------
-    def send(self, kind: str, **kw: Any) -> tuple[bool, str]:
+    def send(self, kind: str, timeout: float | None = None, **kw: Any) -> tuple[bool, str]:
         """One device command: (executed, the device's answer or why there was none)."""
-        res = self.client.send(kind, **kw, timeout=self.ack_timeout)
+        res = self.client.send(kind, **kw, timeout=timeout or self.ack_timeout)
         return res.ok, res.message
 
-    def command(self, kind: str, **kw: Any) -> str:
+    def command(self, kind: str, timeout: float | None = None, **kw: Any) -> str:
         """One device command; FaultError with the device's reason when it is refused."""
-        ok, msg = self.send(kind, **kw)
+        ok, msg = self.send(kind, timeout, **kw)
         if not ok:
             raise FaultError(f"the device refused {kind}: {msg}")
         return msg
