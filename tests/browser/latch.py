@@ -2,9 +2,13 @@
 state stream watched for the effect (E-STOP latched, walk stopped).
 
 The click is a raw mouse click at the button's centre (located beforehand, so Playwright's
-actionability checks are not timed); the clock starts just before it. The effect is read
-from the device's states as the console's bridge client receives them, by a thread polling
-every 0.5 ms, independently of the console's own action path.
+actionability checks are not timed). The clock starts when the page itself sees the click (a
+capturing listener stamps ``Date.now()`` before the button's handler sends it to the
+console): on a loaded machine the browser may take seconds to process the input at all,
+which is the browser's delay, not the console's (it is reported apart, from the moment the
+test clicks). The effect is read from the device's states as the console's bridge client
+receives them, by a thread polling every 0.5 ms, independently of the console's own action
+path.
 """
 
 from __future__ import annotations
@@ -24,9 +28,11 @@ class Latch:
     button: str
     """Button clicked."""
     latency_s: float
-    """Click to the first state showing the effect [s] (inf: not within the timeout)."""
+    """The page's click to the first state showing the effect [s] (inf: none in time)."""
     during: str
     """The long action running at the click ("" for none)."""
+    browser_s: float = 0.0
+    """The test's click to the page seeing it (the browser's own input delay) [s]."""
 
 
 class Watch:
@@ -43,12 +49,12 @@ class Watch:
         while not self._stop.is_set():
             st = self._latest()
             if st is not None and self._effect(st):
-                self.at = time.perf_counter()
+                self.at = time.time()
                 return
             time.sleep(0.0005)
 
     def wait(self, timeout: float) -> float | None:
-        """The time the effect was seen (perf_counter), None after ``timeout`` [s]."""
+        """The wall time the effect was seen (time.time), None after ``timeout`` [s]."""
         self._thread.join(timeout)
         self._stop.set()
         return self.at
@@ -69,8 +75,17 @@ def timed_click(page, be, name: str, effect: Callable[[ExoState], bool], during:
     """Clicks button ``name`` and times it until ``effect`` shows in the device's states."""
     box = page.get_by_role("button", name=name, exact=True).bounding_box()
     assert box is not None, f"button {name} not on screen"
+    page.evaluate(STAMP_JS)
     watch = Watch(be.latest_state, effect)
-    t0 = time.perf_counter()
+    t0 = time.time()
     page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     at = watch.wait(timeout)
-    return Latch(name, (at - t0) if at is not None else float("inf"), during)
+    clicked = page.evaluate("window.__clickAt") / 1000.0  # the page's clock is the machine's
+    latency = (at - clicked) if at is not None else float("inf")
+    return Latch(name, latency, during, clicked - t0)
+
+
+STAMP_JS = """() => { window.__clickAt = null;
+  if (!window.__stamping) { window.__stamping = true;
+    document.addEventListener('click', () => { window.__clickAt = Date.now(); }, true); } }"""
+"""Stamps the time the page sees the next click (capture phase: before the button's handler)."""

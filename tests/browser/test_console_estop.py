@@ -104,6 +104,8 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
     finally:
         app.close()
         be.close()
-    print("click to effect:", [(x.button, x.during, round(x.latency_s * 1e3, 1)) for x in latches])
+    print("click to effect [ms] (browser's own input delay [ms]):",
+          [(x.button, x.during, round(x.latency_s * 1e3, 1), round(x.browser_s * 1e3))
+           for x in latches])  # fmt: skip
     for x in latches:
         assert x.latency_s <= LIMIT_S, f"{x.button} during {x.during}: {x.latency_s * 1e3:.0f} ms"
