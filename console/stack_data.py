@@ -52,12 +52,13 @@ def report_of(
         T_ini=fit.spec.t_ini,
         N=fit.spec.N,
         payload_kg=payload,
+        dt=fit.spec.dt,
     )
 
 
 def fit_spec(h: Hyperparameters) -> FitSpec:
     """The fit hyperparameters inside a planner hyperparameter set."""
-    return FitSpec(T=h.T, t_ini=h.t_ini, N=h.N, dt=h.dt, ridge=h.ridge)
+    return FitSpec.of(h)
 
 
 class DataStore:
@@ -159,6 +160,7 @@ class DataStore:
                     cond=float(d["cond"] if d["cond"] is not None else np.inf),
                     heldout_rmse=float(hold.get("rms", np.nan) or np.nan),
                     T=spec.T, T_ini=spec.t_ini, N=spec.N, payload_kg=snap.meta.payload_mass,
+                    dt=spec.dt,
                 )  # fmt: skip
             out.append(self._reports[path.stem])
         return out

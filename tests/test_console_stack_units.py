@@ -96,7 +96,7 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     ds = _episode(store, u[hold], y[hold], 0.12, np.full(12000, 2.0))
     assert [d.id for d in store.datasets()] == [ds] == ["c1/00_L0.120"]
     r = store.fit([ds], Hyperparameters())
-    assert (r.id, r.rank, r.rank_required, r.T, r.N) == ("G001", 120, 120, 400, 20)
+    assert (r.id, r.rank, r.rank_required, r.T, r.N, r.dt) == ("G001", 120, 120, 400, 20, 0.02)
     assert r.exciting and r.heldout_rmse < 1e-6 * np.std(y)  # exact up to the 1e-8 ridge
     fresh = DataStore(tmp_path)  # read back from the files, as after a restart
     assert fresh.models() == [r] and fresh.new_model_id() == "G002"
