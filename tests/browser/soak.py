@@ -105,6 +105,7 @@ def soak(data: Path, minutes: float, phase_s: float) -> dict:
     keys = sorted({k for c in cpu for k in c})
     return {
         "minutes": minutes,
+        "refresh_errors": app.errors,
         "faults_latched_by_themselves": len(faults),
         "faults": faults,
         "steps": live.steps,

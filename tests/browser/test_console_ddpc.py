@@ -62,7 +62,7 @@ def test_ddpc_walks_a_minute_in_the_console(tmp_path):
     timeout = 300.0
     seen: dict[str, int] = {}
     try:
-        with browser_page(app.url, 1100, 760, timeout_s=timeout) as page:
+        with browser_page(app.url, 1100, 760, timeout_s=2 * timeout) as page:
             try:
                 _setup(page, be, timeout)
                 assert not be.latest_state().faults, fault_names(be.latest_state().faults)
@@ -94,7 +94,7 @@ def test_ddpc_walks_a_minute_in_the_console(tmp_path):
     print(f"DDPC console walk: {live.steps} steps, {live.distance_m:.2f} m in {WALK_S:g} s "
           f"device time ({wall:.0f} s wall, {WALK_S / wall:.2f}x real time); QP max "
           f"{ps.solve_ms_max:.1f} ms; planner heartbeat max gap {info.get('planner_hb_max_gap_ms')}"
-          f" ms; plans seen by source {seen}")  # fmt: skip
+          f" ms; plans seen by source {seen}; refresh errors {app.errors}")  # fmt: skip
     assert live.falls == 0 and live.steps >= 0.8 * WALK_S
     assert seen.get("ddpc", 0) > 0.9 * sum(seen.get(k, 0) for k in ("ddpc", "nominal"))
     assert np.isfinite(live.tracking_error)

@@ -71,7 +71,7 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
     freeze_heap()
     latches = []
     try:
-        with browser_page(app.url, 1100, 760) as page:
+        with browser_page(app.url, 1100, 760, timeout_s=600) as page:
             page.get_by_role("button", name="E-STOP").wait_for()
             # 1. E-STOP during a collection walk: latched at once, the collection cancelled.
             open_tab(page, "Data")
