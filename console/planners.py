@@ -70,11 +70,13 @@ class GaitWorker:
             return self._cache[key]
 
     def close(self) -> None:
-        """Ends the worker process."""
-        with self._lock:
-            if self._pool is not None:
-                self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = None
+        """Ends the worker process at once (a gait being made is dropped)."""
+        pool, self._pool = self._pool, None  # no lock: a build may hold it for seconds
+        if pool is not None:
+            procs = list(getattr(pool, "_processes", {}).values())  # 3.11 has no terminate
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.terminate()
 
 
 GAITS = GaitWorker()

@@ -111,11 +111,12 @@ class Bench:
     def sample(self, case: str, button: str, timeout: float):
         from tests.browser.latch import estopped, not_walking, timed_click
 
+        at = self.places.get(button)
         if not self.start(case, button):
             return None
         effect = estopped if button == "E-STOP" else not_walking
         during = self.s.busy
-        latch = timed_click(self.page, self.be, button, effect, during, timeout)
+        latch = timed_click(self.page, self.be, at, effect, button, during, timeout)
         after = self.s.busy
         self.reset()
         return latch.latency_s * 1e3, during == after or case in ("walking", "collection")
@@ -132,7 +133,11 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
         try:
             with browser_page(app.url, 1100, 760, timeout_s=300) as page:
                 page.get_by_role("button", name="E-STOP").wait_for()
+                from tests.browser.latch import install_stamp, locate
+
+                install_stamp(page)
                 b = Bench(page, be, s)
+                b.places = {name: locate(page, name) for name in ("E-STOP", "Stop walking")}
                 b.collect(wait_walking=False)  # data for the rebuilds
                 b.wait(lambda: be.collect_progress().running, "the collection to start")
                 b.wait(lambda: not be.collect_progress().running, "the collection", 600.0)

@@ -70,22 +70,33 @@ def not_walking(st: ExoState) -> bool:
     return st.mode != "walking"
 
 
-def timed_click(page, be, name: str, effect: Callable[[ExoState], bool], during: str = "",
-                timeout: float = 5.0) -> Latch:  # fmt: skip
-    """Clicks button ``name`` and times it until ``effect`` shows in the device's states."""
+def locate(page, name: str) -> tuple[float, float]:
+    """The centre of button ``name`` (read once: on a loaded machine a lookup takes seconds)."""
     box = page.get_by_role("button", name=name, exact=True).bounding_box()
     assert box is not None, f"button {name} not on screen"
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def install_stamp(page) -> None:
+    """Makes the page stamp every click it sees (capture phase: before the button's handler)."""
     page.evaluate(STAMP_JS)
+
+
+def timed_click(page, be, at: tuple[float, float], effect: Callable[[ExoState], bool],
+                name: str, during: str = "", timeout: float = 5.0) -> Latch:  # fmt: skip
+    """Clicks at ``at`` (a :func:`locate` result) and times it until ``effect`` shows in the
+    device's states (:func:`install_stamp` must have run on the page)."""
     watch = Watch(be.latest_state, effect)
     t0 = time.time()
-    page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    at = watch.wait(timeout)
-    clicked = page.evaluate("window.__clickAt") / 1000.0  # the page's clock is the machine's
-    latency = (at - clicked) if at is not None else float("inf")
+    page.mouse.click(*at)
+    seen = watch.wait(timeout)
+    n, clicked = page.evaluate("[window.__clicks.length, window.__clicks.slice(-1)[0]]")
+    assert n >= 1, "the page saw no click"
+    clicked /= 1000.0  # the page's clock is the machine's
+    latency = (seen - clicked) if seen is not None else float("inf")
     return Latch(name, latency, during, clicked - t0)
 
 
-STAMP_JS = """() => { window.__clickAt = null;
-  if (!window.__stamping) { window.__stamping = true;
-    document.addEventListener('click', () => { window.__clickAt = Date.now(); }, true); } }"""
-"""Stamps the time the page sees the next click (capture phase: before the button's handler)."""
+STAMP_JS = """() => { if (!window.__clicks) { window.__clicks = [];
+    document.addEventListener('click', () => { window.__clicks.push(Date.now()); }, true); } }"""
+"""Stamps the time of every click the page sees (before the button's own handler)."""

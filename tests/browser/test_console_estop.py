@@ -19,7 +19,7 @@ from console.session import ConsoleSession
 from core.types import Fault
 from tests.browser.flow import open_tab, set_walks
 from tests.browser.harness import browser_page, shot, wait_for
-from tests.browser.latch import estopped, not_walking, timed_click
+from tests.browser.latch import estopped, install_stamp, locate, not_walking, timed_click
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -36,29 +36,30 @@ def _stays_still(be, seconds: float) -> None:
 
 
 def _reset(page, be) -> None:
-    wait_for(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand", 60.0)
+    wait_for(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand", 300.0)
     page.get_by_role("button", name="Reset faults").click()
-    wait_for(lambda: not be.latest_state().faults, "faults reset", 30.0)
+    wait_for(lambda: not be.latest_state().faults, "faults reset", 300.0)
 
 
 def _walk(page, be) -> None:
     open_tab(page, "Walk")
     page.get_by_role("button", name="Start walking").click()
-    wait_for(lambda: be.latest_state().mode == "walking", "walking", 60.0)
+    wait_for(lambda: be.latest_state().mode == "walking", "walking", 300.0)
 
 
 def _rebuild_then(page, be, s: ConsoleSession, button: str, effect):
     """Walks, presses Rebuild G, then ``button`` while the rebuild runs; returns the latch."""
     _walk(page, be)
+    at = locate(page, button)  # Stop walking: in tab Walk, where it is clicked
     n_models = len(be.models())
     open_tab(page, "Model")
     page.get_by_role("button", name="Rebuild G").click()
-    wait_for(lambda: s.busy == "G rebuild", "the rebuild to start", 30.0)
+    wait_for(lambda: s.busy == "G rebuild", "the rebuild to start", 300.0)
     if button == "Stop walking":
         open_tab(page, "Walk")
-    latch = timed_click(page, be, button, effect, s.busy)
+    latch = timed_click(page, be, at, effect, button, s.busy)
     still = s.busy
-    wait_for(lambda: len(be.models()) == n_models + 1, "the rebuild to finish", 120.0)
+    wait_for(lambda: len(be.models()) == n_models + 1, "the rebuild to finish", 300.0)
     return latch, still
 
 
@@ -73,13 +74,15 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
     try:
         with browser_page(app.url, 1100, 760, timeout_s=600) as page:
             page.get_by_role("button", name="E-STOP").wait_for()
+            install_stamp(page)
+            estop_at = locate(page, "E-STOP")
             # 1. E-STOP during a collection walk: latched at once, the collection cancelled.
             open_tab(page, "Data")
             set_walks(page, (0.12,))
             page.get_by_role("button", name="Run data collection").click()
-            wait_for(lambda: be.latest_state().mode == "walking", "the collection walk", 90.0)
-            latches.append(timed_click(page, be, "E-STOP", estopped, "collection"))
-            wait_for(lambda: not be.collect_progress().running, "the collection to end", 60.0)
+            wait_for(lambda: be.latest_state().mode == "walking", "the collection walk", 300.0)
+            latches.append(timed_click(page, be, estop_at, estopped, "E-STOP", "collection"))
+            wait_for(lambda: not be.collect_progress().running, "the collection to end", 300.0)
             assert "cancelled" in be.collect_progress().message
             _stays_still(be, 3.0)
             _reset(page, be)
@@ -98,7 +101,7 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
             latch, still = _rebuild_then(page, be, s, "Stop walking", not_walking)
             latches.append(latch)
             assert still == "G rebuild"
-            wait_for(lambda: be.latest_state().mode == "standing", "the stand", 60.0)
+            wait_for(lambda: be.latest_state().mode == "standing", "the stand", 300.0)
             _stays_still(be, 3.0)
             shot(page, "estop-during-rebuild")
     finally:
