@@ -4,11 +4,15 @@ The simulated exoskeleton, the planner and the bridge as ``ddpc console`` runs t
 click is timed to the device's own report of its effect (E-STOP: the latched bit in its
 state stream; Stop: its mode leaving walking) and must land within 100 ms, while the long
 action (a collection walk, a G rebuild) is still running; the action is then cancelled or
-finishes, and the device does not walk again by itself.
+finishes, and the device does not walk again by itself. The long actions are started with
+the session calls their buttons make (in another tab: on a loaded 2-core machine switching
+tabs in software-rendered chromium takes minutes); the E-STOP and Stop are clicked on the
+page.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
@@ -17,7 +21,6 @@ from console.app import ConsoleApp, ConsoleConfig
 from console.latency import freeze_heap
 from console.session import ConsoleSession
 from core.types import Fault
-from tests.browser.flow import open_tab, set_walks
 from tests.browser.harness import browser_page, shot, wait_for
 from tests.browser.latch import estopped, install_stamp, locate, not_walking, timed_click
 
@@ -42,24 +45,39 @@ def _reset(page, be) -> None:
 
 
 def _walk(page, be) -> None:
-    open_tab(page, "Walk")
     page.get_by_role("button", name="Start walking").click()
     wait_for(lambda: be.latest_state().mode == "walking", "walking", 300.0)
 
 
-def _rebuild_then(page, be, s: ConsoleSession, button: str, effect):
-    """Walks, presses Rebuild G, then ``button`` while the rebuild runs; returns the latch."""
+class Rebuilds:
+    """G rebuilds one after the other in a thread, as the *Rebuild G* button runs one (the
+    button is in another tab: on a loaded machine switching tabs takes minutes)."""
+
+    def __init__(self, s: ConsoleSession) -> None:
+        self.s, self.stop, self.done = s, threading.Event(), 0
+        ids = [d.id for d in s.backend.datasets()]
+        self.thread = threading.Thread(target=self._run, args=(ids,), daemon=True)
+        self.thread.start()
+        wait_for(lambda: s.busy == "G rebuild", "the rebuild to start", 60.0)
+
+    def _run(self, ids) -> None:
+        while not self.stop.is_set():
+            assert self.s.fit_model(ids).ok
+            self.done += 1
+
+    def end(self) -> int:
+        self.stop.set()
+        self.thread.join(300.0)
+        return self.done
+
+
+def _during_rebuild(page, be, s: ConsoleSession, at, button: str, effect):
+    """Walks, runs G rebuilds, clicks ``button`` during one; returns the latch."""
     _walk(page, be)
-    at = locate(page, button)  # Stop walking: in tab Walk, where it is clicked
-    n_models = len(be.models())
-    open_tab(page, "Model")
-    page.get_by_role("button", name="Rebuild G").click()
-    wait_for(lambda: s.busy == "G rebuild", "the rebuild to start", 300.0)
-    if button == "Stop walking":
-        open_tab(page, "Walk")
+    rebuilds = Rebuilds(s)
     latch = timed_click(page, be, at, effect, button, s.busy)
     still = s.busy
-    wait_for(lambda: len(be.models()) == n_models + 1, "the rebuild to finish", 300.0)
+    assert rebuilds.end() >= 1
     return latch, still
 
 
@@ -74,31 +92,28 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
     try:
         with browser_page(app.url, 1100, 760, timeout_s=600) as page:
             page.get_by_role("button", name="E-STOP").wait_for()
-            install_stamp(page)
-            estop_at = locate(page, "E-STOP")
+            install_stamp(page)  # tab Walk stays open: both buttons stay where located
+            estop_at, stop_at = locate(page, "E-STOP"), locate(page, "Stop walking")
             # 1. E-STOP during a collection walk: latched at once, the collection cancelled.
-            open_tab(page, "Data")
-            set_walks(page, (0.12,))
-            page.get_by_role("button", name="Run data collection").click()
+            assert s.start_collect([0.12]).ok
             wait_for(lambda: be.latest_state().mode == "walking", "the collection walk", 300.0)
             latches.append(timed_click(page, be, estop_at, estopped, "E-STOP", "collection"))
             wait_for(lambda: not be.collect_progress().running, "the collection to end", 300.0)
             assert "cancelled" in be.collect_progress().message
             _stays_still(be, 3.0)
             _reset(page, be)
-            page.get_by_role("button", name="Run data collection").click()
-            wait_for(lambda: be.collect_progress().running, "the collection to start")
-            wait_for(lambda: not be.collect_progress().running, "the collection", 300.0)
+            assert s.start_collect([0.12]).ok  # data for the rebuilds
+            wait_for(lambda: not be.collect_progress().running, "the collection", 600.0)
             assert not be.collect_progress().failed, be.collect_progress().message
             # 2. E-STOP while walking with a G rebuild under way.
-            latch, still = _rebuild_then(page, be, s, "E-STOP", estopped)
+            latch, still = _during_rebuild(page, be, s, estop_at, "E-STOP", estopped)
             latches.append(latch)
             assert still == "G rebuild", "the rebuild ended before the E-STOP: not a test of it"
             assert be.latest_state().faults & Fault.ESTOP
             _stays_still(be, 3.0)
             _reset(page, be)
             # 3. Stop while walking with a G rebuild under way.
-            latch, still = _rebuild_then(page, be, s, "Stop walking", not_walking)
+            latch, still = _during_rebuild(page, be, s, stop_at, "Stop walking", not_walking)
             latches.append(latch)
             assert still == "G rebuild"
             wait_for(lambda: be.latest_state().mode == "standing", "the stand", 300.0)
