@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import random
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -44,82 +45,67 @@ def _naive(s) -> None:
 
 
 class Bench:
+    """Starts each long action through the session (the call its button makes: tab switches
+    in software-rendered chromium take minutes on a loaded machine) and clicks E-STOP or
+    Stop on the page, whose tab Walk stays open."""
+
     def __init__(self, page, be, s):
         self.page, self.be, self.s = page, be, s
+        self.places: dict[str, tuple[float, float]] = {}
+        self._worker: threading.Thread | None = None
 
-    def wait(self, cond, what, timeout=120.0):
+    def wait(self, cond, what, timeout=300.0):
         from tests.browser.harness import wait_for
 
         wait_for(cond, what, timeout)
 
-    def tab(self, name):
-        self.page.get_by_role("tab", name=name).click()
-
-    def click(self, name):
-        self.page.get_by_role("button", name=name, exact=True).click()
-
     def reset(self):
-        be = self.be
+        be, s = self.be, self.s
+        if self._worker is not None:
+            self._worker.join(600.0)
         self.wait(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand")
-        self.wait(lambda: not self.s.busy, "the long action to end", 300.0)
-        self.click("Reset faults")
+        self.wait(lambda: not s.busy and not be.collect_progress().running, "the action's end")
+        assert s.reset_faults().ok
         self.wait(lambda: not be.latest_state().faults, "faults reset")
-        self.wait(lambda: be.latest_state().mode in ("standing", "idle"), "standing")
 
-    def walk(self):
-        self.tab("Walk")
-        self.click("Start walking")
-        self.wait(lambda: self.be.latest_state().mode == "walking", "walking")
-
-    def collect(self, lengths=(0.12,), wait_walking=True):
-        from tests.browser.flow import set_walks
-
-        self.tab("Data")
-        set_walks(self.page, lengths)
-        self.click("Run data collection")
-        if wait_walking:
-            self.wait(lambda: self.be.latest_state().mode == "walking", "the collection walk")
+    def _repeat(self, fn) -> None:
+        """Runs ``fn`` in a thread, as a button's callback does (once)."""
+        self._worker = threading.Thread(target=fn, daemon=True)
+        self._worker.start()
 
     def start(self, case: str, button: str) -> bool:
         """Starts the long action of ``case``; False when it cannot be timed for ``button``."""
         be, s = self.be, self.s
-        if case == "walking":
-            self.walk()
-        elif case == "collection":
-            self.collect()
+        if case == "profile switch" and button != "E-STOP":
+            return False  # the device stands: a stop has nothing to show
+        if case != "profile switch":
+            assert s.start_walk(0.12, 1.0).ok if case != "collection" else True
+        if case == "collection":
+            assert s.start_collect([0.12]).ok
+            self.wait(lambda: be.latest_state().mode == "walking", "the collection walk")
         elif case == "G rebuild":
-            self.walk()
-            self.tab("Model")
-            self.click("Rebuild G")
+            ids = [d.id for d in be.datasets()]
+            self._repeat(lambda: s.fit_model(ids))
             self.wait(lambda: s.busy == "G rebuild", "the rebuild")
         elif case == "profile switch":
-            if button != "E-STOP":
-                return False  # the device stands: a stop has nothing to show
-            self.tab("Profile")
-            current = be.active_profile().name
-            other = next(p for p in be.profiles() if p != current)
-            self.page.get_by_label("Profile", exact=True).click()
-            self.page.get_by_role("option", name=other, exact=True).click()
-            self.click("Apply profile")
-            self.click("Confirm profile change")
+            names = [p for p in be.profiles() if p != be.active_profile().name]
+            self._repeat(lambda: s.apply_profile(random.choice(names), 0.0))
             self.wait(lambda: s.busy == "profile change", "the profile switch")
-            time.sleep(random.uniform(0.0, 1.0))
-        if button == "Stop walking":
-            self.tab("Walk")
+            time.sleep(random.uniform(0.0, 2.0))
         return True
 
     def sample(self, case: str, button: str, timeout: float):
         from tests.browser.latch import estopped, not_walking, timed_click
 
-        at = self.places.get(button)
         if not self.start(case, button):
             return None
         effect = estopped if button == "E-STOP" else not_walking
         during = self.s.busy
-        latch = timed_click(self.page, self.be, at, effect, button, during, timeout)
-        after = self.s.busy
+        latch = timed_click(self.page, self.be, self.places[button], effect, button, during,
+                            timeout)  # fmt: skip
+        held = self.s.busy == during if case in ("G rebuild", "profile switch") else True
         self.reset()
-        return latch.latency_s * 1e3, during == after or case in ("walking", "collection")
+        return latch.latency_s * 1e3, held
 
 
 def main(quick: bool = False, quiet: bool = False) -> dict:
@@ -138,9 +124,8 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 install_stamp(page)
                 b = Bench(page, be, s)
                 b.places = {name: locate(page, name) for name in ("E-STOP", "Stop walking")}
-                b.collect(wait_walking=False)  # data for the rebuilds
-                b.wait(lambda: be.collect_progress().running, "the collection to start")
-                b.wait(lambda: not be.collect_progress().running, "the collection", 600.0)
+                assert s.start_collect([0.12]).ok  # data for the rebuilds
+                b.wait(lambda: not be.collect_progress().running, "the collection", 900.0)
                 for impl in ("ours", "naive (one lock)"):
                     if impl != "ours":
                         _naive(s)
