@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import viser
 
+from console import viser_events
 from console.session import ConsoleSession, fault_advice
 from console.ui_common import MessageBox, on_click, set_md
 from console.ui_control import HyperPanel, WalkPanel, status_md
@@ -89,6 +90,7 @@ class ConsoleApp:
     def __init__(self, session: ConsoleSession, config: ConsoleConfig | None = None) -> None:
         self.config = config or ConsoleConfig()
         self.session = session
+        viser_events.install()  # page updates from our threads (see console.viser_events)
         self.server = viser.ViserServer(host=self.config.host, port=self.config.port)
         self.server.gui.configure_theme(control_width="large", dark_mode=False)
         self._build()

@@ -13,6 +13,7 @@ waking the waiters to the loop (``call_soon_threadsafe``), as asyncio requires.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 
 from viser.infra import _async_message_buffer as amb
@@ -37,10 +38,8 @@ class LoopEvent(asyncio.Event):
             super().set()  # on the loop (or before any waiter): asyncio's own path
             return
         self._value = True  # read at once by the buffer's synchronous logic
-        try:
+        with contextlib.suppress(RuntimeError):  # a closed loop: nobody waits any more
             self._owner.call_soon_threadsafe(self._wake)
-        except RuntimeError:  # the loop is closed: nobody waits any more
-            pass
 
     def _wake(self) -> None:
         if self._value:
@@ -48,7 +47,7 @@ class LoopEvent(asyncio.Event):
             super().set()
 
 
-def _init(self, *args, **kwargs) -> None:  # noqa: ANN001, ANN002, ANN003 (viser's signature)
+def _init(self, *args, **kwargs) -> None:
     _ORIGINAL_INIT(self, *args, **kwargs)
     self.message_event = LoopEvent(self.event_loop)
     self.flush_event = LoopEvent(self.event_loop)
