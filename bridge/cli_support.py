@@ -176,6 +176,22 @@ def start_node_process() -> threading.Event:
     return stop_on_signals()
 
 
+def freeze_heap(gen0: int = 50_000) -> None:
+    """Moves everything alive after start-up out of the garbage collector's reach.
+
+    A full collection walks every object: after importing MuJoCo, Pinocchio and the planners
+    that is 100-200 ms of CPU (measured), seconds of wall time on a loaded machine, with the
+    GIL held, so the heartbeat thread misses its beats and a peer latches PLANNER_LOST. Call
+    it once the node is built; young collections then only walk what came since.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    _, g1, g2 = gc.get_threshold()
+    gc.set_threshold(gen0, g1, g2)
+
+
 def write_report(path: str, report: dict) -> None:
     """Writes a node's JSON report atomically (never a half-written file for a reader)."""
     from sim.atomic import write_text_atomic

@@ -13,7 +13,6 @@ processes and the console's E-STOP path (its receive and web threads) are served
 
 from __future__ import annotations
 
-import gc
 import os
 import sys
 import threading
@@ -27,10 +26,9 @@ callbacks that receive the 1 kHz state stream) [s]."""
 
 def freeze_heap() -> None:
     """Collects once, then freezes the surviving objects out of later collections."""
-    gc.collect()
-    gc.freeze()
-    _, g1, g2 = gc.get_threshold()
-    gc.set_threshold(GEN0_THRESHOLD, g1, g2)
+    from bridge.cli_support import freeze_heap as freeze
+
+    freeze(GEN0_THRESHOLD)
     sys.setswitchinterval(SWITCH_INTERVAL)
 
 

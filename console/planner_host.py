@@ -201,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     from bridge.credentials import CertificateFolder
     from bridge.planner_node import PlannerNode, PlannerNodeConfig
     from bridge.session import SessionConfig, loopback, open_session
+    from console.latency import freeze_heap
 
     p = argparse.ArgumentParser(prog="python -m console.planner_host")
     p.add_argument("--port", type=int, required=True, help="loopback port to listen on")
@@ -228,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     with open_session(cfg, wait=10.0) as session:
         node = PlannerNode(session, planner, PlannerNodeConfig(args.device_id))
+        freeze_heap()  # full collections held the GIL for seconds when loaded: lost beats
         node.start()
         print(f"planner host for {args.device_id} up (boot {node.boot})", file=sys.stderr)
         try:

@@ -82,6 +82,7 @@ def _planner(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from bridge.cli_support import (
         finish_node_process,
+        freeze_heap,
         session_config,
         start_node_process,
         write_report,
@@ -94,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         device_id=args.device_id, delay=args.delay, drop=args.drop, seed=args.seed, codec=args.codec
     )
     planner = _planner(args)
+    freeze_heap()  # no full collections stalling the heartbeat thread
     with open_session(session_config(args, "planner")) as session:
         node = PlannerNode(session, planner, cfg)
         node.start()

@@ -141,12 +141,18 @@ def _report(path: str, node, wall_s: float) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bridge.cli_support import finish_node_process, session_config, start_node_process
+    from bridge.cli_support import (
+        finish_node_process,
+        freeze_heap,
+        session_config,
+        start_node_process,
+    )
     from bridge.exo_node import ExoNode, ExoNodeConfig
     from bridge.session import open_session
 
     stop = start_node_process()
     backend = _backend(args)
+    freeze_heap()  # no full collections stalling the 1 kHz loop and its heartbeat
     cfg = ExoNodeConfig(
         device_id=args.device_id,
         require_planner=not args.standalone,
