@@ -81,10 +81,9 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 samples.setdefault("ddpc console", []).append(_stop(p, sig))
                 valid.append(_valid_rrd(lines))
                 port = free_port()
-                sim, _ = _start([*py, "sim", "--standalone", "--listen",
-                                 f"tcp/127.0.0.1:{port}"], r"up \(boot", env)  # fmt: skip
-                pl, _ = _start([*py, "planner", "--controller", "nominal", "--connect",
-                                f"tcp/127.0.0.1:{port}"], r"up \(boot", env)  # fmt: skip
+                tls = ["--port", str(port), "--tls-dir", f"{d}/tls"]  # mutual TLS, loopback
+                sim, _ = _start([*py, "sim", "--standalone", *tls], r"up \(boot", env)
+                pl, _ = _start([*py, "planner", "--controller", "nominal", *tls], r"up \(boot", env)
                 time.sleep(3.0)
                 samples.setdefault("ddpc planner", []).append(_stop(pl, sig))
                 samples.setdefault("ddpc sim", []).append(_stop(sim, sig))
