@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.bench.common import print_table, summarize
+from tests.bench.common import load_average, print_table, summarize
 
 CASES = ("walking", "collection", "G rebuild", "profile switch")
 
@@ -113,7 +113,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
 
     random.seed(0)
     n = 3 if quick else 8
-    rows, out = [], {}
+    rows, out = [], {"load average at start": load_average()}
     with tempfile.TemporaryDirectory() as d:
         be, s, app = _stack(Path(d))
         try:
@@ -144,8 +144,10 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
         finally:
             app.close()
             be.close()
+    out["load average at end"] = load_average()
     if not quiet:
-        print_table("Click to the device's report (chromium, real stack)", rows)
+        print_table("Click to the device's report (chromium, real stack)", rows,
+                    {k: v for k, v in out.items() if k.startswith("load")})  # fmt: skip
     for r in rows:
         out[f"{r.case} [{r.impl}]"] = r.as_dict()
     return out

@@ -23,7 +23,7 @@ import numpy as np
 import psutil
 
 from bridge.session import free_port
-from tests.bench.common import print_table, summarize
+from tests.bench.common import load_average, print_table, summarize
 
 ROOT = Path(__file__).resolve().parents[2]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -67,7 +67,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
     n = 1 if quick else 2
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     py = [sys.executable, "-m", "ddpc"]
-    rows, out = [], {}
+    rows, out = [], {"load average at start": load_average()}
     with tempfile.TemporaryDirectory() as d:
         for sig in (signal.SIGTERM, signal.SIGINT):
             name = signal.Signals(sig).name
@@ -94,6 +94,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 rows.append(summarize(f"{cmd} {name}", "own exit", f"{len(got)} runs", own))
                 rows.append(summarize(f"{cmd} {name}", "tree gone", f"{left} left alive", tree))
             out[f"console recording valid after {name}"] = f"{sum(valid)}/{len(valid)}"
+    out["load average at end"] = load_average()
     if not quiet:
         print_table("Shutdown after a signal [ms]", rows, {k: str(v) for k, v in out.items()})
     out.update({f"{r.case} [{r.impl}]": r.as_dict() for r in rows})

@@ -64,6 +64,13 @@ def summarize(case: str, impl: str, size: str, samples_ms: np.ndarray) -> Timing
     )
 
 
+def load_average() -> str:
+    """The machine's load average (1, 5, 15 min), to read a shared machine's timings by."""
+    import os
+
+    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
 def print_table(title: str, rows: list[Timing], extra: dict[str, str] | None = None) -> None:
     """Prints a fixed-width table of timings, with optional notes below it."""
     print(f"\n## {title}")
