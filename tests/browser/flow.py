@@ -116,7 +116,8 @@ def _flow(
     page.get_by_text("Candidate (not running until accepted):").wait_for(timeout=60000)
     page.get_by_role("button", name="Accept G").click()
     wait_for(lambda: any(m.active for m in be.models()), "G accepted")
-    wait_for(lambda: be.planner_status().model_id == be.models()[-1].id, "planner uses new G")
+    assert [m.id for m in be.models() if m.active] == [be.models()[-1].id]
+    assert be.planner_status().model_id == "", "the nominal planner reports a G in force"
     shot(page, f"{prefix}-2-model")
 
     open_tab(page, "Tuning")
@@ -137,13 +138,14 @@ def _flow(
     open_tab(page, "Model")
     page.get_by_text(f"Candidate (not running until accepted): {cand.id}").wait_for()
     shot(page, f"{prefix}-3-new-G-for-N")
-    assert be.planner_status().model_id == g_old  # the old G runs until the accept
+    assert be.planner_status().model_id == g_old  # nothing swapped before the accept
     page.get_by_role("button", name="Accept G").click()
     wait_for(lambda: be.hyper()["N"] == n_new, f"N={n_new} applied with its G", timeout)
     open_tab(page, "Tuning")
     page.get_by_label("Controller", exact=True).click()
     page.get_by_role("option", name="ddpc", exact=True).click()
     wait_for(lambda: be.planner_status().controller == "ddpc", "DDPC selected")
+    wait_for(lambda: be.planner_status().model_id == cand.id, "DDPC on the G accepted for N")
 
     open_tab(page, "Walk")
     modes: set[str] = set()
