@@ -1,27 +1,41 @@
-"""Rerun logging of a session from its own thread, in batches, with the device clock.
+"""Rerun recording of a session from its own thread: the lean rows, in large column chunks.
 
 The console's poll loop hands every drained batch of states and plans to :meth:`Recorder.submit`
-(a queue put: no Rerun call on the caller's thread); the recorder thread converts the batch to
-columns, sends them with ``send_columns`` (one call per stream and batch, not per sample),
-and feeds the same columns to the live :class:`~console.metrics.MetricsAccumulator`.
+(a queue put: no Rerun call on the caller's thread). The recorder thread reduces the batch
+(:class:`console.lean.Reducer`: rows on the planner's 20 ms grid plus every discrete change,
+footholds, view rows), feeds the rows to the live :class:`~console.metrics.MetricsAccumulator`
+and, every :attr:`RecorderConfig.flush_s` of session time, sends what it gathered with
+``send_columns`` (one chunk per stream and flush: Rerun's per-chunk costs, in the file, the
+viewer and replay, scale with the number of chunks). Events and the operator's notes go
+through Rerun's micro-batcher at once.
 """
 
 from __future__ import annotations
 
+import json
 import queue
 import threading
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
 from console.backend import PlannerStatus
-from console.metrics import MODE_CODES, MetricsAccumulator, SessionMetrics
+from console.lean import Footholds, Lean, Reducer, Rows, ViewRows, to_ns
+from console.metrics import MetricsAccumulator, SessionMetrics
+from console.record_columns import send_rows, send_status, send_view
+from console.summary import ControllerUse, Note, SessionInfo, SessionSummary
 from core.errors import ConfigError
 from core.types import ExoState, PlanSegment
 from layouts import paths as ep
 from layouts.blueprints import live_blueprint
+
+__all__ = ["Recorder", "RecorderConfig", "SessionMetrics", "to_ns"]
+
+NOTE_LEVELS = ("NOTE", "MARK")
+"""Levels of the operator's annotations (a typed note, a bookmark)."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +48,18 @@ class RecorderConfig:
     """Rerun recording id (also the session name)."""
     grpc_port: int | None = None
     """Serve the stream to a viewer on 127.0.0.1:port as well [-] (None: file only)."""
+    user: str = ""
+    """Whose session it is (the preset's user, else the profile name) [-]."""
+    flush_s: float = 5.0
+    """Session time gathered before the row streams are sent as one chunk each [s]."""
+    info: dict = field(default_factory=dict)
+    """More facts for the session's info document (profile, software version...)."""
+
+    def __post_init__(self) -> None:
+        if self.rrd_path.suffix != ".rrd":
+            raise ConfigError(f"recording path must end in .rrd, got {self.rrd_path}")
+        if not 0.05 <= self.flush_s <= 30.0:
+            raise ConfigError(f"flush_s must lie in [0.05, 30] s, got {self.flush_s}")
 
 
 @dataclass(frozen=True)
@@ -44,54 +70,78 @@ class _Batch:
 
 
 @dataclass(frozen=True)
-class _Event:
+class _Text:
+    path: str
     text: str
     level: str
 
 
-def to_ns(t: float) -> int:
-    """Device time [s] -> integer nanoseconds, the resolution Rerun stores."""
-    return round(t * 1e9)
+class _Pending:
+    """What the recorder thread gathered since its last flush."""
+
+    def __init__(self) -> None:
+        self.rows: list[Rows] = []
+        self.holds: list[Footholds] = []
+        self.view: list[ViewRows] = []
+        self.status: list[tuple[int, float, int, int]] = []  # t [ns], solve ms, stale, failed
+
+    def __bool__(self) -> bool:
+        return bool(self.rows or self.holds or self.view or self.status)
 
 
 class Recorder:
     """Owns the session's RecordingStream and logs from a background thread."""
 
     def __init__(self, config: RecorderConfig) -> None:
-        if config.rrd_path.suffix != ".rrd":
-            raise ConfigError(f"recording path must end in .rrd, got {config.rrd_path}")
         config.rrd_path.parent.mkdir(parents=True, exist_ok=True)
         self.config = config
+        self.info = SessionInfo(
+            session=config.recording_id, user=config.user, format=ep.FORMAT,
+            started=time.strftime("%Y-%m-%dT%H:%M:%S%z"), extra=dict(config.info),
+        )  # fmt: skip
         self._rec = rr.RecordingStream(ep.APP_ID, recording_id=config.recording_id)
         sinks: list = [rr.FileSink(str(config.rrd_path))]
         if config.grpc_port is not None:
             sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=config.grpc_port))
         self._rec.set_sinks(*sinks, default_blueprint=live_blueprint())
-        self._log_series_names()
-        self._queue: queue.Queue[_Batch | _Event | None] = queue.Queue()
+        self._log_static()
+        self._queue: queue.Queue[_Batch | _Text | None] = queue.Queue()
+        self._reducer = Reducer()
         self._metrics = MetricsAccumulator()
         self._lock = threading.Lock()
-        self._plan: PlanSegment | None = None
-        self._t_last_ns = 0
-        self._offset_ns = 0
-        self._logged = False
+        self._configs: dict[tuple[str, str], int] = {}
+        self._notes: list[Note] = []
+        self._pending = _Pending()
+        self._flushed_ns = 0
+        self._sent_flags: np.ndarray | None = None
         self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
         self._thread.start()
 
-    def _log_series_names(self) -> None:
-        """Static legend names of the multi-column scalar streams."""
-        xyz = ["x", "y", "z"]
-        names = {
-            ep.COM_LEFT: [f"CoM {a} rel. L" for a in xyz],
-            ep.COM_RIGHT: [f"CoM {a} rel. R" for a in xyz],
-            ep.REF_COM_LEFT: [f"ref CoM {a} rel. L" for a in xyz],
-            ep.REF_COM_RIGHT: [f"ref CoM {a} rel. R" for a in xyz],
-            ep.COP_LEFT: ["CoP x rel. L", "CoP y rel. L"],
-            ep.COP_RIGHT: ["CoP x rel. R", "CoP y rel. R"],
-            ep.COM_WORLD: [f"CoM {a} world" for a in xyz],
-        }
-        for path, labels in names.items():
-            self._rec.log(path, rr.SeriesLines(names=labels), static=True)
+    def _log_static(self) -> None:
+        """The info document and the legend names of the multi-column streams."""
+        xyz = ("x", "y", "z")
+        rec = self._rec
+        rec.log(ep.INFO, rr.TextDocument(json.dumps(self.info.as_dict()),
+                                         media_type="text/plain"), static=True)  # fmt: skip
+        for path, foot in ((ep.COM_LEFT, "L"), (ep.COM_RIGHT, "R")):
+            names = [f"{w}CoM {a} rel. {foot}" for w in ("", "ref ") for a in xyz]
+            rec.log(path, rr.SeriesLines(names=names), static=True)
+        rec.log(ep.COP, rr.SeriesLines(names=["CoP x rel. L", "CoP y rel. L", "CoP x rel. R",
+                                              "CoP y rel. R"]), static=True)  # fmt: skip
+        rec.log(ep.FLAGS, rr.SeriesPoints(names=["mode", "stance", "step", "faults", "config"],
+                                          marker_sizes=[2.0] * 5), static=True)  # fmt: skip
+        rec.log(ep.FOOTHOLDS, rr.SeriesPoints(
+            names=[f"{f} sole {a}" for f in ("left", "right") for a in xyz] + ["mode", "epoch"],
+            marker_sizes=[2.0] * 8), static=True)  # fmt: skip
+        rec.log(ep.PLANS, rr.SeriesLines(names=["stale plans", "failed solves"]), static=True)
+        w = ep.WORLD
+        rec.log(f"{w}/com", rr.Points3D.from_fields(radii=0.03, colors=[(230, 80, 60)]),
+                static=True)  # fmt: skip
+        rec.log(f"{w}/cop", rr.Points3D.from_fields(radii=0.02, colors=[(60, 120, 230)]),
+                static=True)  # fmt: skip
+        rec.log(f"{w}/feet", rr.Points3D.from_fields(radii=0.03, colors=[(90, 90, 90)]),
+                static=True)  # fmt: skip
+        rec.log(f"{w}/plan", rr.LineStrips3D.from_fields(colors=[(250, 170, 30)]), static=True)
 
     # --- caller side (any thread, cheap) -------------------------------------------------
     def submit(
@@ -102,24 +152,46 @@ class Recorder:
             self._queue.put(_Batch(states, plans, status))
 
     def event(self, text: str, level: str = "INFO") -> None:
-        """Queues an event (profile change, G rebuild, fault...) at the latest device time."""
-        self._queue.put(_Event(text, level))
+        """Queues an event (profile change, G rebuild, fault...) at the latest session time."""
+        self._queue.put(_Text(ep.EVENTS, text, level))
+
+    def note(self, text: str, level: str = "NOTE") -> None:
+        """Queues an operator annotation (a note or a bookmark) at the latest session time.
+
+        Raises:
+            ConfigError: An unknown level or a note without text.
+        """
+        if level not in NOTE_LEVELS:
+            raise ConfigError(f"note level must be one of {NOTE_LEVELS}, got {level!r}")
+        if level == "NOTE" and not text.strip():
+            raise ConfigError("a note needs text; type it first (a bookmark needs none)")
+        self._queue.put(_Text(ep.NOTES, text.strip() or "bookmark", level))
 
     def metrics(self) -> SessionMetrics:
         """The live session metrics of everything logged so far."""
         with self._lock:
             return self._metrics.result()
 
-    def close(self) -> SessionMetrics:
-        """Logs what is queued, flushes the file and returns the final metrics."""
+    def summary(self) -> SessionSummary:
+        """The live session summary (metrics, controllers used, notes)."""
+        with self._lock:
+            m = self._metrics.result()
+            configs = {code: key for key, code in self._configs.items()}
+            notes = tuple(self._notes)
+        uses = tuple(ControllerUse(code, *configs[code], m.walking_by_config.get(code, 0.0))
+                     for code in sorted(configs))  # fmt: skip
+        return SessionSummary(self.info, m, uses, notes)
+
+    def close(self) -> SessionSummary:
+        """Logs what is queued, flushes the file and returns the final summary."""
         self._queue.put(None)
-        self._thread.join(timeout=10.0)
+        self._thread.join(timeout=30.0)
         self._rec.flush(timeout_sec=10.0)
         self._rec.disconnect()
-        return self.metrics()
+        return self.summary()
 
     def wait_idle(self) -> None:
-        """Blocks until everything queued so far is logged (tests, shutdown)."""
+        """Blocks until everything queued so far is logged and sent (tests, shutdown)."""
         self._queue.join()
 
     # --- recorder thread -----------------------------------------------------------------
@@ -128,108 +200,79 @@ class Recorder:
             item = self._queue.get()
             try:
                 if item is None:
+                    self._finish()
                     return
-                if isinstance(item, _Event):
-                    self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(self._t_last_ns, "ns"))
-                    self._rec.log(ep.EVENTS, rr.TextLog(item.text, level=item.level))
+                if isinstance(item, _Text):
+                    self._log_text(item)
                 else:
                     self._log_batch(item)
+                if self._queue.empty() and (
+                    self._reducer.last_ns - self._flushed_ns >= to_ns(self.config.flush_s)
+                ):
+                    self._flush()
             finally:
                 self._queue.task_done()
 
-    def _references(self, states: list[ExoState], plans: list[PlanSegment]) -> np.ndarray:
-        """Planned eta at each state's time from the newest plan stamped at or before it."""
-        ref = np.full((len(states), 6), np.nan)
-        pending = sorted(plans, key=lambda p: p.stamp)
-        j = 0
-        for i, st in enumerate(states):
-            while j < len(pending) and pending[j].stamp <= st.t:
-                self._plan = pending[j]
-                j += 1
-            if self._plan is not None and self._plan.covers(st.t):
-                ref[i] = self._plan.sample(st.t)[0]
-        if j < len(pending):
-            self._plan = pending[-1]
-        return ref
+    def _at_latest(self) -> None:
+        self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(self._reducer.last_ns, "ns"))
+
+    def _log_text(self, item: _Text) -> None:
+        self._at_latest()
+        self._rec.log(item.path, rr.TextLog(item.text, level=item.level))
+        if item.path == ep.NOTES:
+            with self._lock:
+                self._notes.append(Note(self._reducer.last_ns * 1e-9, item.level, item.text))
+
+    def _config_code(self, status: PlannerStatus | None) -> tuple[int, bool]:
+        """Code of the planner configuration in ``status`` and whether it is new."""
+        if status is None:
+            return (max(self._configs.values()) if self._configs else 0), False
+        key = (status.controller, status.model_id)
+        if key in self._configs:
+            return self._configs[key], False
+        with self._lock:
+            self._configs[key] = len(self._configs) + 1
+        return self._configs[key], True
 
     def _log_batch(self, batch: _Batch) -> None:
-        states = batch.states
-        if states:
-            self._log_states(states, self._references(states, batch.plans))
-        elif batch.plans:
-            self._plan = max(batch.plans, key=lambda p: p.stamp)
-        if batch.status is not None and states:
-            self._log_status(batch.status)
-        if self._plan is not None and states:
-            self._log_world(states[-1], self._plan)
-
-    def _session_ns(self, states: list[ExoState]) -> np.ndarray:
-        """Device times as a monotonic session clock [ns]: when the device's clock restarts
-        (a profile change rebuilds the simulator at t = 0) an offset keeps time increasing."""
-        ns = np.array([to_ns(s.t) for s in states], dtype=np.int64) + self._offset_ns
-        prev = self._t_last_ns if self._logged else None
-        base = ns if prev is None else np.concatenate([[prev], ns])
-        if np.all(np.diff(base) > 0):
-            return ns
-        for i in range(len(ns)):
-            if prev is not None and ns[i] <= prev:
-                shift = prev - int(ns[i]) + 1_000_000  # resume 1 ms after the last sample
-                self._offset_ns += shift
-                ns[i:] += shift
-                self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(prev, "ns"))
-                self._rec.log(ep.EVENTS, rr.TextLog(
-                    f"device clock restarted at t={states[i].t:.3f} s: session time goes on "
-                    f"(offset {self._offset_ns / 1e9:.3f} s)", level="INFO"))  # fmt: skip
-            prev = int(ns[i])
-        return ns
-
-    def _log_states(self, states: list[ExoState], ref: np.ndarray) -> None:
-        ns = self._session_ns(states)
-        t = ns / 1e9
-        eta = np.array([s.eta for s in states])
-        mu = np.array([s.mu for s in states])
-        com = np.array([s.com for s in states])
-        mode = np.array([MODE_CODES.get(s.mode, 0) for s in states], dtype=np.int64)
-        faults = np.array([s.faults for s in states], dtype=np.int64)
-        steps = np.array([s.step_index for s in states], dtype=np.int64)
-        stance = np.array([s.stance for s in states], dtype=np.int64)
-        q = np.array([s.q for s in states])
-        idx = [rr.TimeColumn(ep.TIMELINE, duration=ns.astype("timedelta64[ns]"))]
-        for path, values in (
-            (ep.COM_LEFT, eta[:, :3]),
-            (ep.COM_RIGHT, eta[:, 3:]),
-            (ep.COP_LEFT, mu[:, :2]),
-            (ep.COP_RIGHT, mu[:, 2:]),
-            (ep.REF_COM_LEFT, ref[:, :3]),
-            (ep.REF_COM_RIGHT, ref[:, 3:]),
-            (ep.COM_WORLD, com),
-            (ep.MODE, mode.astype(float)),
-            (ep.FAULTS, faults.astype(float)),
-            (ep.STEP, steps.astype(float)),
-            (ep.STANCE, stance.astype(float)),
-            (ep.JOINTS, q),
-        ):
-            self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=values))
-        self._t_last_ns = int(ns[-1])
-        self._logged = True
+        code, new = self._config_code(batch.status)
+        lean: Lean = self._reducer.reduce(batch.states, batch.plans, code)
+        for t_ns, text in lean.restarts:
+            self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(t_ns, "ns"))
+            self._rec.log(ep.EVENTS, rr.TextLog(text, level="INFO"))
+        if not len(lean.rows):
+            return
+        if new:
+            controller, model = batch.status.controller, batch.status.model_id  # type: ignore[union-attr]
+            self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(int(lean.rows.t_ns[0]), "ns"))
+            self._rec.log(ep.CONFIG, rr.TextLog(f"config {code}: {controller} {model}".strip()))
         with self._lock:
-            self._metrics.add_batch(t, eta, ref, com[:, 0], mode, faults, steps)
+            self._metrics.add(lean.rows)
+            self._metrics.add_footholds(lean.footholds)
+        p = self._pending
+        p.rows.append(lean.rows)
+        p.holds.append(lean.footholds)
+        p.view.append(lean.view)
+        if batch.status is not None:
+            s = batch.status
+            p.status.append((self._reducer.last_ns, s.solve_ms, s.stale, s.failed))
 
-    def _log_status(self, status: PlannerStatus) -> None:
-        self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(self._t_last_ns, "ns"))
-        self._rec.log(ep.SOLVE_MS, rr.Scalars(status.solve_ms))
-        self._rec.log(ep.STALE, rr.Scalars(float(status.stale)))
-        self._rec.log(ep.FAILED, rr.Scalars(float(status.failed)))
+    def _finish(self) -> None:
+        """The last sample as a row (the metrics cover the whole session), then a flush."""
+        lean = self._reducer.finish()
+        with self._lock:
+            self._metrics.add(lean.rows)
+            self._metrics.add_footholds(lean.footholds)
+        self._pending.rows.append(lean.rows)
+        self._pending.holds.append(lean.footholds)
+        self._flush()
 
-    def _log_world(self, st: ExoState, plan: PlanSegment) -> None:
-        self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(self._t_last_ns, "ns"))
-        w = ep.WORLD
-        self._rec.log(f"{w}/com", rr.Points3D([st.com], radii=0.03, colors=[(230, 80, 60)]))
-        cop = [st.cop[0], st.cop[1], 0.0]
-        self._rec.log(f"{w}/cop", rr.Points3D([cop], radii=0.02, colors=[(60, 120, 230)]))
-        self._rec.log(
-            f"{w}/feet", rr.Points3D([st.foot_l, st.foot_r], radii=0.03, colors=[(90, 90, 90)])
-        )
-        foot = st.foot_l
-        path = foot[None, :] + plan.eta[:, :3]
-        self._rec.log(f"{w}/plan", rr.LineStrips3D([path], colors=[(250, 170, 30)]))
+    def _flush(self) -> None:
+        """Sends what was gathered: one chunk per stream."""
+        p, self._pending = self._pending, _Pending()
+        self._flushed_ns = self._reducer.last_ns
+        if not p:
+            return
+        self._sent_flags = send_rows(self._rec, p.rows, p.holds, self._sent_flags)
+        send_view(self._rec, p.view)
+        send_status(self._rec, p.status)

@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "tune": "ddpc.cmd_tune",
     "eval": "ddpc.cmd_eval",
     "replay": "ddpc.cmd_replay",
+    "summary": "ddpc.cmd_summary",
     "bench": "ddpc.cmd_bench",
     "keys": "ddpc.cmd_keys",
 }

@@ -63,7 +63,14 @@ def run(args: argparse.Namespace) -> int:
     session_id = time.strftime("session-%Y%m%d-%H%M%S")
     rrd = args.data / "sessions" / f"{session_id}.rrd"
     backend = _backend(args)
-    recorder = Recorder(RecorderConfig(rrd, session_id, args.rerun_port))
+    from console.session_log import SessionLog
+
+    user = backend.active_profile().name
+    log = SessionLog(args.data)
+    for r in log.recover(skip=session_id):
+        print(f"history: {r.message}", flush=True)
+    recorder = Recorder(RecorderConfig(rrd, session_id, args.rerun_port, user=user))
+    log.begin(session_id, user, rrd)
     app = ConsoleApp(ConsoleSession(backend, recorder), ConsoleConfig(args.host, args.port))
     from console.latency import freeze_heap, lower_thread_priority
 
@@ -79,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         done.wait(args.duration)
     finally:
-        _shutdown(app, backend, recorder)
+        _shutdown(app, backend, recorder, log, rrd)
     if not args.slow_exit:
         from bridge.cli_support import exit_now
 
@@ -87,16 +94,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _shutdown(app, backend, recorder) -> None:
-    """Closes the page, both nodes and the recording, the slow parts side by side."""
+def _shutdown(app, backend, recorder, log, rrd) -> None:
+    """Closes the page, both nodes and the recording, the slow parts side by side; the
+    session's summary goes to its user's history."""
     t0 = time.monotonic()
     nodes = threading.Thread(target=backend.close, name="close-nodes")
     nodes.start()  # SIGTERM to both nodes at once; they end while the rest closes
     app.close()
     t_app = time.monotonic() - t0
-    metrics = recorder.close()
+    summary = recorder.close()
+    log.end(summary, rrd)
     t_rec = time.monotonic() - t0
     nodes.join(timeout=5.0)
-    print(f"session metrics: {metrics.as_dict()}", flush=True)
+    print(f"session metrics: {summary.metrics.as_dict()}", flush=True)
+    print(f"history: {log.history.path(summary.info.user)}", flush=True)
     print(f"shutdown took {time.monotonic() - t0:.2f} s (page {t_app:.2f} s, recording "
           f"{t_rec:.2f} s)", flush=True)  # fmt: skip

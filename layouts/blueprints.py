@@ -19,20 +19,16 @@ LAYOUT_DIR = Path(__file__).resolve().parent
 
 def _com_cop_views() -> list[rrb.View]:
     return [
-        rrb.TimeSeriesView(
-            name="CoM rel. left foot [m]",
-            origin="/",
-            contents=[f"/{ep.COM_LEFT}", f"/{ep.REF_COM_LEFT}"],
-        ),
-        rrb.TimeSeriesView(
-            name="CoM rel. right foot [m]",
-            origin="/",
-            contents=[f"/{ep.COM_RIGHT}", f"/{ep.REF_COM_RIGHT}"],
-        ),
-        rrb.TimeSeriesView(
-            name="CoP rel. feet [m]", origin="/", contents=[f"/{ep.COP_LEFT}", f"/{ep.COP_RIGHT}"]
-        ),
+        rrb.TimeSeriesView(name="CoM and its plan rel. left foot [m]", origin=f"/{ep.COM_LEFT}"),
+        rrb.TimeSeriesView(name="CoM and its plan rel. right foot [m]", origin=f"/{ep.COM_RIGHT}"),
+        rrb.TimeSeriesView(name="CoP rel. feet [m]", origin=f"/{ep.COP}"),
     ]
+
+
+def _events_view() -> rrb.View:
+    return rrb.TextLogView(
+        name="notes and events", origin="/", contents=[f"/{ep.NOTES}", f"/{ep.EVENTS}",
+                                                       f"/{ep.CONFIG}"])  # fmt: skip
 
 
 def live_blueprint() -> rrb.Blueprint:
@@ -41,7 +37,7 @@ def live_blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(name="device", origin=f"/{ep.WORLD}"),
-                rrb.TextLogView(name="events", origin=f"/{ep.EVENTS}"),
+                _events_view(),
                 row_shares=[3, 1],
             ),
             rrb.Vertical(
@@ -61,21 +57,15 @@ def replay_blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(name="device", origin=f"/{ep.WORLD}"),
-                rrb.TextLogView(name="events", origin=f"/{ep.EVENTS}"),
+                _events_view(),
                 row_shares=[2, 1],
             ),
             rrb.Vertical(*_com_cop_views()),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="QP solve [ms]", origin=f"/{ep.SOLVE_MS}"),
+                rrb.TimeSeriesView(name="stale plans / failed solves", origin=f"/{ep.PLANS}"),
                 rrb.TimeSeriesView(
-                    name="stale / failed plans",
-                    origin="/",
-                    contents=[f"/{ep.STALE}", f"/{ep.FAILED}"],
-                ),
-                rrb.TimeSeriesView(
-                    name="mode, stance, steps, faults",
-                    origin="/",
-                    contents=[f"/{ep.MODE}", f"/{ep.STANCE}", f"/{ep.STEP}", f"/{ep.FAULTS}"],
+                    name="mode, stance, step, faults, config", origin=f"/{ep.FLAGS}"
                 ),
             ),
             column_shares=[2, 3, 2],
@@ -86,12 +76,38 @@ def replay_blueprint() -> rrb.Blueprint:
     )
 
 
-LAYOUTS = {"live": live_blueprint, "replay": replay_blueprint}
+def compare_blueprint(runs: tuple[str, ...] = ("A", "B")) -> rrb.Blueprint:
+    """Layout of a comparison recording (console.compare): the runs overlaid, aligned on walk
+    start, on the walk_time timeline."""
+
+    def overlay(name: str, leaf: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin="/", contents=[f"/{r}/{leaf}" for r in runs])
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                overlay("CoM rel. stance foot [m]", "com"),
+                overlay("CoP rel. stance foot [m]", "cop"),
+                overlay("step length [m]", "step_length"),
+                row_shares=[3, 2, 2],
+            ),
+            rrb.Vertical(
+                *(rrb.TextDocumentView(name=f"run {r}", origin=f"/{r}/info") for r in runs)
+            ),
+            column_shares=[4, 1],
+        ),
+        rrb.TimePanel(state="expanded", timeline=ep.WALK_TIMELINE),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+LAYOUTS = {"live": live_blueprint, "replay": replay_blueprint, "compare": compare_blueprint}
 """Layout name -> blueprint builder."""
 
 
 def layout_path(name: str, directory: Path = LAYOUT_DIR) -> Path:
-    """Path of the saved layout ``name`` (live or replay)."""
+    """Path of the saved layout ``name`` (live, replay or compare)."""
     return directory / f"{name}.rbl"
 
 

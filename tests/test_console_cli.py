@@ -13,5 +13,6 @@ def test_console_command_records_a_session(tmp_path, capsys):
     rrd = next((tmp_path / "sessions").glob("session-*.rrd"))
     assert f"recording: {rrd}" in out
     m = recompute_metrics(rrd)
-    assert m.samples > 100 and m.steps == 0  # the fake device stood the whole time
-    assert f"'samples': {m.samples}" in out  # the live metrics printed at exit match
+    assert m.rows > 50 and m.steps == 0  # the fake device stood the whole time
+    assert f"'rows': {m.rows}," in out  # the live metrics printed at exit match
+    assert f"'uptime_s': {m.uptime_s!r}," in out

@@ -8,7 +8,7 @@ from layouts.paths import APP_ID
 
 def test_layouts_save_as_blueprint_stores(tmp_path):
     saved = save_layouts(tmp_path)
-    assert set(saved) == {"live", "replay"}
+    assert set(saved) == {"live", "replay", "compare"}
     for name, path in saved.items():
         stores = RrdReader(path).blueprints()
         assert len(stores) == 1, name

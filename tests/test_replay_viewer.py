@@ -25,7 +25,8 @@ def _free_port():
 def rrd(tmp_path_factory):
     path = tmp_path_factory.mktemp("replay") / "s.rrd"
     rec = Recorder(RecorderConfig(path, "viewer-test"))
-    states = [ExoState(t=k * 0.01, com=np.array([0.01 * k, 0, 0.84]), mode="walking")
+    states = [ExoState(t=k * 0.01, foot_l=np.array([0.01 * k, 0.1, 0]),
+                       foot_r=np.array([0.01 * k, -0.1, 0]), mode="walking", step_index=k // 10)
               for k in range(100)]  # fmt: skip
     rec.submit(states, [], None)
     rec.close()
@@ -52,5 +53,7 @@ def test_viewer_refuses_missing_file(tmp_path):
 def test_replay_command_prints_recomputed_metrics(rrd, capsys):
     assert main(["replay", str(rrd), "--no-viewer"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["samples"] == 100 and out["walking_s"] == pytest.approx(0.99, abs=1e-12)
-    assert out["distance_m"] == pytest.approx(0.99, abs=1e-12)
+    # states 10 ms apart: every other one opens a 20 ms slot (steps change on the grid), and
+    # the last state closes the session
+    assert out["rows"] == 51 and out["walking_s"] == pytest.approx(0.99, abs=1e-12)
+    assert out["steps"] == 9 and out["distance_m"] == pytest.approx(0.99, abs=1e-9)

@@ -1,14 +1,26 @@
-"""The console's costs: Rerun logging per state (batched in its own thread vs one ``log`` call
-per state), what the caller pays to hand a batch over, the live metrics, the 3D view update,
-and reading a session back for replay.
+"""The console's costs: Rerun logging, the recording's size per hour, replay time and memory
+per hour, the whole stack's CPU at rest and walking (per process), and the 3D view update.
 
-The point of the recorder is that the thread receiving states only does a queue put: the
-1 kHz loop never waits on Rerun. The naive row logs each state with ``rec.log`` as a
-per-tick logger would.
+Each figure is set against the naive or previous way in the same run:
+
+1. logging a batch of 40 states: the caller's queue put, the recorder thread (lean reduction,
+   live metrics, columns sent every few seconds), and ``rr.log`` per state (naive);
+2. the recording of a synthetic walking session (:mod:`tests.bench.synthetic`, 1 kHz
+   states) as the lean recording and as every state logged per batch (format 1, the
+   console before the lean recording), in MB per hour of walking;
+3. reading each back for its metrics: wall time and peak RSS of a fresh process, per hour
+   of recording;
+4. ``ddpc console`` with its page open in chromium (3D canvas hidden, scene updates still
+   received), 60 s at rest then 60 s walking: CPU seconds per wall second of each process of
+   its tree (:mod:`tests.bench.stack_load`), the sim's real-time factor, RSS.
+
+``--quick``: fewer repetitions, a 1-minute session, 15 s windows.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -17,14 +29,14 @@ import numpy as np
 import rerun as rr
 
 from console.backend import PlannerStatus
-from console.metrics import MetricsAccumulator
 from console.recorder import Recorder, RecorderConfig
-from console.replay import recompute_metrics
 from core.types import ExoState, PlanSegment
-from tests.bench.common import print_table, summarize, time_calls
+from tests.bench import synthetic
+from tests.bench.common import Timing, print_table, summarize, time_calls
 
 BATCH = 40
 """States per batch: the console drains at 25 Hz a 1 kHz stream [-]."""
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _states(n: int, t0: float = 0.0) -> list[ExoState]:
@@ -40,27 +52,23 @@ def _plan(t: float) -> PlanSegment:
     return PlanSegment(t, 0.02, np.zeros((20, 6)), np.zeros((20, 4)), source="ddpc", stamp=t)
 
 
-def bench_recorder(tmp: Path, repeats: int) -> list:
-    rows = []
+def bench_logging(tmp: Path, repeats: int) -> list[Timing]:
     status = PlannerStatus("ddpc", 1.0, 2.0, 1, 0, 0)
     rec = Recorder(RecorderConfig(tmp / "bench.rrd", "bench"))
-    batches = [_states(BATCH, t0=i * BATCH * 1e-3) for i in range(repeats + 3)]
-    it = iter(batches)
-    submit = time_calls(lambda: rec.submit(next(it), [_plan(0.0)], status), repeats)
-    rows.append(summarize("recorder.submit (caller side)", "queue put", f"{BATCH} states",
-                          submit))  # fmt: skip
-    t0 = time.perf_counter()
+    batches = iter([_states(BATCH, t0=i * BATCH * 1e-3) for i in range(repeats + 3)])
+    submit = time_calls(lambda: rec.submit(next(batches), [_plan(0.0)], status), repeats)
     rec.wait_idle()
     rec.close()
-    drained = (time.perf_counter() - t0) * 1e3
-    # Thread side: time the same batch logging synchronously (what the thread does per batch).
+    # the recorder thread's work per batch, amortized: a long run of batches, timed whole
     rec2 = Recorder(RecorderConfig(tmp / "bench2.rrd", "bench2"))
-    it2 = iter([_states(BATCH, t0=i * BATCH * 1e-3) for i in range(repeats + 3)])
-    log_batch = time_calls(lambda: rec2._log_batch(_Batch(next(it2), [_plan(0.0)], status)),
-                           repeats)  # fmt: skip
+    n = max(repeats, 250)
+    many = [_states(BATCH, t0=i * BATCH * 1e-3) for i in range(n)]
+    t0 = time.process_time()
+    for i, b in enumerate(many):
+        rec2.submit(b, [_plan(i * BATCH * 1e-3)], status)
+    rec2.wait_idle()
+    per_batch = (time.process_time() - t0) * 1e3 / n
     rec2.close()
-    rows.append(summarize("recorder batch (its thread)", "send_columns", f"{BATCH} states",
-                          log_batch))  # fmt: skip
     naive = rr.RecordingStream("bench-naive", recording_id="naive")
     naive.set_sinks(rr.FileSink(str(tmp / "naive.rrd")))
     states = _states(BATCH)
@@ -73,44 +81,99 @@ def bench_recorder(tmp: Path, repeats: int) -> list:
             naive.log("cop/left", rr.Scalars(s.mu[:2]))
             naive.log("cop/right", rr.Scalars(s.mu[2:]))
 
-    rows.append(summarize("rr.log per state (4 streams)", "naive", f"{BATCH} states",
-                          time_calls(per_state, max(repeats // 4, 5))))  # fmt: skip
+    naive_ms = time_calls(per_state, max(repeats // 4, 5))
     naive.disconnect()
-    return rows, drained
+    return [
+        summarize("recorder.submit (caller side)", "queue put", f"{BATCH} states", submit),
+        Timing("recorder thread, per batch", "lean rows, CPU", f"{BATCH} states (avg of {n})",
+               per_batch, per_batch, n),
+        summarize("rr.log per state (4 streams)", "naive", f"{BATCH} states", naive_ms),
+    ]
 
 
-class _Batch:  # the recorder's private batch shape, for timing its thread's work alone
-    def __init__(self, states, plans, status):
-        self.states, self.plans, self.status = states, plans, status
+def _v1_record(path: Path, seconds: float) -> None:
+    """Every state logged per batch, the way the console recorded before the lean format."""
+    rec = rr.RecordingStream("exo-ddpc", recording_id=path.stem)
+    rec.set_sinks(rr.FileSink(str(path)))
+    codes = {"idle": 0, "standing": 1, "walking": 2, "stopping": 3, "estop": 4, "fallen": 5}
+    for states, _plans, _ in synthetic.batches(seconds):
+        ns = np.array([round(s.t * 1e9) for s in states], dtype=np.int64)
+        idx = [rr.TimeColumn("sim_time", duration=ns.astype("timedelta64[ns]"))]
+        eta, mu = np.array([s.eta for s in states]), np.array([s.mu for s in states])
+        for k, v in (
+            ("com/left", eta[:, :3]), ("com/right", eta[:, 3:]), ("cop/left", mu[:, :2]),
+            ("cop/right", mu[:, 2:]), ("reference/com/left", eta[:, :3]),
+            ("reference/com/right", eta[:, 3:]), ("state/com_world", [s.com for s in states]),
+            ("state/mode", [float(codes[s.mode]) for s in states]),
+            ("state/faults", [float(s.faults) for s in states]),
+            ("state/step_index", [float(s.step_index) for s in states]),
+            ("state/stance", [float(s.stance) for s in states]),
+            ("state/q", [s.q for s in states]),
+        ):  # fmt: skip
+            rec.send_columns(k, indexes=idx, columns=rr.Scalars.columns(scalars=np.asarray(v)))
+    rec.flush()
+    rec.disconnect()
 
 
-def bench_metrics(repeats: int) -> list:
-    n = 1000
-    rng = np.random.default_rng(1)
-    cols = (
-        np.arange(n) * 1e-3,
-        rng.normal(size=(n, 6)),
-        rng.normal(size=(n, 6)),
-        rng.normal(size=n),
-        np.full(n, 2),
-        np.zeros(n, dtype=int),
-        np.zeros(n, dtype=int),
-    )
-    acc = MetricsAccumulator()
-    return [summarize("metrics.add_batch", "numpy", f"{n} samples",
-                      time_calls(lambda: acc.add_batch(*cols), repeats))]  # fmt: skip
+_READ = (
+    "import resource, sys, time; from console.replay import summarize; t0 = time.perf_counter();"
+    " m = summarize(sys.argv[1]).metrics; print(time.perf_counter() - t0, m.rows,"
+    " resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+)
 
 
-def bench_replay(tmp: Path) -> list:
-    rec = Recorder(RecorderConfig(tmp / "replay.rrd", "replay"))
-    for i in range(250):  # 10 s at 1 kHz
-        rec.submit(_states(BATCH, t0=i * BATCH * 1e-3), [], None)
-    rec.close()
-    samples = time_calls(lambda: recompute_metrics(tmp / "replay.rrd"), 5, warmup=1)
-    return [summarize("recompute_metrics (.rrd)", "RrdReader", "10 s at 1 kHz", samples)]
+def read_cost(path: Path) -> tuple[float, int, float]:
+    """(wall s, rows, peak RSS MB) of summarizing ``path`` in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", _READ, str(path)], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout.split()  # fmt: skip
+    return float(out[0]), int(out[1]), float(out[2])
 
 
-def bench_view(repeats: int) -> list:
+def bench_recording(tmp: Path, minutes: float) -> tuple[list[Timing], dict[str, str]]:
+    secs = minutes * 60.0
+    lean, old = tmp / "lean.rrd", tmp / "every-state.rrd"
+    synthetic.record(Recorder(RecorderConfig(lean, "lean")), secs)
+    _v1_record(old, secs)
+    per_h = 60.0 / minutes
+    rows, extra = [], {}
+    for name, path in (("lean (format 2)", lean), ("every state (format 1)", old)):
+        wall, n, rss = read_cost(path)
+        mb = path.stat().st_size / 1e6
+        rows.append(Timing(f"summary from .rrd, {minutes:g} min", name, f"{n} rows, {mb:.1f} MB",
+                           wall * 1e3, wall * 1e3, 1))  # fmt: skip
+        extra[f"{name}: MB per hour of walking"] = f"{mb * per_h:.1f}"
+        extra[f"{name}: replay s per hour / peak RSS MB"] = f"{wall * per_h:.2f} / {rss:.0f}"
+    return rows, extra
+
+
+def bench_stack(window_s: float) -> dict[str, str]:
+    """The whole console stack with the page open: CPU per process at rest and walking."""
+    from tests.bench.stack_load import ConsoleRun, lighten, measure
+    from tests.browser.harness import CHROMIUM, browser_page
+
+    if not Path(CHROMIUM).exists():
+        return {"stack": f"skipped: {CHROMIUM} is missing"}
+    out: dict[str, str] = {}
+    with tempfile.TemporaryDirectory() as d, ConsoleRun(Path(d), port=18970) as run, \
+            browser_page(run.url, 1100, 760, timeout_s=300) as page:  # fmt: skip
+        page.get_by_role("button", name="E-STOP").wait_for()
+        lighten(page)
+        time.sleep(15.0)  # warm-up
+        for name in ("rest", "walking"):
+            if name == "walking":
+                page.get_by_role("button", name="Start walking").click()
+                time.sleep(10.0)
+            w = measure(run, page, name, window_s)
+            cores = ", ".join(f"{k} {v:.3f}" for k, v in w.cores.items())
+            out[f"{name}: cores over {w.wall_s:.0f} s"] = cores
+            rtf = "?" if w.rtf is None else f"{w.rtf:.2f}"
+            out[f"{name}: sim real-time factor / RSS MB"] = (
+                f"{rtf} / " + ", ".join(f"{k} {v:.0f}" for k, v in w.rss_mb.items()))
+            out[f"{name}: recording MB per hour"] = f"{w.rrd_mb_per_h:.1f}"
+    return out
+
+
+def bench_view(repeats: int) -> list[Timing]:
     import viser
 
     from console.fake_walker import toy_mjcf
@@ -134,20 +197,20 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
     repeats = 20 if quick else 200
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        rec_rows, drained = bench_recorder(tmp, repeats)
-        rows = rec_rows + bench_metrics(repeats) + bench_replay(tmp) + bench_view(repeats)
-    per_state_naive = rows[2].median_ms / BATCH * 1e3
-    per_state_batch = rows[1].median_ms / BATCH * 1e3
+        rows = bench_logging(tmp, repeats)
+        rec_rows, extra = bench_recording(tmp, 1.0 if quick else 5.0)
+        rows += rec_rows + bench_view(repeats)
     extra = {
-        "per state, batched in the recorder thread [us]": f"{per_state_batch:.1f}",
-        "per state, naive rr.log x4 [us]": f"{per_state_naive:.1f}",
+        "per state, recorder thread [us]": f"{rows[1].median_ms / BATCH * 1e3:.1f}",
+        "per state, naive rr.log x4 [us]": f"{rows[2].median_ms / BATCH * 1e3:.1f}",
         "caller's cost per state [us]": f"{rows[0].median_ms / BATCH * 1e3:.2f}",
-        "recorder drain after the burst [ms]": f"{drained:.1f}",
+        **extra,
+        **bench_stack(15.0 if quick else 60.0),
     }
     if not quiet:
-        print_table("console: Rerun logging, metrics, replay, 3D view", rows, extra)
+        print_table("console: logging, recording size, replay, stack CPU, 3D view", rows, extra)
     return {"rows": [r.as_dict() for r in rows], **extra}
 
 
 if __name__ == "__main__":
-    main()
+    main(quick="--quick" in sys.argv)
