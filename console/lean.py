@@ -151,7 +151,8 @@ class Reducer:
 
     def _session_ns(self, states: list[ExoState]) -> tuple[np.ndarray, np.ndarray, list]:
         """Monotonic session times, the epoch of each sample and the restart notes."""
-        ns = np.fromiter((to_ns(s.t) for s in states), np.int64, len(states)) + self._offset_ns
+        t = np.array([s.t for s in states], dtype=float)
+        ns = np.round(t * 1e9).astype(np.int64) + self._offset_ns  # as to_ns, vectorized
         epoch = np.full(len(ns), self._epoch, dtype=np.int64)
         notes: list[tuple[int, str]] = []
         prev = self._last_ns
@@ -189,15 +190,11 @@ class Reducer:
         if not states:
             self._pending.extend(sorted(plans, key=lambda p: p.stamp))
             return self._empty()
-        n = len(states)
         epoch0 = self._epoch
         ns, epoch, notes = self._session_ns(states)
-        flags = np.empty((n, 5), dtype=np.int64)
-        flags[:, 0] = [MODE_CODES.get(s.mode, 0) for s in states]
-        flags[:, 1] = [s.stance for s in states]
-        flags[:, 2] = [s.step_index for s in states]
-        flags[:, 3] = [s.faults for s in states]
-        flags[:, 4] = config
+        codes = MODE_CODES
+        flags = np.array([(codes.get(s.mode, 0), s.stance, s.step_index, s.faults, config)
+                          for s in states], dtype=np.int64)  # fmt: skip
         first = self._last_ns is None
         prev_slot = None if first else self.last_ns // self._row_ns
         prev_view = None if first else self.last_ns // self._view_ns

@@ -112,9 +112,9 @@ class MetricsAccumulator:
         mu_a, flags_a = np.vstack([p.mu, rows.mu[:-1]]), np.vstack([p.flags, rows.flags[:-1]])
         dt = t - t_a
         mode = flags_a[:, 0]
-        walking = np.isin(mode, WALKING)
+        walking = _among(mode, WALKING)
         self._walking_ns += int(dt[walking].sum())
-        self._up_ns += int(dt[np.isin(mode, UP)].sum())
+        self._up_ns += int(dt[_among(mode, UP)].sum())
         d = eta_a - ref_a
         sq = d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2 + d[:, 3] ** 2 + d[:, 4] ** 2 \
             + d[:, 5] ** 2  # fmt: skip  (fixed order: independent of the array's layout)
@@ -134,7 +134,7 @@ class MetricsAccumulator:
             on = (flags_b[:, 3] & bit) != 0
             self._fault_counts[name] += int(np.count_nonzero(on[1:] & ~on[:-1]))
         if self._walk_start is None:
-            w = np.flatnonzero(np.isin(rows.flags[:, 0], WALKING))
+            w = np.flatnonzero(_among(rows.flags[:, 0], WALKING))
             if len(w):
                 self._walk_start = int(t[w[0]])
         self._n += n
@@ -175,6 +175,14 @@ class MetricsAccumulator:
             walk_start_s=None if self._walk_start is None else self._walk_start * 1e-9,
             walking_by_config={k: v * 1e-9 for k, v in sorted(self._by_config.items())},
         )
+
+
+def _among(codes: np.ndarray, allowed: tuple[int, ...]) -> np.ndarray:
+    """Mask of ``codes`` in ``allowed`` (np.isin costs more for a handful of values)."""
+    out = codes == allowed[0]
+    for c in allowed[1:]:
+        out |= codes == c
+    return out
 
 
 def _row(rows: Rows, i: int) -> Rows:

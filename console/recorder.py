@@ -13,9 +13,9 @@ through Rerun's micro-batcher at once.
 from __future__ import annotations
 
 import json
-import queue
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +25,7 @@ import rerun as rr
 from console.backend import PlannerStatus
 from console.lean import Footholds, Lean, Reducer, Rows, ViewRows, to_ns
 from console.metrics import MetricsAccumulator, SessionMetrics
-from console.record_columns import send_rows, send_status, send_view
+from console.record_columns import concat_rows, send_rows, send_status, send_view
 from console.summary import ControllerUse, Note, SessionInfo, SessionSummary
 from core.errors import ConfigError
 from core.types import ExoState, PlanSegment
@@ -52,6 +52,11 @@ class RecorderConfig:
     """Whose session it is (the preset's user, else the profile name) [-]."""
     flush_s: float = 5.0
     """Session time gathered before the row streams are sent as one chunk each [s]."""
+    metrics_s: float = 0.5
+    """Session time gathered before the live metrics take the new rows [s]."""
+    max_backlog: int = 30_000
+    """States that may wait for the recorder thread before the oldest are dropped (and an
+    event says how many) [-]: 30 s of the 1 kHz stream, tens of MB."""
     info: dict = field(default_factory=dict)
     """More facts for the session's info document (profile, software version...)."""
 
@@ -74,6 +79,71 @@ class _Text:
     path: str
     text: str
     level: str
+
+
+def _key(status: PlannerStatus | None) -> tuple[str, str] | None:
+    return None if status is None else (status.controller, status.model_id)
+
+
+class _Inbox:
+    """The recorder thread's queue. A batch put while the one before it still waits, under the
+    same planner configuration, is merged into it: when the thread falls behind (a busy
+    machine) it catches up on fewer, larger batches instead of a growing backlog. Beyond
+    ``max_states`` waiting states the oldest are dropped and counted (memory stays bounded)."""
+
+    def __init__(self, max_states: int) -> None:
+        self._items: deque[_Batch | _Text | None] = deque()
+        self._cv = threading.Condition()
+        self._states = 0
+        self._busy = False
+        self.max_states = max_states
+        self.dropped = 0
+        """States dropped because the thread fell too far behind [-]."""
+
+    def put(self, item: _Batch | _Text | None) -> None:
+        with self._cv:
+            last = self._items[-1] if self._items else None
+            if isinstance(item, _Batch) and isinstance(last, _Batch) and \
+                    _key(last.status) == _key(item.status):  # fmt: skip
+                self._items[-1] = _Batch(last.states + item.states, last.plans + item.plans,
+                                         item.status)  # fmt: skip
+            else:
+                self._items.append(item)
+            if isinstance(item, _Batch):
+                self._states += len(item.states)
+            while self._states > self.max_states and isinstance(self._items[0], _Batch):
+                old = self._items.popleft()
+                self._states -= len(old.states)  # type: ignore[union-attr]
+                self.dropped += len(old.states)  # type: ignore[union-attr]
+            self._cv.notify_all()
+
+    def take(self) -> list[_Batch | _Text | None]:
+        """Everything waiting (blocks until there is something)."""
+        with self._cv:
+            while not self._items:
+                self._cv.wait()
+            out, self._items = list(self._items), deque()
+            self._states, self._busy = 0, True
+            return out
+
+    def done(self) -> None:
+        with self._cv:
+            self._busy = False
+            self._cv.notify_all()
+
+    def pending(self) -> int:
+        """States waiting [-]."""
+        with self._cv:
+            return self._states
+
+    def empty(self) -> bool:
+        with self._cv:
+            return not self._items
+
+    def wait_idle(self) -> None:
+        with self._cv:
+            while self._items or self._busy:
+                self._cv.wait()
 
 
 class _Pending:
@@ -105,7 +175,7 @@ class Recorder:
             sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=config.grpc_port))
         self._rec.set_sinks(*sinks, default_blueprint=live_blueprint())
         self._log_static()
-        self._queue: queue.Queue[_Batch | _Text | None] = queue.Queue()
+        self._queue = _Inbox(config.max_backlog)
         self._reducer = Reducer()
         self._metrics = MetricsAccumulator()
         self._lock = threading.Lock()
@@ -113,6 +183,8 @@ class Recorder:
         self._notes: list[Note] = []
         self._pending = _Pending()
         self._flushed_ns = 0
+        self._unmetered: tuple[list[Rows], list[Footholds]] = ([], [])
+        self._metered_ns = 0
         self._sent_flags: np.ndarray | None = None
         self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
         self._thread.start()
@@ -168,7 +240,7 @@ class Recorder:
         self._queue.put(_Text(ep.NOTES, text.strip() or "bookmark", level))
 
     def metrics(self) -> SessionMetrics:
-        """The live session metrics of everything logged so far."""
+        """The live session metrics (up to :attr:`RecorderConfig.metrics_s` behind)."""
         with self._lock:
             return self._metrics.result()
 
@@ -191,27 +263,36 @@ class Recorder:
         return self.summary()
 
     def wait_idle(self) -> None:
-        """Blocks until everything queued so far is logged and sent (tests, shutdown)."""
-        self._queue.join()
+        """Blocks until everything queued so far is logged (tests, shutdown)."""
+        self._queue.wait_idle()
+
+    def backlog(self) -> int:
+        """States waiting for the recorder thread [-]."""
+        return self._queue.pending()
 
     # --- recorder thread -----------------------------------------------------------------
     def _run(self) -> None:
+        dropped = 0
         while True:
-            item = self._queue.get()
+            items = self._queue.take()
             try:
-                if item is None:
-                    self._finish()
-                    return
-                if isinstance(item, _Text):
-                    self._log_text(item)
-                else:
-                    self._log_batch(item)
-                if self._queue.empty() and (
-                    self._reducer.last_ns - self._flushed_ns >= to_ns(self.config.flush_s)
-                ):
+                if self._queue.dropped != dropped:
+                    self._log_text(_Text(ep.EVENTS, f"the recorder fell behind: "
+                                         f"{self._queue.dropped - dropped} states dropped",
+                                         "WARN"))  # fmt: skip
+                    dropped = self._queue.dropped
+                for item in items:
+                    if item is None:
+                        self._finish()
+                        return
+                    if isinstance(item, _Text):
+                        self._log_text(item)
+                    else:
+                        self._log_batch(item)
+                if self._reducer.last_ns - self._flushed_ns >= to_ns(self.config.flush_s):
                     self._flush()
             finally:
-                self._queue.task_done()
+                self._queue.done()
 
     def _at_latest(self) -> None:
         self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(self._reducer.last_ns, "ns"))
@@ -246,9 +327,7 @@ class Recorder:
             controller, model = batch.status.controller, batch.status.model_id  # type: ignore[union-attr]
             self._rec.set_time(ep.TIMELINE, duration=np.timedelta64(int(lean.rows.t_ns[0]), "ns"))
             self._rec.log(ep.CONFIG, rr.TextLog(f"config {code}: {controller} {model}".strip()))
-        with self._lock:
-            self._metrics.add(lean.rows)
-            self._metrics.add_footholds(lean.footholds)
+        self._meter(lean.rows, lean.footholds)
         p = self._pending
         p.rows.append(lean.rows)
         p.holds.append(lean.footholds)
@@ -257,12 +336,25 @@ class Recorder:
             s = batch.status
             p.status.append((self._reducer.last_ns, s.solve_ms, s.stale, s.failed))
 
+    def _meter(self, rows: Rows, holds: Footholds, force: bool = False) -> None:
+        """Feeds the live metrics every ``metrics_s`` of session time (in one call: the
+        accumulator's cost is per call, and its result does not depend on the batching)."""
+        rs, hs = self._unmetered
+        rs.append(rows)
+        hs.append(holds)
+        if not force and self._reducer.last_ns - self._metered_ns < to_ns(self.config.metrics_s):
+            return
+        self._metered_ns = self._reducer.last_ns
+        with self._lock:
+            self._metrics.add(concat_rows(rs))
+            for h in hs:
+                self._metrics.add_footholds(h)
+        self._unmetered = ([], [])
+
     def _finish(self) -> None:
         """The last sample as a row (the metrics cover the whole session), then a flush."""
         lean = self._reducer.finish()
-        with self._lock:
-            self._metrics.add(lean.rows)
-            self._metrics.add_footholds(lean.footholds)
+        self._meter(lean.rows, lean.footholds, force=True)
         self._pending.rows.append(lean.rows)
         self._pending.holds.append(lean.footholds)
         self._flush()

@@ -206,6 +206,21 @@ def scan(path: str | Path, on_rows: Callable[[Rows], None]) -> SessionFile:
     return out
 
 
+def format_of(path: str | Path) -> int:
+    """The recording format (1 or 2), from its first row-stream chunk (reads no further)."""
+    for chunk in _chunks(Path(path)):
+        ent = chunk.entity_path.lstrip("/")
+        if chunk.is_static or chunk.num_rows == 0:
+            continue
+        if ent in (ep.COP, ep.FLAGS, ep.FOOTHOLDS):
+            return 2
+        if ent in V1_WIDTHS:
+            b = chunk.to_record_batch()
+            return 2 if ent in ep.ROW_WIDTHS and len(_scalars(b)) == 6 * b.num_rows else 1
+    raise DataError(f"recording {path} lacks the session streams; is it a session .rrd?",
+                    path=str(path))  # fmt: skip
+
+
 def _configs(f: SessionFile, m: SessionMetrics) -> tuple[ControllerUse, ...]:
     uses = []
     for _, _, text in f.text(ep.CONFIG):
@@ -222,7 +237,7 @@ def summarize(path: str | Path) -> SessionSummary:
     f = scan(path, acc.add)
     acc.add_footholds(f.footholds())
     m = acc.result()
-    if f.info is None:  # format 1: no footholds, no distance
+    if not f.holds:  # format 1 (or converted from it): no footholds, no distance
         m = _without_distance(m)
     info = f.info or SessionInfo(session=Path(path).stem, format=1)
     notes = tuple(Note(t * 1e-9, lv, txt) for t, lv, txt in f.text(ep.NOTES))

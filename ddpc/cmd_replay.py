@@ -69,8 +69,21 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(recompute_metrics(args.files[0]).as_dict()), flush=True)
         if args.no_viewer:
             return 0
-        return _serve([args.files[0], _layout(args.layout or "replay")], args)
+        return _serve_one(args)
     return _compare(args)
+
+
+def _serve_one(args: argparse.Namespace) -> int:
+    from console.convert import to_lean
+    from console.replay import format_of
+
+    path = args.files[0]
+    with tempfile.TemporaryDirectory(prefix="ddpc-replay-") as tmp:
+        if format_of(path) == 1:  # a million tiny chunks an hour: the viewer cannot cope
+            print(f"replay: {path} is a format 1 recording (every 1 kHz state); converting it "
+                  "to the lean format for the viewer...", flush=True)  # fmt: skip
+            path = to_lean(path, Path(tmp) / f"{path.stem}-lean.rrd")
+        return _serve([path, _layout(args.layout or "replay")], args)
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -198,3 +198,18 @@ def test_a_format_1_recording_still_gives_its_metrics(tmp_path):
     assert s.metrics.walking_s == pytest.approx(0.948, abs=1e-9)
     assert s.metrics.tracking_error == 0.0  # the reference equals eta in this file
     assert np.isnan(s.metrics.distance_m)  # format 1 holds no footholds
+
+
+def test_a_format_1_recording_is_converted_for_the_viewer(tmp_path):
+    from console.convert import to_lean
+    from console.replay import format_of
+
+    states = _states(np.random.default_rng(3), 1000)
+    _v1_file(tmp_path / "old.rrd", states)
+    assert format_of(tmp_path / "old.rrd") == 1
+    lean = to_lean(tmp_path / "old.rrd", tmp_path / "lean.rrd")
+    assert format_of(lean) == 2
+    a, b = summarize(tmp_path / "old.rrd").metrics, summarize(lean).metrics
+    assert b.rows < a.rows / 10  # 1 kHz -> the 20 ms grid plus changes
+    assert (b.steps, b.estops, b.walking_s) == (a.steps, a.estops, a.walking_s)  # changes exact
+    assert np.isnan(b.distance_m)

@@ -97,8 +97,9 @@ def record(recorder, seconds: float, walk_from: float = 5.0) -> float:
     t0 = time.perf_counter()
     for states, plans, status in batches(seconds, walk_from):
         recorder.submit(states, plans, status)
-        if recorder._queue.qsize() > 200:  # keep the backlog (and memory) bounded
-            recorder.wait_idle()
+        backlog = getattr(recorder, "backlog", None)  # older recorders: a queue of batches
+        if (backlog() if backlog else recorder._queue.qsize() * BATCH) > 8000:
+            recorder.wait_idle()  # keep the backlog (and memory) bounded
     recorder.close()
     return time.perf_counter() - t0
 
