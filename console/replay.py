@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 from rerun.chunk import RrdReader
 
 from console.lean import Footholds, Rows
@@ -161,11 +160,11 @@ def _chunks(path: Path) -> Iterator:
 
 
 def _times(b: pa.RecordBatch) -> np.ndarray:
-    return pc.cast(b.column(ep.TIMELINE), pa.int64()).to_numpy()
+    return b.column(ep.TIMELINE).to_numpy().view(np.int64)  # duration[ns], no copy
 
 
 def _scalars(b: pa.RecordBatch) -> np.ndarray:
-    return pc.list_flatten(b.column(_SCALARS)).to_numpy(zero_copy_only=False)
+    return b.column(_SCALARS).flatten().to_numpy(zero_copy_only=False)
 
 
 def scan(path: str | Path, on_rows: Callable[[Rows], None]) -> SessionFile:
