@@ -171,3 +171,27 @@ class DataStore:
         if not path.is_file():
             raise ConfigError(f"unknown G snapshot {model_id!r}; rebuild G first")
         return self.folder.load_snapshot(path).model
+
+    # --- presets -------------------------------------------------------------------------
+    def snapshot_file(self, model_id: str) -> Path | None:
+        """The file of G snapshot ``model_id`` (None when unknown)."""
+        path = self.folder.model_path(model_id)
+        return path if path.is_file() else None
+
+    def import_snapshot(self, path: Path) -> str:
+        """Makes a G snapshot file (a preset's) one of the folder's: the id of the snapshot
+        with the same bytes if there is one, else a copy under a new id.
+
+        Raises:
+            DataError: The file is not a G snapshot.
+        """
+        from records.presets import sha256
+
+        digest = sha256(path)
+        for f in sorted((self.root / "models").glob("*.npz")):
+            if sha256(f) == digest:
+                return f.stem
+        self.folder.load_snapshot(path)  # refuses anything that is not a G snapshot
+        model_id = self.new_model_id()
+        write_atomic(self.folder.model_path(model_id), Path(path).read_bytes())
+        return model_id

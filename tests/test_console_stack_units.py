@@ -191,3 +191,30 @@ def test_collection_fills_short_gaps_and_refuses_long_ones(tmp_path, lost, ok):
     t = data.arrays["t"]
     np.testing.assert_allclose(np.diff(t), 0.001, atol=1e-9)  # a uniform grid again
     assert data.meta.extra["max_gap_ticks"] == lost and data.meta.extra["gaps"] >= 1
+
+
+def test_a_presets_g_file_is_imported_once_by_content(tmp_path):
+    """A preset's G goes back into models/: the same bytes reuse their snapshot, other bytes
+    get a new id; a file that is not a G snapshot is refused."""
+    from core.errors import DataError
+    from records.presets import PresetStore, PresetState
+
+    sys = random_lti(n=4, m=4, p=6, seed=3)
+    u = np.random.default_rng(3).normal(0.0, 1.0, (600, 4))
+    y = simulate_lti(sys, u, np.zeros(4))
+    store = DataStore(tmp_path / "a")
+    hold = np.minimum((np.arange(12000) + 19) // 20, 599)
+    ds = _episode(store, u[hold], y[hold], 0.12, np.full(12000, 2.0))
+    r = store.fit([ds], Hyperparameters())
+    g = store.snapshot_file(r.id)
+    assert g is not None and store.snapshot_file("G999") is None
+    assert store.import_snapshot(g) == r.id  # same bytes: the same snapshot
+    p = PresetStore(tmp_path / "presets").save("anna", PresetState("default", 0.0, "ddpc"), g)
+    other = DataStore(tmp_path / "b")  # another data folder (another machine)
+    new_id = other.import_snapshot(p.g_path)
+    assert new_id == "G001" and [m.id for m in other.models()] == ["G001"]
+    np.testing.assert_array_equal(other.load_model(new_id).G, store.load_model(r.id).G)
+    bogus = tmp_path / "bogus.npz"
+    bogus.write_bytes(b"not a snapshot")
+    with pytest.raises(DataError):
+        other.import_snapshot(bogus)
