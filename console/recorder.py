@@ -16,7 +16,7 @@ import json
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -189,12 +189,22 @@ class Recorder:
         self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
         self._thread.start()
 
+    def _log_info(self) -> None:
+        doc = json.dumps(self.info.as_dict())
+        self._rec.log(ep.INFO, rr.TextDocument(doc, media_type="text/plain"), static=True)
+
+    def set_user(self, user: str) -> None:
+        """Whose session this is from now on (a preset was loaded): the info document is
+        logged again (the newest wins) and the summary names this user."""
+        with self._lock:
+            self.info = replace(self.info, user=user)
+        self._log_info()
+
     def _log_static(self) -> None:
         """The info document and the legend names of the multi-column streams."""
         xyz = ("x", "y", "z")
         rec = self._rec
-        rec.log(ep.INFO, rr.TextDocument(json.dumps(self.info.as_dict()),
-                                         media_type="text/plain"), static=True)  # fmt: skip
+        self._log_info()
         for path, foot in ((ep.COM_LEFT, "L"), (ep.COM_RIGHT, "R")):
             names = [f"{w}CoM {a} rel. {foot}" for w in ("", "ref ") for a in xyz]
             rec.log(path, rr.SeriesLines(names=names), static=True)
@@ -250,9 +260,10 @@ class Recorder:
             m = self._metrics.result()
             configs = {code: key for key, code in self._configs.items()}
             notes = tuple(self._notes)
+            info = self.info
         uses = tuple(ControllerUse(code, *configs[code], m.walking_by_config.get(code, 0.0))
                      for code in sorted(configs))  # fmt: skip
-        return SessionSummary(self.info, m, uses, notes)
+        return SessionSummary(info, m, uses, notes)
 
     def close(self) -> SessionSummary:
         """Logs what is queued, flushes the file and returns the final summary."""

@@ -84,6 +84,7 @@ class SessionLog:
                 marker.unlink(missing_ok=True)
                 out.append(Recovered(session, user, False, f"nothing to recover: {exc.message}"))
                 continue
+            user = s.info.user or user  # a preset loaded during the session named its user
             added = self.history.append(user, self.entry(s, rrd, recovered=True))
             marker.unlink(missing_ok=True)
             out.append(Recovered(session, user, added,

@@ -213,3 +213,28 @@ def test_a_format_1_recording_is_converted_for_the_viewer(tmp_path):
     assert b.rows < a.rows / 10  # 1 kHz -> the 20 ms grid plus changes
     assert (b.steps, b.estops, b.walking_s) == (a.steps, a.estops, a.walking_s)  # changes exact
     assert np.isnan(b.distance_m)
+
+
+def test_a_recorder_behind_merges_batches_and_bounds_its_backlog(tmp_path, monkeypatch):
+    """The console's memory grew without bound when the recorder thread fell behind (one queue
+    item per poll): batches waiting under one configuration merge, and beyond max_backlog the
+    oldest states are dropped and an event says so."""
+    import threading
+
+    gate = threading.Event()
+    rec = Recorder(RecorderConfig(tmp_path / "b.rrd", "b", max_backlog=2000))
+    orig = rec._log_batch
+    monkeypatch.setattr(rec, "_log_batch", lambda b: (gate.wait(), orig(b)))
+    states = _states(np.random.default_rng(0), 5000)
+    rec.submit(states[:40], [], None)  # taken by the thread, which now waits at the gate
+    while rec._queue.pending():
+        pass
+    for i in range(40, 5000, 40):
+        rec.submit(states[i : i + 40], [], None)
+    assert len(rec._queue._items) == 1  # one merged batch, not 124 items
+    assert rec.backlog() <= 2000 and rec._queue.dropped >= 2960
+    gate.set()
+    live = rec.close()
+    s = read_session(tmp_path / "b.rrd")
+    assert any("fell behind" in e and "states dropped" in e for e in s.events)
+    assert summarize(tmp_path / "b.rrd") == live
