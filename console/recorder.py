@@ -265,13 +265,14 @@ class Recorder:
                      for code in sorted(configs))  # fmt: skip
         return SessionSummary(info, m, uses, notes)
 
-    def close(self) -> SessionSummary:
-        """Logs what is queued, flushes the file and returns the final summary."""
+    def close(self) -> SessionMetrics:
+        """Logs what is queued, flushes the file and returns the final metrics (the whole
+        summary: :meth:`summary`, after the close too)."""
         self._queue.put(None)
         self._thread.join(timeout=30.0)
         self._rec.flush(timeout_sec=10.0)
         self._rec.disconnect()
-        return self.summary()
+        return self.metrics()
 
     def wait_idle(self) -> None:
         """Blocks until everything queued so far is logged (tests, shutdown)."""

@@ -102,7 +102,8 @@ def _shutdown(app, backend, recorder, log, rrd) -> None:
     nodes.start()  # SIGTERM to both nodes at once; they end while the rest closes
     app.close()
     t_app = time.monotonic() - t0
-    summary = recorder.close()
+    recorder.close()
+    summary = recorder.summary()
     log.end(summary, rrd)
     t_rec = time.monotonic() - t0
     nodes.join(timeout=5.0)

@@ -33,7 +33,8 @@ def _session(path, stand_s, step_len, steps=4):
         ))  # fmt: skip
     for i in range(0, len(states), 40):
         rec.submit(states[i : i + 40], [], None)
-    return rec.close()
+    rec.close()
+    return rec.summary()
 
 
 @pytest.fixture(scope="module")

@@ -49,7 +49,8 @@ def _record(path, states, rng, flush_s=5.0, notes=True):
             if notes:
                 rec.note("feels the left knee", "NOTE")
                 rec.note("", "MARK")
-    return rec.close(), plans_sent
+    rec.close()
+    return rec.summary(), plans_sent
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +154,8 @@ def test_a_device_clock_restart_keeps_the_session_clock_monotonic(tmp_path):
     rec.submit(first[:300], [], None)
     rec.submit(first[300:] + second[:200], [], None)  # the restart inside a batch
     rec.submit(second[200:], [], None)
-    live = rec.close()
+    rec.close()
+    live = rec.summary()
     s = read_session(path)
     assert np.all(np.diff(s.rows.t_ns) > 0)
     assert any("device clock restarted" in e for e in s.events)
@@ -234,7 +236,8 @@ def test_a_recorder_behind_merges_batches_and_bounds_its_backlog(tmp_path, monke
     assert len(rec._queue._items) == 1  # one merged batch, not 124 items
     assert rec.backlog() <= 2000 and rec._queue.dropped >= 2960
     gate.set()
-    live = rec.close()
+    rec.close()
+    live = rec.summary()
     s = read_session(tmp_path / "b.rrd")
     assert any("fell behind" in e and "states dropped" in e for e in s.events)
     assert summarize(tmp_path / "b.rrd") == live
