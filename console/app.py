@@ -14,6 +14,7 @@ import threading
 import time
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 
 import viser
 
@@ -22,6 +23,7 @@ from console.session import ConsoleSession, fault_advice
 from console.ui_common import MessageBox, on_click, set_md
 from console.ui_control import HyperPanel, WalkPanel, status_md
 from console.ui_plots import LivePlots
+from console.ui_session import SessionPanel
 from console.ui_setup import DataPanel, ModelPanel, ProfilePanel
 from console.view3d import DeviceView
 from core.errors import ConfigError
@@ -42,6 +44,8 @@ class ConsoleConfig:
     """3D view refresh rate [Hz] (>= 20)."""
     panel_hz: float = 5.0
     """Status, plots and lists refresh rate [Hz]."""
+    data_dir: Path | None = None
+    """Data folder of the Session tab's presets and histories (None: no Session tab)."""
 
     def __post_init__(self) -> None:
         if not 20.0 <= self.view_hz <= 120.0:
@@ -133,6 +137,10 @@ class ConsoleApp:
             self.model = ModelPanel(gui, s)
         with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS):
             self.hyper = HyperPanel(gui, s)
+        self.session_tab: SessionPanel | None = None
+        if self.config.data_dir is not None:
+            with tabs.add_tab("Session", viser.Icon.NOTEBOOK):
+                self.session_tab = SessionPanel(gui, s, self.config.data_dir)
         # Below the tabs: their text changes several times a second and must not move them.
         self.guide = gui.add_markdown(guide_md(s))
         self.status = gui.add_markdown("_waiting for the device..._")
@@ -195,6 +203,8 @@ class ConsoleApp:
             self.data.refresh()
             self.model.refresh()
         self.hyper.sync(keep_fields=True)
+        if self.session_tab is not None and watched:
+            self.session_tab.refresh()
 
     def close(self) -> None:
         """Stops the refresh loop and the web server; hands the last states to the recorder."""

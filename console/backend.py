@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from core.types import ExoState, PlanSegment
@@ -206,6 +207,13 @@ class Backend(Protocol):
 
     def candidate(self) -> ModelReport | None:
         """The G fitted last and not accepted since (None when there is none)."""
+
+    def model_file(self, model_id: str) -> Path | None:
+        """The file of G snapshot ``model_id`` (what a preset keeps), None when unknown."""
+
+    def import_model(self, path: Path) -> str:
+        """Makes a G snapshot file (a preset's) one of the backend's; returns its id (the
+        existing one for the same bytes). DataError when it is not a G snapshot."""
 
     # --- hyperparameters and controller --------------------------------------------------
     def hyper(self) -> dict[str, HyperValue]:

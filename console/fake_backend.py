@@ -10,12 +10,13 @@ the same page fields as the real stack (:mod:`console.hyper_map`).
 
 from __future__ import annotations
 
+import json
 import tempfile
 import threading
 import time
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +34,10 @@ from console.backend import (
 from console.fake_model import fit_report
 from console.fake_walker import ToyWalker, toy_mjcf
 from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
-from core.errors import ConfigError, FaultError
+from core.errors import ConfigError, DataError, FaultError
 from core.hyper import Hyperparameters
 from core.types import ExoState, Fault, PlanSegment
+from sim.atomic import write_text_atomic
 
 BLOCKING = Fault.FALL | Fault.ESTOP | Fault.PLANNER_LOST
 """Faults that refuse walking until a reset (as the device's)."""
@@ -125,6 +127,12 @@ class FakeBackend:
             model_id=model,
             in_force=PlannerInForce(seq, "applied", src, model, hyper_digest(self._hyper)),
         )
+
+    def _confirm(self) -> None:
+        """Replans at once after a configuration change (caller holds the lock), so the
+        status reports it when the action returns, as the stack's planner confirms it."""
+        if self._latest is not None:
+            self._replan(self._latest)
 
     def _next_collect_walk(self) -> None:
         length = self._pending_walks.pop(0)
@@ -282,6 +290,37 @@ class FakeBackend:
         with self._lock:
             return next((m for m in self._models if m.id == self._candidate), None)
 
+    def model_file(self, model_id: str) -> Path | None:
+        """The toy G's report as a file, written once (its bytes, and hash, stay the same)."""
+        with self._lock:
+            found = [m for m in self._models if m.id == model_id]
+        if not found:
+            return None
+        path = self._dir / "models" / f"{model_id}.json"
+        if not path.is_file():
+            d = asdict(replace(found[0], active=False))
+            write_text_atomic(path, json.dumps({"kind": "fake_g", **d}, sort_keys=True))
+        return path
+
+    def import_model(self, path: Path) -> str:
+        data = Path(path).read_bytes()
+        with self._lock:
+            ids = [m.id for m in self._models]
+        for model_id in ids:
+            own = self.model_file(model_id)
+            if own is not None and own.read_bytes() == data:
+                return model_id
+        try:
+            d = json.loads(data)
+            assert d.pop("kind") == "fake_g"
+            d["datasets"] = tuple(d["datasets"])
+        except (ValueError, KeyError, AssertionError, UnicodeDecodeError) as exc:
+            raise DataError(f"{path} is not a G snapshot of the fake backend") from exc
+        with self._lock:
+            rep = replace(ModelReport(**d), id=f"G{len(self._models) + 1:03d}")
+            self._models.append(rep)
+            return rep.id
+
     # --- hyperparameters -----------------------------------------------------------------
     def hyper(self) -> dict[str, HyperValue]:
         with self._lock:
@@ -295,6 +334,7 @@ class FakeBackend:
                 datasets = next(m for m in self._models if m.id == active).datasets
             else:
                 self._hyper = candidate
+                self._confirm()
                 return flat_hyper(candidate)
         rep = self._fit(datasets, candidate)
         with self._lock:
@@ -308,6 +348,7 @@ class FakeBackend:
             if name == "ddpc" and not self._active_model:
                 raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
             self._controller = name
+            self._confirm()
 
     def reset_qp_max(self) -> None:
         with self._lock:

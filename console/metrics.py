@@ -62,10 +62,10 @@ class SessionMetrics:
     """Times the ESTOP fault was raised [-]."""
     faults: dict[str, int]
     """Fault name -> times raised (every fault, FALL and ESTOP included) [-]."""
-    cop_offset_x_m: float
-    """Mean CoP x relative to the stance sole centre while walking [m] (NaN without walking)."""
-    cop_offset_y_m: float
-    """Mean CoP y relative to the stance sole centre while walking [m] (NaN without walking)."""
+    cop_offset_x_m: float | None
+    """Mean CoP x relative to the stance sole centre while walking [m] (None: no walking)."""
+    cop_offset_y_m: float | None
+    """Mean CoP y relative to the stance sole centre while walking [m] (None: no walking)."""
     tracking_error: float
     """Integral of ||eta - eta_ref||^2 over walking time where a plan covers it [m^2 s]."""
     walk_start_s: float | None
@@ -155,8 +155,8 @@ class MetricsAccumulator:
         """Metrics of everything added so far."""
         walking = self._walking_ns * 1e-9
         dist = self._dist_q * DIST_QUANTUM
-        cop_x = self._cop_x_q * COP_QUANTUM / walking if walking > 0 else float("nan")
-        cop_y = self._cop_y_q * COP_QUANTUM / walking if walking > 0 else float("nan")
+        cop_x = self._cop_x_q * COP_QUANTUM / walking if walking > 0 else None
+        cop_y = self._cop_y_q * COP_QUANTUM / walking if walking > 0 else None
         t_last = int(self._prev.t_ns[0]) if self._prev is not None else self._t0
         return SessionMetrics(
             duration_s=(t_last - self._t0) * 1e-9,

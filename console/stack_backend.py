@@ -266,6 +266,12 @@ class StackBackend:
     def models(self) -> list[ModelReport]:
         return [replace(m, active=m.id == self._model_id) for m in self.store.models()]
 
+    def model_file(self, model_id: str) -> Path | None:
+        return self.store.snapshot_file(model_id)
+
+    def import_model(self, path: Path) -> str:
+        return self.store.import_snapshot(path)
+
     def candidate(self) -> ModelReport | None:
         found = [m for m in self.store.models() if m.id == self._candidate]
         return found[0] if found else None

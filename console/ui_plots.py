@@ -30,8 +30,8 @@ class LivePlots:
 
     def __init__(self, gui: viser.GuiApi) -> None:
         self._cap = int(float(WINDOWS_S[-1]) * RATE_HZ)
-        self._t = np.zeros(0)
-        self._y = np.zeros((0, 16))  # com(4) com_ref(4) cop(4) cop_ref(4)
+        # (t, y) in one attribute: a reader on another thread never pairs a new t with an old y
+        self._ty = (np.zeros(0), np.zeros((0, 16)))  # y: com(4) com_ref(4) cop(4) cop_ref(4)
         self._next_t = -np.inf
         self._plan: PlanSegment | None = None
         self.window = gui.add_dropdown("Plot window [s]", WINDOWS_S, initial_value=WINDOWS_S[0])
@@ -64,7 +64,7 @@ class LivePlots:
 
     def _data(self, col0: int) -> tuple[np.ndarray, ...]:
         span = float(self.window.value) if hasattr(self, "window") else float(WINDOWS_S[0])
-        t, y = self._t, self._y
+        t, y = self._ty
         if len(t):
             keep = t >= t[-1] - span
             t, y = t[keep], y[keep]
@@ -100,8 +100,9 @@ class LivePlots:
             self._plan = pending[-1]
         if not rows:
             return
-        self._t = np.concatenate([self._t, ts])[-self._cap :]
-        self._y = np.concatenate([self._y, np.array(rows)])[-self._cap :]
+        t, y = self._ty
+        self._ty = (np.concatenate([t, ts])[-self._cap :],
+                    np.concatenate([y, np.array(rows)])[-self._cap :])  # fmt: skip
 
     def flush(self) -> None:
         """Sends the chosen window to every client (nothing while paused)."""

@@ -32,6 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="exit after this many seconds")
     p.add_argument("--slow-exit", action="store_true",
                    help="return after shutdown instead of ending the process at once")  # fmt: skip
+    p.add_argument("--preset", default=None, metavar="NAME",
+                   help="load this user's preset at start (shows what it changes)")  # fmt: skip
+    p.add_argument("--clinician-port", type=at.port, default=None,
+                   help="port of the clinician's page (default: --port + 1)")  # fmt: skip
 
 
 def _backend(args: argparse.Namespace):
@@ -62,21 +66,32 @@ def run(args: argparse.Namespace) -> int:
     args.data = Path(args.data) if args.data is not None else default_root()
     session_id = time.strftime("session-%Y%m%d-%H%M%S")
     rrd = args.data / "sessions" / f"{session_id}.rrd"
-    backend = _backend(args)
+    from console.clinician import ClinicianApp, ClinicianConfig
     from console.session_log import SessionLog
+    from records.names import check_name
 
-    user = backend.active_profile().name
+    if args.preset is not None:
+        check_name(args.preset, "preset")  # before anything starts
+    backend = _backend(args)
+    user = args.preset or backend.active_profile().name
     log = SessionLog(args.data)
     for r in log.recover(skip=session_id):
         print(f"history: {r.message}", flush=True)
     recorder = Recorder(RecorderConfig(rrd, session_id, args.rerun_port, user=user))
     log.begin(session_id, user, rrd)
-    app = ConsoleApp(ConsoleSession(backend, recorder), ConsoleConfig(args.host, args.port))
+    session = ConsoleSession(backend, recorder)
+    if args.preset is not None and not _load_preset(session, args):
+        _shutdown([], backend, recorder, log, rrd)
+        return 2
+    app = ConsoleApp(session, ConsoleConfig(args.host, args.port, data_dir=args.data))
+    clinician = ClinicianApp(session, ClinicianConfig(
+        args.host, args.clinician_port or app.port + 1))  # fmt: skip
     from console.latency import freeze_heap, lower_thread_priority
 
     freeze_heap()  # full GC passes would stall the state stream ~100 ms
     lower_thread_priority()  # the page and the recording yield to the device and planner
     print(f"console: {app.url}", flush=True)
+    print(f"clinician: {clinician.url}", flush=True)
     print(f"recording: {rrd}", flush=True)
     if args.rerun_port is not None:
         print(f"rerun: rerun+http://127.0.0.1:{args.rerun_port}/proxy", flush=True)
@@ -86,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         done.wait(args.duration)
     finally:
-        _shutdown(app, backend, recorder, log, rrd)
+        _shutdown([clinician, app], backend, recorder, log, rrd)
     if not args.slow_exit:
         from bridge.cli_support import exit_now
 
@@ -94,19 +109,42 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _shutdown(app, backend, recorder, log, rrd) -> None:
-    """Closes the page, both nodes and the recording, the slow parts side by side; the
+def _load_preset(session, args: argparse.Namespace) -> bool:
+    """Loads ``--preset``: prints what it changes, then applies it (False: refused)."""
+    from console import presets as cp
+    from core.errors import DdpcError
+    from records.presets import PresetStore
+
+    try:
+        plan = cp.plan_load(PresetStore(args.data), args.preset, session.backend)
+    except DdpcError as exc:
+        print(f"ddpc console: error: {exc.message}", file=sys.stderr)
+        return False
+    print(plan.text().replace("**", ""), flush=True)
+    for r in cp.apply(session, plan):
+        print(f"preset: {'OK' if r.ok else 'REFUSED'}: {r.message}", flush=True)
+        if not r.ok:
+            return False
+    return True
+
+
+def _shutdown(pages, backend, recorder, log, rrd) -> None:
+    """Closes the pages, both nodes and the recording, the slow parts side by side; the
     session's summary goes to its user's history."""
+    from console.summary import format_table
+
     t0 = time.monotonic()
     nodes = threading.Thread(target=backend.close, name="close-nodes")
     nodes.start()  # SIGTERM to both nodes at once; they end while the rest closes
-    app.close()
+    for page in pages:
+        page.close()
     t_app = time.monotonic() - t0
     recorder.close()
     summary = recorder.summary()
     log.end(summary, rrd)
     t_rec = time.monotonic() - t0
     nodes.join(timeout=5.0)
+    print(format_table([summary]), flush=True)
     print(f"session metrics: {summary.metrics.as_dict()}", flush=True)
     print(f"history: {log.history.path(summary.info.user)}", flush=True)
     print(f"shutdown took {time.monotonic() - t0:.2f} s (page {t_app:.2f} s, recording "

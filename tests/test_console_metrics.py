@@ -95,5 +95,5 @@ def test_empty_batch_is_ignored():
     acc = MetricsAccumulator()
     acc.add(_part(_rows(), 0, 0))
     m = acc.result()
-    assert m.rows == 0 and m.walking_s == 0 and np.isnan(m.cop_offset_x_m)
+    assert m.rows == 0 and m.walking_s == 0 and m.cop_offset_x_m is None
     assert m.as_dict()["cop_offset_x_m"] is None

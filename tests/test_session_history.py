@@ -65,7 +65,7 @@ def test_a_killed_session_is_recovered_at_the_next_start(killed, capsys):
     assert hist.entries(USER) == []  # the killed console wrote no history line
     assert (data / "sessions" / f"{rrd.stem}.open").is_file()
     rc = main(["console", "--fake", "--data", str(data), "--port", "18690", "--duration", "1.5",
-               "--speed", "2"])  # fmt: skip
+               "--speed", "2", "--slow-exit"])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0
     assert "recovered" in out and rrd.stem in out
@@ -78,7 +78,7 @@ def test_a_killed_session_is_recovered_at_the_next_start(killed, capsys):
     assert not list((data / "sessions").glob("*.open"))  # both closed
     # a third start finds nothing to recover and appends its own line only
     assert main(["console", "--fake", "--data", str(data), "--port", "18695", "--duration",
-                 "1.0"]) == 0  # fmt: skip
+                 "1.0", "--slow-exit"]) == 0  # fmt: skip
     assert "recovered" not in capsys.readouterr().out
     assert len(hist.entries(USER)) == 3
 
@@ -103,3 +103,24 @@ def test_summary_prints_files_side_by_side_and_user_histories(killed, capsys, tm
     assert main(["summary", "--user", "nobody", "--data", str(data)]) == 2
     assert "no sessions of user 'nobody'" in capsys.readouterr().err
     assert main(["summary", "--png"]) == 2
+
+
+def test_console_starts_with_a_users_preset(tmp_path, capsys):
+    """``ddpc console --preset NAME``: prints what the preset changes, applies it, and the
+    session (and its history line) belongs to that user."""
+    from records.presets import PresetState, PresetStore
+
+    hyper = {"N": 25, "R": (0.2, 0.2, 0.2, 0.2)}
+    PresetStore(tmp_path).save("anna", PresetState("teen-150", 4.0, "nominal", hyper))
+    rc = main(["console", "--fake", "--data", str(tmp_path), "--port", "18700", "--duration",
+               "1.0", "--slow-exit", "--preset", "anna"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "Loading preset anna r1" in out and "- profile: adult-m-180 → teen-150" in out
+    assert "- N: 20 → 25" in out and "preset: OK: profile teen-150 applied" in out
+    assert "clinician: http://127.0.0.1:18701" in out
+    entries = SessionHistory(tmp_path).entries("anna")
+    assert len(entries) == 1 and entries[0]["user"] == "anna"
+    assert main(["console", "--fake", "--data", str(tmp_path), "--port", "18705", "--duration",
+                 "1.0", "--slow-exit", "--preset", "nobody"]) == 2  # fmt: skip
+    assert "no preset 'nobody'" in capsys.readouterr().err

@@ -39,6 +39,31 @@ def browser_page(
             ctx.close()
 
 
+@contextmanager
+def browser_pages(
+    pages: list[tuple[str, int, int]], timeout_s: float = 180.0
+) -> Iterator[list]:
+    """Several pages of one headless chromium, each ``(url, width, height)`` in its own
+    window (Playwright's sync API allows one instance per thread; a background tab of one
+    window would not render), none throttled in the background."""
+    from playwright.sync_api import sync_playwright
+
+    args = [*ARGS, "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+            "--disable-backgrounding-occluded-windows"]  # fmt: skip
+    with sync_playwright() as p:
+        browser = p.chromium.launch(headless=True, executable_path=CHROMIUM, args=args)
+        try:
+            out = []
+            for url, width, height in pages:
+                page = browser.new_context(viewport={"width": width, "height": height}).new_page()
+                page.set_default_timeout(timeout_s * 1000)
+                page.goto(url)
+                out.append(page)
+            yield out
+        finally:
+            browser.close()
+
+
 def wait_for(cond: Callable[[], bool], what: str, timeout: float = 20.0) -> None:
     """Polls ``cond`` until true; fails the test naming ``what`` after ``timeout`` [s]."""
     end = time.monotonic() + timeout
