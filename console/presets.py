@@ -21,15 +21,22 @@ G_HYPER = ("T", "T_ini", "N")
 """Hyperparameters a G snapshot fixes (accepting it sets them)."""
 
 
+def accepted_g(be: Backend) -> str:
+    """The accepted G snapshot's id ("" for none): the planner reports a G in force only while
+    DDPC runs, but a user's preset keeps the G accepted for them."""
+    return next((m.id for m in be.models() if m.active), "")
+
+
 def current_state(be: Backend) -> PresetState:
     """What the console runs now, in a preset's terms."""
     prof = be.active_profile()
     status = be.planner_status()
-    g_file = be.model_file(status.model_id) if status.model_id else None
+    g_id = accepted_g(be)
+    g_file = be.model_file(g_id) if g_id else None
     return PresetState(
         profile=prof.name, payload_kg=float(prof.payload_kg), controller=status.controller,
         hyper=dict(be.hyper()), g_sha256=sha256(g_file) if g_file is not None else "",
-        g_source=status.model_id,
+        g_source=g_id,
     )  # fmt: skip
 
 
@@ -81,7 +88,7 @@ def apply(session: ConsoleSession, plan: LoadPlan) -> list[ActionResult]:
         return out
     if want.g_sha256 and plan.preset.g_path is not None:
         model_id = be.import_model(Path(plan.preset.g_path))
-        if be.planner_status().model_id != model_id and not step(session.accept_model(model_id)):
+        if accepted_g(be) != model_id and not step(session.accept_model(model_id)):
             return out
     now = be.hyper()
     changes = {k: v for k, v in want.hyper.items()

@@ -43,9 +43,11 @@ def test_save_then_load_brings_everything_back(session):
     assert saved.revision == 1 and saved.state.controller == "ddpc"
     assert saved.state.g_sha256 and saved.g_path is not None and saved.g_path.is_file()
     assert saved.state.hyper["R"] == (0.3, 0.3, 0.3, 0.3)
-    # another user's settings: a profile change drops the G (and with it DDPC)
+    # another user's settings, another G (refitted: another snapshot, other bytes)
     assert s.set_controller("nominal").ok
     assert s.apply_profile("teen-150", 5.0).ok
+    other = be.fit_model([d.id for d in be.datasets()])
+    assert s.accept_model(other.id).ok and other.id != saved.state.g_source
     assert s.set_hyper({"R": (0.1, 0.1, 0.1, 0.1)}).ok
     plan = cp.plan_load(store, "anna", be)
     fields = [c.field for c in plan.changes]
@@ -56,6 +58,7 @@ def test_save_then_load_brings_everything_back(session):
     results = cp.apply(s, plan)
     assert all(r.ok for r in results), [r.message for r in results]
     now = cp.current_state(be)
+    assert now.g_source == saved.state.g_source  # the preset's bytes are that snapshot's
     assert diff(now, saved.state) == []  # same profile, payload, hyper, G bytes, controller
     assert cp.plan_load(store, "anna", be).changes == ()
 
