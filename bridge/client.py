@@ -1,8 +1,14 @@
 """The client side of the bridge (what the console uses): latest/drained streams, node status
-and heartbeats, and commands that wait for the device's acknowledgement."""
+and heartbeats, and commands that wait for the device's acknowledgement.
+
+E-STOP and stop (:meth:`BridgeClient.estop`, :meth:`BridgeClient.stop`, or ``send`` of those
+kinds) go out on the device's lane key at Zenoh's REAL_TIME priority and wait on their own lock
+and condition: callable from any thread, they never wait behind another command's lock, queue
+or acknowledgement."""
 
 from __future__ import annotations
 
+import itertools
 import random
 import threading
 import time
@@ -11,13 +17,19 @@ from dataclasses import dataclass
 
 import zenoh
 
+from bridge import limits
 from bridge import schema as s
 from bridge.codec import DecodedPlan, MsgpackCodec
-from bridge.keys import NODE_CONSOLE
+from bridge.keys import NODE_CONSOLE, NODE_DEVICE, NODE_PLANNER
 from bridge.liveness import HEARTBEAT_TIMEOUT, HeartbeatMonitor, PeerState
 from bridge.node_io import NodeIO
 from core.errors import BridgeError
 from core.types import ExoState, PlanSegment
+
+KNOWN_NODES = frozenset({NODE_DEVICE, NODE_PLANNER, NODE_CONSOLE})
+"""Node names whose heartbeat and status the client tracks (others are counted, not kept)."""
+LANE_KINDS = frozenset({"estop", "stop"})
+"""Commands sent on the lane."""
 
 
 @dataclass(frozen=True)
@@ -70,50 +82,72 @@ class BridgeClient:
         self._pending: set[int] = set()
         self._ack_cv = threading.Condition(self._lock)
         self._next_id = random.getrandbits(31) << 16
-        self.io.publisher("cmd", self.keys.cmd, drop=False)
-        self.io.subscribe(self.keys.state, self._on_state)
-        self.io.subscribe(self.keys.plan, self._on_plan)
-        self.io.publisher("planner_cmd", self.keys.planner_cmd, drop=False)
-        self.io.subscribe(self.keys.ack, self._on_ack)
-        self.io.subscribe(self.keys.planner_ack, self._on_ack)
-        self.io.subscribe(self.keys.all_status, self._on_status)
-        self.io.subscribe(self.keys.all_heartbeats, self._on_heartbeat)
+        # the lane: ids from a disjoint range, its own condition (never self._lock)
+        self._lane_ids = itertools.count((1 << 48) + (random.getrandbits(24) << 20))
+        self._lane_cv = threading.Condition(threading.Lock())
+        self._lane_pending: set[int] = set()
+        self._lane_acks: dict[int, s.AckWire] = {}
+        io = self.io
+        io.publisher("cmd", self.keys.cmd, drop=False)
+        io.publisher("lane", self.keys.lane, drop=False, priority=zenoh.Priority.REAL_TIME)
+        io.publisher("planner_cmd", self.keys.planner_cmd, drop=False)
+        io.subscribe(self.keys.state, "state", self._on_state, limits.STATE)
+        io.subscribe(self.keys.plan, "plan", self._on_plan, limits.PLAN)
+        io.subscribe(self.keys.ack, "ack", self._on_ack, limits.ACK)
+        io.subscribe(self.keys.planner_ack, "ack", self._on_ack, limits.ACK)
+        io.subscribe(self.keys.all_status, "status", self._on_status, limits.STATUS)
+        io.subscribe(self.keys.all_heartbeats, "heartbeat", self._on_heartbeat, limits.HEARTBEAT)
 
     # -- callbacks ----------------------------------------------------------------------------
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        st = self.io.decode("state", self.codec.decode_state, sample)
+    def _on_state(self, data: bytes) -> None:
+        st = self.io.decode("state", self.codec.decode_state, data)
         if st is not None:
             with self._lock:
                 self._state = st
                 self._states.append(st)
 
-    def _on_plan(self, sample: zenoh.Sample) -> None:
-        plan = self.io.decode("plan", self.codec.decode_plan, sample)
+    def _on_plan(self, data: bytes) -> None:
+        plan = self.io.decode("plan", self.codec.decode_plan, data)
         if plan is not None:
             with self._lock:
                 self._plan = plan
                 self._plans.append(plan)
 
-    def _on_ack(self, sample: zenoh.Sample) -> None:
-        ack = self.io.decode("ack", self.codec.decode_ack, sample)
-        if ack is not None:
-            with self._ack_cv:
-                if ack.id in self._pending:
-                    self._acks[ack.id] = ack
-                    self._ack_cv.notify_all()
+    def _on_ack(self, data: bytes) -> None:
+        ack = self.io.decode("ack", self.codec.decode_ack, data)
+        if ack is None:
+            return
+        if ack.id in self._lane_pending:
+            with self._lane_cv:
+                if ack.id in self._lane_pending:
+                    self._lane_acks[ack.id] = ack
+                    self._lane_cv.notify_all()
+            return
+        with self._ack_cv:
+            if ack.id in self._pending:
+                self._acks[ack.id] = ack
+                self._ack_cv.notify_all()
 
-    def _on_status(self, sample: zenoh.Sample) -> None:
-        st = self.io.decode("status", self.codec.decode_status, sample)
-        if st is not None:
-            with self._lock:
-                self._status[st.node] = st
+    def _on_status(self, data: bytes) -> None:
+        st = self.io.decode("status", self.codec.decode_status, data)
+        if st is None:
+            return
+        if st.node not in KNOWN_NODES:
+            self.counters.inc("status_drop_unknown_node")
+            return
+        with self._lock:
+            self._status[st.node] = st
 
-    def _on_heartbeat(self, sample: zenoh.Sample) -> None:
-        hb = self.io.decode("heartbeat", self.codec.decode_heartbeat, sample)
-        if hb is not None:
-            with self._lock:
-                mon = self._peers.setdefault(hb.node, HeartbeatMonitor(self._peer_timeout))
-            mon.beat(hb.boot, time.monotonic())
+    def _on_heartbeat(self, data: bytes) -> None:
+        hb = self.io.decode("heartbeat", self.codec.decode_heartbeat, data)
+        if hb is None:
+            return
+        if hb.node not in KNOWN_NODES:
+            self.counters.inc("heartbeat_drop_unknown_node")
+            return
+        with self._lock:
+            mon = self._peers.setdefault(hb.node, HeartbeatMonitor(self._peer_timeout))
+        mon.beat(hb.boot, time.monotonic())
 
     # -- streams --------------------------------------------------------------------------------
     def latest_state(self) -> ExoState | None:
@@ -160,9 +194,12 @@ class BridgeClient:
         profile: str = "",
         timeout: float = 1.0,
     ) -> CommandResult:
-        """Sends a device command and waits up to ``timeout`` [s] for its acknowledgement."""
+        """Sends a device command and waits up to ``timeout`` [s] for its acknowledgement
+        (``estop`` and ``stop`` go on the lane, see :meth:`estop`)."""
         if kind not in s.COMMAND_KINDS:
             raise BridgeError(f"unknown command {kind!r}; use one of {sorted(s.COMMAND_KINDS)}")
+        if kind in LANE_KINDS:
+            return self._lane_request(kind, timeout)
         cid = self._new_id()
         wire = s.CommandWire(
             v=s.SCHEMA_VERSION,
@@ -176,6 +213,46 @@ class BridgeClient:
             profile=profile,
         )
         return self._request("cmd", wire, cid, kind, timeout)
+
+    def estop(self, timeout: float = 1.0) -> CommandResult:
+        """E-STOP: sent at once on the device's lane (REAL_TIME priority) and acknowledged
+        once latched. Callable from any thread; it takes no lock another command holds and
+        waits behind no queue (the device latches ESTOP on arrival, before its next tick).
+
+        Args:
+            timeout: How long to wait for the acknowledgement [s] (the e-stop is sent either
+                way; ``acked`` False says none came).
+        """
+        return self._lane_request("estop", timeout)
+
+    def stop(self, timeout: float = 1.0) -> CommandResult:
+        """Controlled stop on the lane, like :meth:`estop` but latching nothing."""
+        return self._lane_request("stop", timeout)
+
+    def _lane_request(self, kind: str, timeout: float) -> CommandResult:
+        cid = next(self._lane_ids)
+        wire = s.CommandWire(
+            v=s.SCHEMA_VERSION, device=self.keys.device_id, id=cid, kind=kind, sender=self.boot
+        )
+        payload = self.codec.dumps(wire)
+        with self._lane_cv:
+            self._lane_pending.add(cid)
+        t0 = time.perf_counter()
+        self.io.put("lane", payload)
+        deadline = time.monotonic() + timeout
+        with self._lane_cv:
+            while cid not in self._lane_acks:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self._lane_pending.discard(cid)
+                    self.counters.inc("cmd_timeout")
+                    msg = f"no acknowledgement within {timeout:g} s"
+                    return CommandResult(cid, kind, False, False, msg, timeout * 1e3)
+                self._lane_cv.wait(left)
+            ack = self._lane_acks.pop(cid)
+            self._lane_pending.discard(cid)
+        rtt = (time.perf_counter() - t0) * 1e3
+        return CommandResult(cid, kind, True, ack.ok, ack.message, rtt)
 
     def configure_planner(
         self, kind: str, timeout: float = 2.0, **args: s.ConfigValue

@@ -6,9 +6,11 @@ garbage that must be rejected and counted), then reports each rule of
 
     python -m bridge.conformance --device-id exo1 --connect tls/127.0.0.1:7447
 
-It sends no start, stop or push: a device under test keeps doing what it does. Under the
+It sends no start, stop or push: a device under test keeps doing what it does. Its probes: a
+ping, a stale plan (from the planner process the device follows), a plan from another planner
+process, malformed and oversized commands, all of which must be refused and counted. Under the
 access policy (:mod:`bridge.access`) it needs two identities from ``--tls-dir``: the operator's
-(watching, ping, malformed commands) and the planner's (the stale plan).
+(watching, ping, malformed commands) and the planner's (the plans).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import zenoh
 from bridge.client import BridgeClient
 from bridge.codec import MsgpackCodec
 from bridge.keys import NODE_DEVICE, DeviceKeys
+from bridge.limits import COMMAND
 from core.types import PlanSegment
 
 
@@ -155,6 +158,7 @@ def run_conformance(
 def _probe_rejections(session, plan_session, client, keys, codec, states) -> list[Check]:
     status = client.status(NODE_DEVICE)
     counters = status.counters if status else {}
+    live = status.info.get("planner", "") if status else ""  # the boot the device follows
     out = []
     t = states[-1].t if states else 0.0
     stale = PlanSegment(
@@ -167,9 +171,15 @@ def _probe_rejections(session, plan_session, client, keys, codec, states) -> lis
         stamp=t - 5.0,
     )
     before = counters.get("plan_rejected_stale", 0)
-    plan_session.put(keys.plan, codec.encode_plan(stale, keys.device_id, "conformance", 0.0))
+    plan_session.put(keys.plan, codec.encode_plan(stale, keys.device_id, live, 0.0))
     after = _counter_grew(client, "plan_rejected_stale", before, 1.0)
     out.append(Check("stale plan rejected and counted", after > before, f"{before} -> {after}"))
+    before = counters.get("plan_rejected_boot", 0)
+    plan_session.put(keys.plan, codec.encode_plan(stale, keys.device_id, f"{live}-forged", 0.0))
+    after = _counter_grew(client, "plan_rejected_boot", before, 1.0)
+    out.append(
+        Check("plan of another planner process rejected", after > before, f"{before} -> {after}")
+    )
     before = counters.get("cmd_drop_malformed", 0)
     for junk in (b"", b"\xff" * 7, b"\x81\xa1v"):
         session.put(keys.cmd, junk)
@@ -177,6 +187,10 @@ def _probe_rejections(session, plan_session, client, keys, codec, states) -> lis
     out.append(
         Check("malformed commands dropped and counted", after >= before + 3, f"{before} -> {after}")
     )
+    before = counters.get("cmd_drop_oversize", 0)
+    session.put(keys.cmd, b"\x00" * (COMMAND.max_bytes + 1))
+    after = _counter_grew(client, "cmd_drop_oversize", before, 1.0)
+    out.append(Check("oversized command dropped unread", after > before, f"{before} -> {after}"))
     res = client.send("ping", timeout=0.5)
     out.append(Check("still serving after garbage", res.ok, res.message))
     return out

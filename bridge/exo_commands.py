@@ -1,32 +1,62 @@
 """Operator commands on the device node: what each one does and when it is refused.
 
-Commands arrive on the node's Zenoh thread, are queued and executed here on the control loop's
-thread between ticks; every one is acknowledged (ok, or refused with the reason). Refusals are
-:class:`core.errors.DdpcError` subclasses whose message tells the operator what to do.
+Commands arrive on the node's Zenoh threads, wait in :class:`bridge.exo_intake.CommandIntake`
+and run here on the control loop's thread between ticks (the E-STOP/stop lane first); every
+one is acknowledged (ok, or refused with the reason). Refusals are
+:class:`core.errors.DdpcError` subclasses whose message tells the operator what to do; any
+other exception of a backend is caught too, logged and acknowledged as refused: a command
+never raises into the control loop.
+
+What the wire may ask is bounded here: profiles are names from the device's own list (never a
+path), pushes are limited in force, duration, concurrency and mode (:class:`PushLimits`).
 """
 
 from __future__ import annotations
 
+import logging
+import re
 import time
 from typing import TYPE_CHECKING
 
 from bridge import schema as s
 from bridge.staleness import BLOCKING_FAULTS
-from core.errors import BridgeError, DdpcError, FaultError
+from core.errors import BridgeError, ConfigError, DdpcError, FaultError
 from core.types import Fault
 
 if TYPE_CHECKING:
     from bridge.exo_node import ExoNode
 
+log = logging.getLogger("bridge.exo_commands")
+_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
-def execute(node: ExoNode, cmd: s.CommandWire) -> None:
-    """Runs one command on ``node`` and publishes its acknowledgement."""
+
+def execute(node: ExoNode, cmd: s.CommandWire, pub: str = "ack") -> tuple[bool, str]:
+    """Runs one command on ``node``, publishes its acknowledgement on ``pub``; returns it."""
     node.counters.inc(f"cmd_{cmd.kind}")
     try:
-        message, ok = dispatch(node, cmd), True
+        ok, message = True, dispatch(node, cmd)
     except DdpcError as exc:
         ok, message = False, exc.message
-    node.io.ack(cmd.id, ok, message)
+    except Exception as exc:  # a backend bug must not end the control loop
+        node.counters.inc("cmd_errors")
+        log.exception("command %s failed", cmd.kind)
+        ok, message = False, f"{cmd.kind} failed on the device: {type(exc).__name__}: {exc}"
+    node.io.ack(cmd.id, ok, message[:500], pub)
+    return ok, message
+
+
+def run_lane(node: ExoNode, cmds: list[s.CommandWire]) -> None:
+    """Runs the waiting E-STOP/stop commands: each kind once (they are idempotent; an estop
+    wins over a stop), every one acknowledged with that outcome at REAL_TIME priority."""
+    estop = any(c.kind == "estop" for c in cmds)
+    first = next(c for c in cmds if c.kind == ("estop" if estop else "stop"))
+    outcome = execute(node, first, "ack_lane")
+    for c in cmds:
+        if c is first:
+            continue
+        node.counters.inc(f"cmd_{c.kind}")
+        ok, msg = outcome if c.kind == first.kind else (True, "stop: superseded by estop")
+        node.io.ack(c.id, ok, msg[:500], "ack_lane")
 
 
 def dispatch(node: ExoNode, cmd: s.CommandWire) -> str:
@@ -46,13 +76,9 @@ def dispatch(node: ExoNode, cmd: s.CommandWire) -> str:
     if kind == "reset":
         return _reset(node)
     if kind == "push":
-        node.backend.command(
-            "push", force=cmd.value, duration=cmd.duration, direction=cmd.direction
-        )
-        return "push applied"
+        return _push(node, cmd)
     if kind == "profile":
-        node.backend.command("profile", name=cmd.profile)
-        return f"profile {cmd.profile}"
+        return _profile(node, cmd)
     node.backend.command(kind, value=cmd.value)  # set_speed, set_step_length
     return f"{kind} {cmd.value:g}"
 
@@ -80,3 +106,38 @@ def _reset(node: ExoNode) -> str:
     node.gate.forget()
     node.armed = False
     return "faults cleared"
+
+
+def _push(node: ExoNode, cmd: s.CommandWire) -> str:
+    lim = node.config.push
+    mode = node.state.mode if node.state is not None else "idle"
+    if mode not in lim.modes:
+        raise FaultError(f"push refused while {mode}: pushes are allowed while "
+                         f"{' or '.join(lim.modes)}")  # fmt: skip
+    if not 0.0 < cmd.value <= lim.max_force:
+        raise ConfigError(f"push force {cmd.value:g} N outside (0, {lim.max_force:g}] N")
+    if not 0.0 < cmd.duration <= lim.max_duration:
+        raise ConfigError(f"push duration {cmd.duration:g} s outside (0, {lim.max_duration:g}] s")
+    now, active = node.t_now, node.wire_pushes
+    while active and active[0][0] <= now:
+        active.popleft()
+    acting = sum(f for _, f in active)
+    if len(active) >= lim.max_active or acting + cmd.value > lim.max_force:
+        raise FaultError(
+            f"{len(active)} pushes ({acting:g} N) still act: at most {lim.max_active} at once "
+            f"and {lim.max_force:g} N in all; wait until they end"
+        )
+    node.backend.command("push", force=cmd.value, duration=cmd.duration, direction=cmd.direction)
+    active.append((now + cmd.duration, cmd.value))
+    return f"push {cmd.value:g} N for {cmd.duration:g} s applied"
+
+
+def _profile(node: ExoNode, cmd: s.CommandWire) -> str:
+    name = cmd.profile
+    known = node.profiles()
+    if not _NAME.match(name) or name not in known:
+        shown = name if _NAME.match(name) else "(not a profile name)"
+        raise ConfigError(f"unknown profile {shown}; this device has {known}")
+    node.backend.command("profile", name=name, payload=cmd.value)
+    extra = f" with a {cmd.value:g} kg payload" if cmd.value else ""
+    return f"profile {name}{extra}"

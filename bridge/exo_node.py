@@ -4,7 +4,9 @@ The backend is anything with the SimulatedExoskeleton-like interface of :class:`
 (the MuJoCo simulation, or a real device's adapter). The node paces it to the wall clock,
 publishes its state (every tick or decimated), a heartbeat every ~20 ms and a status with
 counters; it takes plans through :class:`bridge.staleness.PlanGate`, executes operator commands
-(acknowledging each), watches the planner's heartbeat and latches faults until a reset.
+(acknowledging each; E-STOP and stop on their own lane, :mod:`bridge.exo_intake`), watches the
+planner's heartbeat and latches faults until a reset. Everything it takes from the wire is
+bounded: message sizes and rates (:mod:`bridge.limits`), queues, and the per-sender tables.
 """
 
 from __future__ import annotations
@@ -18,23 +20,28 @@ from typing import Any
 
 import zenoh
 
+from bridge import limits
 from bridge import schema as s
 from bridge.codec import DecodedPlan, MsgpackCodec
-from bridge.exo_commands import execute
+from bridge.exo_commands import execute, run_lane
 from bridge.exo_config import ExoBackend, ExoNodeConfig
+from bridge.exo_intake import CommandIntake
 from bridge.keys import NODE_DEVICE, NODE_PLANNER
 from bridge.liveness import HeartbeatMonitor
 from bridge.loop_stats import LoopStats
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
-from bridge.seqwatch import SeqWatch
-from bridge.staleness import PlanGate
+from bridge.seqwatch import SenderTable, SeqWatch
+from bridge.staleness import PlanGate, Planner
 from core.errors import DdpcError
 from core.types import ExoState, Fault
 
 __all__ = ["ExoBackend", "ExoNode", "ExoNodeConfig"]
 
 log = logging.getLogger("bridge.exo_node")
+
+MAX_BOOTS = 8
+"""Planner boot ids whose plan numbering the device accounts for (the most recent) [-]."""
 
 
 class ExoNode:
@@ -71,28 +78,39 @@ class ExoNode:
         self.stats = LoopStats(record=config.record_round_trips)
         """Tick work, overruns, state-publish times (and round trips when recording)."""
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
-        self._cmds: deque[s.CommandWire] = deque(maxlen=256)
-        self.plan_seq: dict[str, SeqWatch] = {}
-        """Plan sequence accounting per planner boot id."""
+        self.intake = CommandIntake(self.io, self.counters, self.latch, config.queue_max)
+        """The E-STOP/stop lane and the bounded queue of other commands."""
+        self.plan_seq: SenderTable[SeqWatch] = SenderTable(MAX_BOOTS, SeqWatch)
+        """Plan sequence accounting per planner boot id (the last :data:`MAX_BOOTS`)."""
+        self._plan_senders = limits.SenderLimiter(limits.PLAN.sender_rate, limits.PLAN.sender_burst)
+        self.planner_source = ""
+        """Controller the live planner's status reports ("" before its first status)."""
+        self.wire_pushes: deque[tuple[float, float]] = deque()
+        """Pushes asked over the wire still acting: (device time they end [s], force [N])."""
         self._next_hb = 0.0
         self._next_status = 0.0
         self._hb_seq = 0
         self.io.publisher("state", self.keys.state, drop=True)
         self.io.publisher("ack", self.keys.ack, drop=False)
-        self.io.subscribe(self.keys.plan, self._on_plan)
-        self.io.subscribe(self.keys.cmd, self._on_cmd)
-        self.io.subscribe(self.keys.heartbeat(NODE_PLANNER), self._on_planner_hb)
+        io = self.io
+        io.subscribe(self.keys.plan, "plan", self._on_plan, limits.PLAN)
+        io.subscribe(self.keys.cmd, "cmd", self._on_cmd, limits.COMMAND)
+        io.subscribe(self.keys.lane, "lane", self._on_lane, limits.LANE)
+        io.subscribe(self.keys.heartbeat(NODE_PLANNER), "planner_hb", self._on_planner_hb,
+                     limits.HEARTBEAT)  # fmt: skip
+        io.subscribe(self.keys.status(NODE_PLANNER), "planner_status", self._on_planner_status,
+                     limits.STATUS)  # fmt: skip
 
     # -- Zenoh callbacks (Zenoh threads): decode, validate, queue ----------------------------
-    def _on_plan(self, sample: zenoh.Sample) -> None:
+    def _on_plan(self, data: bytes) -> None:
         now = time.perf_counter()
-        plan = self.io.decode("plan", self.codec.decode_plan, sample, self._on_reject)
+        plan = self.io.decode("plan", self.codec.decode_plan, data, self._on_reject)
         if plan is None:
             return
-        watch = self.plan_seq.get(plan.boot)
-        if watch is None:
-            watch = self.plan_seq[plan.boot] = SeqWatch()
-        opened = watch.see(plan.segment.seq)
+        if not self._plan_senders.take(plan.boot):
+            self.counters.inc("plan_drop_sender_rate")
+            return
+        opened = self.plan_seq.get(plan.boot).see(plan.segment.seq)
         if opened:
             self.counters.inc("plan_seq_gap", opened)
         self.stats.plan_arrived(plan.segment.stamp, now)
@@ -100,26 +118,43 @@ class ExoNode:
             self.counters.inc("plan_queue_overflow")  # the oldest queued plan is dropped
         self._plans.append(plan)
 
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
-        cmd = self.io.decode("cmd", self.codec.decode_command, sample, self._on_reject)
+    def _on_cmd(self, data: bytes) -> None:
+        cmd = self.io.decode("cmd", self.codec.decode_command, data, self._on_reject)
         if cmd is not None:
-            if len(self._cmds) == self._cmds.maxlen:
-                self.counters.inc("cmd_queue_overflow")  # its sender gets no ack
-            self._cmds.append(cmd)
+            self.intake.offer(cmd)
+
+    def _on_lane(self, data: bytes) -> None:
+        cmd = self.io.decode("lane", self.codec.decode_command, data, self._on_reject)
+        if cmd is None:
+            return
+        if cmd.kind in ("estop", "stop"):
+            self.intake.offer(cmd)
+        else:
+            self.intake.refuse(
+                cmd,
+                "lane_kind",
+                f"only estop and stop travel on "
+                f"{self.keys.lane}: send {cmd.kind} on {self.keys.cmd}",
+            )
 
     def submit_command(self, kind: str, value: float = 0.0, profile: str = "") -> None:
-        """Queues a local command (same path as a received one; acked with id 0)."""
-        self._cmds.append(
-            s.CommandWire(
-                v=s.SCHEMA_VERSION,
-                device=self.config.device_id,
-                id=0,
-                kind=kind,
-                sender="local",
-                value=value,
-                profile=profile,
-            )
+        """Queues a local command (same path as a received one, no rate limit; acked with
+        id 0)."""
+        wire = s.CommandWire(
+            v=s.SCHEMA_VERSION,
+            device=self.config.device_id,
+            id=0,
+            kind=kind,
+            sender="local",
+            value=value,
+            profile=profile,
         )
+        self.intake.offer(wire, limited=False)
+
+    def profiles(self) -> list[str]:
+        """The profile names the backend can load ([] if it loads none)."""
+        fn = getattr(self.backend, "profiles", None)
+        return list(fn()) if fn is not None else []
 
     def latch(self, bits: int) -> None:
         """Latches fault bits (from any thread)."""
@@ -135,13 +170,20 @@ class ExoNode:
         if reason == "nonfinite":
             self.latch(Fault.NONFINITE)
 
-    def _on_planner_hb(self, sample: zenoh.Sample) -> None:
-        hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, sample)
+    def _on_planner_hb(self, data: bytes) -> None:
+        hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, data)
         if hb is None:
             return
-        self.planner.beat(hb.boot, time.monotonic())
+        if not self.planner.beat(hb.boot, time.monotonic()):
+            self.counters.inc("planner_hb_other_boot")  # not the live planner: ignored
+            return
         if hb.faults & Fault.QP_FAILURE:
             self.latch(Fault.QP_FAILURE)
+
+    def _on_planner_status(self, data: bytes) -> None:
+        st = self.io.decode("planner_status", self.codec.decode_status, data)
+        if st is not None and st.boot == self.planner.boot:
+            self.planner_source = st.info.get("controller", "")[:16]
 
     # -- one control tick (loop thread) ------------------------------------------------------
     @property
@@ -156,8 +198,11 @@ class ExoNode:
 
     def step(self) -> ExoState:
         """Runs one control period: commands, plans, backend tick, supervision, publish."""
-        while self._cmds:
-            execute(self, self._cmds.popleft())
+        lane = self.intake.take_lane()
+        if lane:
+            run_lane(self, lane)
+        for cmd in self.intake.take(self.config.cmds_per_tick):
+            execute(self, cmd)
         while self._plans:
             self._take_plan(self._plans.popleft())
         self._supervise()
@@ -185,7 +230,11 @@ class ExoNode:
 
     def _take_plan(self, plan: DecodedPlan) -> None:
         seg = plan.segment
-        reason = self.gate.reason_to_reject(seg, plan.boot, self.t_now, self.faults)
+        live = Planner(self.planner.boot, self.planner_source)
+        if not self.config.require_planner:
+            live = None
+        eta = self.state.eta if self.state is not None else None
+        reason = self.gate.reason_to_reject(seg, plan.boot, self.t_now, self.faults, live, eta)
         if reason:
             self.counters.inc(f"plan_rejected_{reason}")
             return

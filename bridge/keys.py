@@ -65,6 +65,12 @@ class DeviceKeys:
         return f"{self.root}/cmd"
 
     @property
+    def lane(self) -> str:
+        """The E-STOP/stop lane: ``estop`` and ``stop`` commands on their own subscriber,
+        never queued behind other commands (console publishes at REAL_TIME priority)."""
+        return f"{self.root}/estop"
+
+    @property
     def ack(self) -> str:
         """Command acknowledgements (device publishes)."""
         return f"{self.root}/ack"

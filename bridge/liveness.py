@@ -66,6 +66,11 @@ class PeerState:
 class HeartbeatMonitor:
     """Tracks the heartbeats of one peer node against a timeout.
 
+    The peer is one process (boot id) at a time: while it beats, heartbeats from any other
+    boot are ignored (:meth:`beat` returns False), so a forged or second process cannot make
+    a live planner look restarted. Once the live one has been silent past the timeout (lost),
+    the next boot heard takes over and counts as a restart.
+
     Args:
         timeout: Time without heartbeat after which the peer counts as lost [s].
     """
@@ -82,16 +87,28 @@ class HeartbeatMonitor:
         self._restarted = False
         self.max_gap = 0.0
         """Largest interval between two heartbeats of the same process so far [s]."""
+        self.other_boots = 0
+        """Heartbeats ignored because another process was live [-]."""
 
-    def beat(self, boot: str, now: float) -> None:
-        """Records a heartbeat from process ``boot`` at monotonic time ``now`` [s]."""
+    def beat(self, boot: str, now: float) -> bool:
+        """Records a heartbeat from process ``boot`` at monotonic time ``now`` [s]; False when
+        it was ignored (another process is live)."""
         with self._lock:
             if self._boot and boot != self._boot:
+                if now - self._last <= self.timeout:
+                    self.other_boots += 1
+                    return False
                 self._restarted = True
             elif self._last >= 0.0:
                 self.max_gap = max(self.max_gap, now - self._last)
             self._boot = boot
             self._last = now
+            return True
+
+    @property
+    def boot(self) -> str:
+        """Boot id of the live (or last heard) process ("" if none)."""
+        return self._boot
 
     def state(self, now: float) -> PeerState:
         """The peer's state at monotonic time ``now`` [s]."""

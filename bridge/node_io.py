@@ -1,5 +1,6 @@
-"""Zenoh plumbing shared by the nodes: publishers, callback subscribers, counted decoding,
-heartbeats and status, and an explicit close that undeclares everything."""
+"""Zenoh plumbing shared by the nodes: publishers, callback subscribers with size and rate
+limits, counted decoding, heartbeats and status, and an explicit close that undeclares
+everything."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import zenoh
 from bridge import schema as s
 from bridge.codec import MsgpackCodec, make_codec
 from bridge.keys import DeviceKeys
+from bridge.limits import StreamLimit, TokenBucket
 from bridge.liveness import Counters, new_boot_id
 from core.errors import BridgeError
 
@@ -62,19 +64,42 @@ class NodeIO:
             session, DeviceKeys(device_id), node, new_boot_id(), make_codec(codec), Counters()
         )
 
-    def publisher(self, name: str, key: str, drop: bool) -> None:
-        """Declares publisher ``name`` on ``key`` (``drop``: never block when congested)."""
+    def publisher(
+        self, name: str, key: str, drop: bool, priority: zenoh.Priority | None = None
+    ) -> None:
+        """Declares publisher ``name`` on ``key`` (``drop``: never block when congested;
+        ``priority``: Zenoh's, e.g. REAL_TIME for the E-STOP lane, which has its own transmit
+        queue)."""
         cc = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
-        self._pubs[name] = self.session.declare_publisher(key, congestion_control=cc, express=True)
+        kw = {} if priority is None else {"priority": priority}
+        self._pubs[name] = self.session.declare_publisher(
+            key, congestion_control=cc, express=True, **kw
+        )
 
-    def subscribe(self, key: str, callback: Callable[[zenoh.Sample], None]) -> None:
-        """Declares a callback subscriber; exceptions in ``callback`` are counted, not raised."""
+    def subscribe(
+        self, key: str, stream: str, callback: Callable[[bytes], None], limit: StreamLimit
+    ) -> None:
+        """Declares a callback subscriber that hands ``callback`` the payload bytes.
+
+        A sample larger than ``limit.max_bytes`` is dropped unread (``<stream>_drop_oversize``),
+        one over the stream's rate is dropped undecoded (``<stream>_drop_rate``); exceptions in
+        ``callback`` are counted (``callback_errors``) and logged, never raised into Zenoh.
+        """
+        bucket = TokenBucket(limit.rate, limit.burst)
+        counters, max_bytes = self.counters, limit.max_bytes
 
         def guarded(sample: zenoh.Sample) -> None:
             try:
-                callback(sample)
+                payload = sample.payload
+                if len(payload) > max_bytes:
+                    counters.inc(f"{stream}_drop_oversize")
+                    return
+                if not bucket.take():
+                    counters.inc(f"{stream}_drop_rate")
+                    return
+                callback(payload.to_bytes())
             except Exception:  # a callback must never kill the Zenoh thread
-                self.counters.inc("callback_errors")
+                counters.inc("callback_errors")
                 log.exception("callback on %s failed", key)
 
         self._subs.append(self.session.declare_subscriber(key, guarded))
@@ -83,15 +108,15 @@ class NodeIO:
         self,
         stream: str,
         fn: Callable[[bytes, str], T],
-        sample: zenoh.Sample,
+        data: bytes,
         on_reject: Callable[[str], None] | None = None,
     ) -> T | None:
-        """Decodes a sample with ``fn``; a bad message is counted and dropped (None).
+        """Decodes ``data`` with ``fn``; a bad message is counted and dropped (None).
 
         ``on_reject`` gets the drop reason (e.g. to latch a NONFINITE fault).
         """
         try:
-            msg = fn(sample.payload.to_bytes(), self.keys.device_id)
+            msg = fn(data, self.keys.device_id)
         except BridgeError as exc:
             reason = exc.diagnostics.get("reason", "invalid")
             self.counters.inc(f"{stream}_drop_{reason}")
@@ -105,8 +130,8 @@ class NodeIO:
         """Publishes ``payload`` on publisher ``name``."""
         self._pubs[name].put(payload)
 
-    def ack(self, cid: int, ok: bool, message: str) -> None:
-        """Acknowledges command ``cid`` on publisher "ack" (declared by the node)."""
+    def ack(self, cid: int, ok: bool, message: str, pub: str = "ack") -> None:
+        """Acknowledges command ``cid`` on publisher ``pub`` (declared by the node)."""
         wire = s.AckWire(
             v=s.SCHEMA_VERSION,
             device=self.keys.device_id,
@@ -115,7 +140,7 @@ class NodeIO:
             message=message,
             node=self.node,
         )
-        self.put("ack", self.codec.dumps(wire))
+        self.put(pub, self.codec.dumps(wire))
 
     def heartbeat(self, seq: int, t: float, mode: str, faults: int) -> None:
         """Publishes this node's heartbeat."""

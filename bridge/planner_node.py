@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 import zenoh
 
+from bridge import limits
 from bridge import schema as s
 from bridge.codec import MsgpackCodec
 from bridge.keys import NODE_PLANNER
@@ -32,6 +33,9 @@ from core.errors import ConfigError, DdpcError
 from core.types import ExoState, Fault, PlanSegment
 
 log = logging.getLogger("bridge.planner_node")
+
+CONFIGS_MAX = 16
+"""Planner settings waiting at most; more are refused with the reason [-]."""
 
 
 class PlannerBackend(Protocol):
@@ -120,20 +124,42 @@ class PlannerNode:
         self._thread: threading.Thread | None = None
         self._pulse_thread: threading.Thread | None = None
         self._hb_seq = 0
-        self._configs: deque[s.PlannerCommandWire] = deque(maxlen=64)
+        self._configs: deque[s.PlannerCommandWire] = deque()
+        self._config_senders = limits.SenderLimiter(
+            limits.PLANNER_COMMAND.sender_rate, limits.PLANNER_COMMAND.sender_burst
+        )
+        self._refusals = limits.TokenBucket(50.0, 50.0)
+        self._announced = ""
+        self._last_t = -math.inf
         self.io.publisher("plan", self.keys.plan, drop=True)
         self.io.publisher("ack", self.keys.planner_ack, drop=False)
-        self.io.subscribe(self.keys.state, self._on_state)
-        self.io.subscribe(self.keys.planner_cmd, self._on_config)
+        self.io.publisher("ack_refuse", self.keys.planner_ack, drop=True)
+        self.io.subscribe(self.keys.state, "state", self._on_state, limits.STATE)
+        self.io.subscribe(
+            self.keys.planner_cmd, "planner_cmd", self._on_config, limits.PLANNER_COMMAND
+        )
 
-    def _on_config(self, sample: zenoh.Sample) -> None:
-        cmd = self.io.decode("planner_cmd", self.codec.decode_planner_command, sample)
-        if cmd is not None:
+    def _on_config(self, data: bytes) -> None:
+        cmd = self.io.decode("planner_cmd", self.codec.decode_planner_command, data)
+        if cmd is None:
+            return
+        if not self._config_senders.take(cmd.sender):
+            self._refuse(cmd, "rate", "too many planner settings from this sender: slow down")
+        elif len(self._configs) >= CONFIGS_MAX:
+            self._refuse(cmd, "queue_full", f"{CONFIGS_MAX} planner settings waiting: send "
+                         "it again later")  # fmt: skip
+        else:
             self._configs.append(cmd)
             self._wake.set()
 
+    def _refuse(self, cmd: s.PlannerCommandWire, reason: str, message: str) -> None:
+        self.counters.inc(f"config_refused_{reason}")
+        if self._refusals.take():
+            self.io.ack(cmd.id, False, message, "ack_refuse")
+
     def _configure(self, cmd: s.PlannerCommandWire) -> None:
-        """Applies a setting between planning cycles and acknowledges it."""
+        """Applies a setting between planning cycles and acknowledges it (any failure is a
+        refusal with its message, never an exception in the planning thread)."""
         configure = getattr(self.planner, "configure", None)
         try:
             if configure is None:
@@ -142,13 +168,20 @@ class PlannerNode:
             ok = True
         except DdpcError as exc:
             ok, message = False, exc.message
+        except Exception as exc:  # a planner bug must not end planning
+            log.exception("planner setting %s failed", cmd.kind)
+            ok, message = False, f"setting {cmd.kind} failed: {type(exc).__name__}: {exc}"
         self.counters.inc("config_ok" if ok else "config_refused")
-        self.io.ack(cmd.id, ok, message)
+        self.io.ack(cmd.id, ok, message[:500])
 
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        st = self.io.decode("state", self.codec.decode_state, sample)
+    def _on_state(self, data: bytes) -> None:
+        st = self.io.decode("state", self.codec.decode_state, data)
         if st is None:
             return
+        if st.t < self._last_t - 1.0:
+            self.counters.inc("device_time_back")  # another device process: its clock began again
+            log.warning("device time went back from %.3f s to %.3f s", self._last_t, st.t)
+        self._last_t = st.t
         opened = self.state_seq.see(st.seq)
         if opened:
             self.counters.inc("state_gap", opened)
@@ -229,6 +262,8 @@ class PlannerNode:
         if self.config.drop and self._rng.random() < self.config.drop:
             self.counters.inc("plan_dropped_injected")
             return
+        if self.planner.source != self._announced:
+            self._status()  # the device checks a plan's source against the status: say it first
         payload = self.codec.encode_plan(seg, self.config.device_id, self.boot, self.last_solve_ms)
         if self.config.delay > 0:
             with self._lock:
@@ -272,6 +307,7 @@ class PlannerNode:
         self.io.heartbeat(self._hb_seq, t, "planning", faults)
 
     def _status(self) -> None:
+        self._announced = self.planner.source
         info = {
             "controller": self.planner.source,
             "solve_ms": f"{self.last_solve_ms:.3f}",

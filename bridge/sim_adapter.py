@@ -10,10 +10,12 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from core.errors import ConfigError
 from core.types import LEFT, ExoState, PlanSegment
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.gait import SINGLE
 from sim.metrics import MetricsRecorder, WalkMetrics
+from sim.profile import list_profiles, load_profile, with_operator_payload
 
 WALKING = ("walking", "stopping", "estop")
 
@@ -56,8 +58,19 @@ class SimBackend:
         """Hands an accepted plan to the low-level controller."""
         self.exo.submit_plan(plan)
 
+    def profiles(self) -> list[str]:
+        """The shipped profiles (``sim/profiles/*.toml``): the only ones the wire may load."""
+        return list_profiles()
+
     def command(self, kind: str, **kwargs: Any) -> None:
-        """Forwards a command; the first start begins the metrics."""
+        """Forwards a command; the first start begins the metrics. ``profile`` loads a shipped
+        profile by name only (``payload`` [kg] added on the pelvis), never a path."""
+        if kind == "profile":
+            name = str(kwargs["name"])
+            if name not in list_profiles():
+                raise ConfigError(f"unknown profile {name!r}; pick one of {list_profiles()}")
+            profile = with_operator_payload(load_profile(name), float(kwargs.get("payload", 0)))
+            kwargs = {"name": profile}
         self.exo.command(kind, **kwargs)
         if kind == "start" and not self._recording and self.exo.mode == "walking":
             self._recording = True

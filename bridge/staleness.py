@@ -8,7 +8,10 @@ PLANNER_LOST latched). Pure logic on device time and counters; no I/O, no contro
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from core.errors import ConfigError
 from core.types import Fault, PlanSegment
@@ -25,10 +28,40 @@ class GateConfig:
     """Largest accepted t0 ahead of device time; beyond it the clocks disagree [s]."""
     fresh_for: float = 0.05
     """A plan stamped within this of device time counts as fresh (ladder rung ``plan``) [s]."""
+    dt_min: float = 0.0005
+    """Smallest accepted point spacing (half the 1 kHz control period) [s]."""
+    dt_max: float = 0.5
+    """Largest accepted point spacing (a nominal segment spans 0.4 s in one step) [s]."""
+    max_span: float = 5.0
+    """Longest accepted horizon (n - 1) dt (the LIP-MPC's is 3 s) [s]."""
+    max_com_offset: float = 0.15
+    """Largest distance, in either foot frame, between the plan's CoM at device time and the
+    measured CoM (planners start their segments at the measured state: a few cm) [m]."""
+    max_eta: float = 1.5
+    """Largest |component| of any planned CoM relative to a foot (legs are about 0.9 m) [m]."""
+    max_mu: float = 1.0
+    """Largest |component| of any planned CoP relative to a foot (soles are 0.30 m) [m]."""
 
     def __post_init__(self) -> None:
         if not (self.max_lead > 0 and self.fresh_for > 0):
             raise ConfigError("GateConfig.max_lead and fresh_for must be > 0 s")
+        if not 0 < self.dt_min <= self.dt_max or not self.max_span > 0:
+            raise ConfigError(
+                f"GateConfig needs 0 < dt_min <= dt_max and max_span > 0, got {self.dt_min}, "
+                f"{self.dt_max}, {self.max_span}"
+            )
+        if not (self.max_com_offset > 0 and self.max_eta > 0 and self.max_mu > 0):
+            raise ConfigError("GateConfig.max_com_offset, max_eta and max_mu must be > 0 m")
+
+
+@dataclass(frozen=True)
+class Planner:
+    """What the device knows of the live planner (the one whose heartbeat it follows)."""
+
+    boot: str
+    """Boot id of its heartbeat ("" if none heard: no plan is accepted in planner mode)."""
+    source: str = ""
+    """Controller its status reports ("" if not heard yet: any source passes) [-]."""
 
 
 class PlanGate:
@@ -43,23 +76,55 @@ class PlanGate:
         self.last: PlanSegment | None = None
         self._last_boot = ""
 
-    def reason_to_reject(self, plan: PlanSegment, boot: str, t_now: float, faults: int) -> str:
+    def reason_to_reject(
+        self,
+        plan: PlanSegment,
+        boot: str,
+        t_now: float,
+        faults: int,
+        live: Planner | None = None,
+        measured_eta: np.ndarray | None = None,
+    ) -> str:
         """Why ``plan`` must be dropped at device time ``t_now`` [s]; "" if acceptable.
 
-        Reasons: ``latched`` (a blocking fault is latched), ``stale`` (its whole horizon is
+        Reasons: ``latched`` (a blocking fault is latched), ``boot`` (not from the live
+        planner ``live``), ``source`` (a planner other than the live one says it runs),
+        ``dt`` (point spacing or horizon outside the limits), ``stale`` (its whole horizon is
         already in the past), ``future`` (t0 too far ahead), ``out_of_order`` (same planner
-        process, sequence not newer than the last accepted one).
+        process, sequence not newer than the last accepted one), ``implausible`` (a CoM or CoP
+        out of physical bounds, or the CoM at ``t_now`` too far from ``measured_eta`` (6,)).
+        ``live`` None (standalone device) and ``measured_eta`` None skip their checks.
         """
         if faults & BLOCKING_FAULTS:
             return "latched"
+        if live is not None and boot != live.boot:
+            return "boot"
+        if live is not None and live.source and plan.source not in ("nominal", live.source):
+            return "source"
+        cfg = self.config
+        if not cfg.dt_min <= plan.dt <= cfg.dt_max or (plan.n - 1) * plan.dt > cfg.max_span:
+            return "dt"
         if plan.t_end < t_now:
             return "stale"
-        if plan.t0 > t_now + self.config.max_lead:
+        if plan.t0 > t_now + cfg.max_lead:
             return "future"
         last = self.last
         if last is not None and boot == self._last_boot and plan.seq <= last.seq:
             return "out_of_order"
+        if not self._plausible(plan, t_now, measured_eta):
+            return "implausible"
         return ""
+
+    def _plausible(self, plan: PlanSegment, t_now: float, measured: np.ndarray | None) -> bool:
+        cfg = self.config
+        if np.abs(plan.eta).max() > cfg.max_eta or np.abs(plan.mu).max() > cfg.max_mu:
+            return False
+        if measured is None:
+            return True
+        eta, _ = plan.sample(t_now)
+        d = eta - measured
+        worst = max(math.hypot(d[0], d[1], d[2]), math.hypot(d[3], d[4], d[5]))
+        return worst <= cfg.max_com_offset
 
     def accept(self, plan: PlanSegment, boot: str) -> None:
         """Records ``plan`` as the last accepted segment."""

@@ -70,6 +70,10 @@ class FakeExoskeleton:
         """Records a plan."""
         self.plans.append(plan)
 
+    def profiles(self) -> list[str]:
+        """The profiles the stand-in can "load" (recorded, nothing changes)."""
+        return ["default", "other"]
+
     def command(self, kind: str, **kwargs: Any) -> None:
         """start/stop/estop/reset/set_speed/set_step_length/push/profile."""
         self.commands.append((kind, kwargs))

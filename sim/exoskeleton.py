@@ -17,7 +17,8 @@ Other latched faults: :attr:`Fault.NONFINITE` (a non-finite torque was rejected)
 
 Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
 ``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
-``push`` (force [N], duration [s], direction), ``profile`` (name; only while not walking).
+``push`` (force [N], duration [s], direction; pushes expire when they end), ``profile`` (a
+shipped name or a :class:`UserProfile`; only while not walking).
 A refused command raises :class:`core.errors.FaultError` or :class:`core.errors.ConfigError`.
 """
 
@@ -96,10 +97,13 @@ class SimulatedExoskeleton:
         self.controller_config = controller_config or ControllerConfig()
         self._build(_model(profile_or_model), controller_model, pushes)
 
-    def _build(self, model: ExoModel, controller_model: ExoModel | None, pushes) -> None:
+    def _build(self, model: ExoModel, controller_model: ExoModel | None, pushes,
+               t0: float = 0.0, seq0: int = 0) -> None:
         self.model = model
         self.controller_model = cm = controller_model or model
         self.plant = Plant(model, self.plant_options, pushes)
+        if t0:
+            self.plant.reset_standing(t=t0)  # a rebuilt device keeps its clock running
         self.dt = self.plant_options.timestep
         robot = RobotDescription(
             cm.pin_model, cm.sole_sites, cm.lower_limits, cm.upper_limits,
@@ -110,7 +114,7 @@ class SimulatedExoskeleton:
         self.com_stand = float(self.plant.ground_truth().com[2])
         self.mode = "idle"
         self.faults = 0
-        self.seq = 0
+        self.seq = seq0
         self.plan_segment: PlanSegment | None = None
         self._pending: str | None = None
         self._last_seg: Any = None
@@ -143,7 +147,8 @@ class SimulatedExoskeleton:
         elif kind == "profile":
             if self.mode in WALKING_MODES:
                 raise FaultError("stop walking before changing the profile")
-            self._build(_model(str(kwargs["name"])), None, None)
+            model = _model(kwargs["name"])  # a name or a UserProfile
+            self._build(model, None, None, t0=self.plant.time, seq0=self.seq)
         else:
             raise ConfigError(f"unknown command {kind!r}")
 
@@ -184,9 +189,10 @@ class SimulatedExoskeleton:
         """Pushes the torso with ``force`` (3,) [N, world] for ``duration`` [s] from ``start``
         (default now)."""
         old = self.plant.pushes or PushSchedule()
-        t0 = self.plant.time if start is None else start
+        now = self.plant.time
+        t0 = now if start is None else start
         push = Push(t0, duration, tuple(float(x) for x in force))
-        self.plant.pushes = PushSchedule((*old.pushes, push), old.staircase)
+        self.plant.pushes = PushSchedule((*old.active(now).pushes, push), old.staircase)
 
     def submit_plan(self, plan: PlanSegment) -> None:
         """Hands a planner segment to the controller (its CoM xy is tracked where it covers
@@ -209,10 +215,12 @@ class SimulatedExoskeleton:
 
     def _reset(self) -> None:
         if self.mode == "fallen":
-            self.plant.reset_standing()
+            self.plant.reset_standing(t=self.plant.time)  # device time runs on (monotonic)
         self.faults = 0
         self.plan_segment = None
         self._pending = None
+        if self.plant.pushes is not None:
+            self.plant.pushes = self.plant.pushes.active(self.plant.time)
         self._meas = m = self.plant.measure()
         self.ctl.hold(m.q, m.t)
         self.mode = "idle"

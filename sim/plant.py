@@ -124,13 +124,16 @@ class Plant:
         """Device time [s]."""
         return float(self.data.time)
 
-    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
-        """Puts the plant at Pinocchio state (q (19,), v (18,)) at time 0, no torque."""
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None, t: float = 0.0) -> None:
+        """Puts the plant at Pinocchio state (q (19,), v (18,)) at device time ``t`` [s], no
+        torque (a reset of a running device passes its current time: device time never goes
+        back)."""
         q = np.asarray(q, float)
         if q.shape != (19,) or not np.all(np.isfinite(q)):
             raise DataError(f"reset q must be 19 finite values, got shape {q.shape}")
         d = self.data
         mujoco.mj_resetData(self.mj_model, d)
+        d.time = float(t)
         if self._rigid:
             pin_to_mj_q(q, d.qpos)
             d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
@@ -152,9 +155,9 @@ class Plant:
         for slot in self._ring:
             self._fill(slot)
 
-    def reset_standing(self) -> None:
-        """Puts the plant in the model's nominal standing pose, at rest."""
-        self.reset(self.model.q_stand)
+    def reset_standing(self, t: float = 0.0) -> None:
+        """Puts the plant in the model's nominal standing pose, at rest, at time ``t`` [s]."""
+        self.reset(self.model.q_stand, t=t)
 
     # ------------------------------------------------------------------ stepping
     def step(self, tau: np.ndarray) -> None:

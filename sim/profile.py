@@ -235,3 +235,25 @@ def load_profile(name_or_path: str | Path) -> UserProfile:
         raise ProfileError(f"profile file {path} is not valid TOML: {exc}", path=str(path)) from exc
     data.setdefault("name", path.stem)
     return profile_from_dict(data, source=str(path))
+
+
+OPERATOR_PAYLOAD_BODY = "pelvis"
+"""Where a payload set by the operator (console, ``profile`` command) rides [-]."""
+OPERATOR_PAYLOAD_OFFSET = (-0.15, 0.0, 0.10)
+"""Its position in the pelvis frame (a backpack) [m]."""
+
+
+def with_operator_payload(base: UserProfile, mass: float) -> UserProfile:
+    """``base`` carrying an operator payload of ``mass`` [kg] (``base`` itself for 0), named
+    ``<profile>+<mass>kg``; ProfileError outside :data:`PAYLOAD_MASS_RANGE`."""
+    lo, hi = PAYLOAD_MASS_RANGE
+    if not (math.isfinite(mass) and lo <= mass <= hi):
+        raise ProfileError(f"payload must lie in [{lo:g}, {hi:g}] kg, got {mass:g}", field="mass")
+    if mass <= 0:
+        return base
+    extra = Payload("console", float(mass), OPERATOR_PAYLOAD_BODY, OPERATOR_PAYLOAD_OFFSET)
+    return UserProfile(
+        name=f"{base.name}+{mass:g}kg", height=base.height, mass=base.mass,
+        thigh_length=base.thigh_length, shank_length=base.shank_length,
+        payloads=(*base.payloads, extra), description=f"{base.description} + console payload",
+    )  # fmt: skip

@@ -101,6 +101,12 @@ class PushSchedule:
         """A single push of ``force`` [N] for ``duration`` [s] from ``start`` [s]."""
         return cls(pushes=(Push(start, duration, force),))
 
+    def active(self, t: float) -> PushSchedule:
+        """This schedule without the pushes that ended before device time ``t`` [s] (pushes
+        expire: a schedule fed pushes one by one stays as long as the ones still due)."""
+        kept = tuple(p for p in self.pushes if p.start + p.duration > t)
+        return self if len(kept) == len(self.pushes) else PushSchedule(kept, self.staircase)
+
     def force(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
         """(3,) total force at device time ``t`` [N], world frame (fills ``out`` if given)."""
         f = np.zeros(3) if out is None else out

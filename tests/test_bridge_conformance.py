@@ -35,9 +35,11 @@ def test_reference_device_node_conforms(session):
         node.close()
     assert report.passed, report.table()
     names = [c.name for c in report.checks]
-    assert "stale plan rejected and counted" in names and len(names) == 9
+    assert "stale plan rejected and counted" in names and len(names) == 11
     assert node.counters.get("plan_rejected_stale") == 1
     assert node.counters.get("cmd_drop_malformed") == 3
+    assert node.counters.get("plan_rejected_boot") == 1
+    assert node.counters.get("cmd_drop_oversize") == 1
 
 
 def test_a_slow_device_fails_the_rate_check(session):

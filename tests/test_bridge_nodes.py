@@ -106,15 +106,25 @@ def test_planner_loss_latches_and_restart_needs_reset(rig):
         assert dev.fake.mode == "idle"  # a reset alone does not walk
         assert client.send("start").ok
         assert wait_until(lambda: dev.fake.mode == "walking")
-        st = client.latest_state()
-        assert wait_until(lambda: client.latest_state().seq > st.seq)
+        mark = dev.node.state.seq  # the client's view may lag: wait for a state after this
+        assert wait_until(lambda: client.latest_state().seq > mark)
         assert client.latest_state().faults & Fault.PLANNER_LOST == 0
     finally:
         p2.stop()
 
 
-def test_stale_future_and_malformed_plans_are_counted_and_dropped(rig):
-    session, dev, client = rig
+def test_stale_future_and_malformed_plans_are_counted_and_dropped(session):
+    # standalone (no planner to follow): the gate's time rules and the decoders alone
+    dev = Device(session, require_planner=False)
+    client = BridgeClient(session, "d1")
+    try:
+        _stale_future_and_malformed(session, dev, client)
+    finally:
+        client.close()
+        dev.close()
+
+
+def _stale_future_and_malformed(session, dev, client):
     codec = MsgpackCodec()
     keys = DeviceKeys("d1")
     assert wait_until(lambda: client.latest_state() is not None and client.latest_state().t > 0.2)
@@ -139,18 +149,21 @@ def test_stale_future_and_malformed_plans_are_counted_and_dropped(rig):
             session.put(keys.cmd, b)
             session.put(keys.heartbeat("planner"), b)
     c = dev.node.counters
-    assert wait_until(
+    ok = wait_until(
         lambda: (
             c.get("plan_rejected_stale") == 1
             and c.get("plan_rejected_future") == 1
             and c.get("plan_drop_malformed") == 60
         )
     )
-    # on the command and heartbeat keys a (non-finite) plan is not even the right struct
+    assert ok, str(c.snapshot())
+    # on the command and heartbeat keys a (non-finite) plan is not even the right struct; the
+    # two whole plans exceed a heartbeat's size and are dropped unread
     assert wait_until(lambda: c.get("cmd_drop_malformed") == 80)
-    assert wait_until(lambda: c.get("planner_hb_drop_malformed") == 80)
+    assert wait_until(lambda: c.get("planner_hb_drop_malformed") == 60), str(c.snapshot())
+    assert c.get("planner_hb_drop_oversize") == 40
     assert c.get("plan_drop_version") == 20 and c.get("plan_drop_nonfinite") == 20
-    assert c.get("cmd_drop_version") == 20 and c.get("planner_hb_drop_version") == 20
+    assert c.get("cmd_drop_version") == 20
     assert dev.fake.plans == [] and dev.fake.commands == []
     assert dev.node.faults == Fault.NONFINITE  # latched (informational), walking not blocked
     assert not dev.node.planner.state(time.monotonic()).seen

@@ -260,4 +260,4 @@ def test_conformance_cli_against_a_device_process(net):
         timeout=30,
     )
     assert out.returncode == 0, out.stdout + out.stderr
-    assert out.stdout.count("[PASS]") == 9
+    assert out.stdout.count("[PASS]") == 11

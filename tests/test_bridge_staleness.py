@@ -49,10 +49,13 @@ def test_heartbeat_monitor():
     assert m.state(5.1).alive and not m.state(5.1001).alive
     m.beat("boot1", 5.2)
     assert not m.state(5.2).restarted
-    m.beat("boot2", 5.3)
-    assert m.state(5.3).restarted and m.state(5.3).boot == "boot2"
+    assert not m.beat("boot2", 5.25)  # another process while boot1 is live: ignored
+    assert m.state(5.25).boot == "boot1" and not m.state(5.25).restarted
+    assert m.other_boots == 1
+    assert m.beat("boot2", 5.35)  # boot1 silent past the timeout: boot2 takes over
+    assert m.state(5.35).restarted and m.state(5.35).boot == "boot2"
     m.clear()
-    assert not m.state(5.3).restarted
+    assert not m.state(5.35).restarted
     with pytest.raises(ConfigError):
         HeartbeatMonitor(timeout=0)
 

@@ -1,0 +1,124 @@
+"""Where the device node's commands wait for the control loop: two lanes.
+
+* The **lane** takes ``estop`` and ``stop`` (from their own key, :attr:`DeviceKeys.lane`, or
+  the command key): never rate-limited, never queued behind other commands, never dropped. An
+  ``estop`` latches :attr:`core.types.Fault.ESTOP` on arrival (plans are refused from that
+  instant); the loop runs the lane first at its next tick and acknowledges every one at
+  REAL_TIME priority. Beyond :data:`LANE_MAX` waiting lane commands (a flood) a new one is
+  acknowledged at once as coalesced with the waiting ones of its kind, which are idempotent.
+* The **queue** takes every other command, at most ``queue_max`` waiting and at most the
+  sender's rate (:data:`bridge.limits.COMMAND`); a command that does not fit is refused with
+  the reason at once (``ok=false``), never silently dropped. Refusals are themselves limited
+  to :data:`REFUSALS_PER_S` acknowledgements per second (a flood is counted, not answered).
+
+No control math and no device state here: the loop executes what it takes out.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Callable
+
+import zenoh
+
+from bridge import schema as s
+from bridge.limits import COMMAND, SenderLimiter, TokenBucket
+from bridge.liveness import Counters
+from bridge.node_io import NodeIO
+from core.types import Fault
+
+LANE_KINDS = frozenset({"estop", "stop"})
+"""Commands that travel on the lane."""
+LANE_MAX = 1024
+"""Lane commands waiting for the loop beyond which new ones are acknowledged as coalesced [-]."""
+REFUSALS_PER_S = 50.0
+"""Refusal acknowledgements sent per second at most (beyond: counted only) [1/s]."""
+
+
+class CommandIntake:
+    """The lane and the bounded queue of one device node (offer from any thread).
+
+    Args:
+        io: The node's I/O (publishers ``ack``, ``ack_lane`` and ``ack_refuse`` declared here).
+        counters: Where ``cmd_*`` intake counts go.
+        latch: Latches fault bits on the node (thread-safe).
+        queue_max: Other commands waiting at most [-].
+    """
+
+    def __init__(
+        self, io: NodeIO, counters: Counters, latch: Callable[[int], None], queue_max: int
+    ) -> None:
+        self.io, self.counters, self._latch = io, counters, latch
+        self.queue_max = queue_max
+        self._lane: deque[s.CommandWire] = deque()
+        self._queue: deque[s.CommandWire] = deque()
+        self._lock = threading.Lock()
+        self._senders = SenderLimiter(COMMAND.sender_rate, COMMAND.sender_burst)
+        self._refusals = TokenBucket(REFUSALS_PER_S, REFUSALS_PER_S)
+        io.publisher("ack_lane", io.keys.ack, drop=False, priority=zenoh.Priority.REAL_TIME)
+        io.publisher("ack_refuse", io.keys.ack, drop=True)
+
+    def offer(self, cmd: s.CommandWire, limited: bool = True) -> None:
+        """Takes one decoded command (``limited``: apply the sender's rate limit)."""
+        if cmd.kind in LANE_KINDS:
+            self._offer_lane(cmd)
+            return
+        if limited and not self._senders.take(cmd.sender):
+            self.refuse(
+                cmd,
+                "rate",
+                f"more than {COMMAND.sender_rate:g} commands/s from "
+                f"sender {cmd.sender!r}: slow down and send it again",
+            )
+            return
+        with self._lock:
+            full = len(self._queue) >= self.queue_max
+            if not full:
+                self._queue.append(cmd)
+        if full:
+            self.refuse(
+                cmd,
+                "queue_full",
+                f"device command queue full ({self.queue_max} "
+                "waiting): send it again later (estop and stop are never queued)",
+            )
+
+    def _offer_lane(self, cmd: s.CommandWire) -> None:
+        if cmd.kind == "estop":
+            self._latch(Fault.ESTOP)  # refuses plans from now on, whatever the loop does
+        with self._lock:
+            room = len(self._lane) < LANE_MAX
+            if room:
+                self._lane.append(cmd)
+        if not room:
+            self.counters.inc("cmd_lane_coalesced")
+            self.io.ack(
+                cmd.id, True, f"{cmd.kind} coalesced with the waiting {cmd.kind}s", "ack_lane"
+            )
+
+    def refuse(self, cmd: s.CommandWire, reason: str, message: str) -> None:
+        """Refuses ``cmd`` now (counted ``cmd_refused_<reason>``; acked within the limit)."""
+        self.counters.inc(f"cmd_refused_{reason}")
+        if self._refusals.take():
+            self.io.ack(cmd.id, False, message, "ack_refuse")
+        else:
+            self.counters.inc("cmd_refused_unacked")
+
+    def take_lane(self) -> list[s.CommandWire]:
+        """Every waiting lane command, oldest first (the loop runs them before anything)."""
+        with self._lock:
+            out = list(self._lane)
+            self._lane.clear()
+        return out
+
+    def take(self, n: int) -> list[s.CommandWire]:
+        """Up to ``n`` waiting queued commands, oldest first."""
+        with self._lock:
+            k = min(n, len(self._queue))
+            return [self._queue.popleft() for _ in range(k)]
+
+    @property
+    def waiting(self) -> int:
+        """Commands waiting in both lanes [-]."""
+        return len(self._lane) + len(self._queue)
