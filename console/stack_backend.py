@@ -193,10 +193,11 @@ class StackBackend:
             if self.link.mode() not in STANDING or self._collect_running():
                 raise FaultError("the profile can only change while the device stands; stop first")
             info = self.profiles_book.info(name, payload_kg)
-            path = self.profiles_book.path(info)  # writes the payload variant if needed
             controller = "nominal" if self._controller == "ddpc" else self._controller
-            # The device rebuilds its model before it answers: seconds, more when loaded.
-            self.link.command("profile", timeout=self.config.build_timeout, profile=str(path))
+            # The device loads profiles by name only and adds the payload itself; it
+            # rebuilds its model before it answers: seconds, more when loaded.
+            self.link.command("profile", timeout=self.config.build_timeout, profile=info.name,
+                              value=float(info.payload_kg))  # fmt: skip
             self._settle()  # the device rebuilt its model: let it hear the planner again
             self._apply(controller, self._hyper, "", profile=info)  # G was another user's
             self._profile, self._controller, self._model_id = info, controller, ""

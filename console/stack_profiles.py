@@ -1,7 +1,9 @@
 """User profiles for the console: the shipped ones, with an optional payload on the pelvis.
 
-A payload chosen in the page becomes a derived profile TOML in the data folder (the device
-loads profiles by name or path), named ``<profile>+<mass>kg``.
+A payload chosen in the page rides on the pelvis (:func:`sim.profile.with_operator_payload`):
+the device gets the profile's name and the payload's mass and builds the same variant itself
+(it never reads a path from the wire); the planner's nominal gait and the 3D view use a derived
+profile TOML in the data folder, named ``<profile>+<mass>kg``.
 """
 
 from __future__ import annotations
@@ -12,12 +14,13 @@ from console.backend import ProfileInfo
 from console.stack_data import write_atomic
 from core.errors import ConfigError
 from sim.model import build_model
-from sim.profile import PAYLOAD_MASS_RANGE, Payload, UserProfile, list_profiles, load_profile
-
-PAYLOAD_BODY = "pelvis"
-"""Where a console payload rides [-]."""
-PAYLOAD_OFFSET = (-0.15, 0.0, 0.10)
-"""Its position in the pelvis frame (a backpack) [m]."""
+from sim.profile import (
+    PAYLOAD_MASS_RANGE,
+    UserProfile,
+    list_profiles,
+    load_profile,
+    with_operator_payload,
+)
 
 
 def profile_params(p: UserProfile) -> dict[str, float | str]:
@@ -67,16 +70,8 @@ class ProfileBook:
         return ProfileInfo(name, profile_params(load_profile(name)), float(payload_kg))
 
     def load(self, info: ProfileInfo) -> UserProfile:
-        """The UserProfile of ``info``, payload included."""
-        base = load_profile(info.name)
-        if info.payload_kg <= 0:
-            return base
-        extra = Payload("console", info.payload_kg, PAYLOAD_BODY, PAYLOAD_OFFSET)
-        return UserProfile(
-            name=f"{base.name}+{info.payload_kg:g}kg", height=base.height, mass=base.mass,
-            thigh_length=base.thigh_length, shank_length=base.shank_length,
-            payloads=(*base.payloads, extra), description=f"{base.description} + console payload",
-        )  # fmt: skip
+        """The UserProfile of ``info``, payload included (as the device builds it)."""
+        return with_operator_payload(load_profile(info.name), info.payload_kg)
 
     def path(self, info: ProfileInfo) -> str:
         """What the device's profile command takes: a shipped name or a written TOML path."""
