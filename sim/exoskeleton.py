@@ -17,7 +17,7 @@ Other latched faults: :attr:`Fault.NONFINITE` (a non-finite torque was rejected)
 
 Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
 ``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
-``push`` (force [N], duration [s], direction; pushes expire when they end), ``profile`` (a
+``push`` (force [N], duration [s], direction; pushes expire, a reset ends them), ``profile`` (a
 shipped name or a :class:`UserProfile`; only while not walking).
 A refused command raises :class:`core.errors.FaultError` or :class:`core.errors.ConfigError`.
 """
@@ -219,8 +219,8 @@ class SimulatedExoskeleton:
         self.faults = 0
         self.plan_segment = None
         self._pending = None
-        if self.plant.pushes is not None:
-            self.plant.pushes = self.plant.pushes.active(self.plant.time)
+        if self.plant.pushes is not None:  # a reset ends the pushes (a staircase goes on)
+            self.plant.pushes = PushSchedule((), self.plant.pushes.staircase)
         self._meas = m = self.plant.measure()
         self.ctl.hold(m.q, m.t)
         self.mode = "idle"
