@@ -136,6 +136,10 @@ class BridgeClient:
             self.counters.inc("status_drop_unknown_node")
             return
         with self._lock:
+            mon = self._peers.get(st.node)
+            if mon is not None and mon.boot and st.boot != mon.boot:
+                self.counters.inc("status_drop_other_boot")  # not the process that beats
+                return
             self._status[st.node] = st
 
     def _on_heartbeat(self, data: bytes) -> None:
@@ -174,7 +178,8 @@ class BridgeClient:
         return out
 
     def status(self, node: str) -> s.StatusWire | None:
-        """The last status of ``node`` ("device", "planner"), None before the first."""
+        """The last status of ``node`` ("device", "planner"), None before the first; only the
+        process whose heartbeat the client follows is believed (another boot's is dropped)."""
         return self._status.get(node)
 
     def peer(self, node: str) -> PeerState:

@@ -45,17 +45,28 @@ def execute(node: ExoNode, cmd: s.CommandWire, pub: str = "ack") -> tuple[bool, 
     return ok, message
 
 
-def run_lane(node: ExoNode, cmds: list[s.CommandWire]) -> None:
-    """Runs the waiting E-STOP/stop commands: each kind once (they are idempotent; an estop
-    wins over a stop), every one acknowledged with that outcome at REAL_TIME priority."""
-    estop = any(c.kind == "estop" for c in cmds)
-    first = next(c for c in cmds if c.kind == ("estop" if estop else "stop"))
-    outcome = execute(node, first, "ack_lane")
-    for c in cmds:
-        if c is first:
-            continue
-        node.counters.inc(f"cmd_{c.kind}")
-        ok, msg = outcome if c.kind == first.kind else (True, "stop: superseded by estop")
+def run_lane(node: ExoNode, estop: s.CommandWire | None, stops: list[s.CommandWire]) -> None:
+    """Runs the lane: the e-stop once (it was acknowledged on arrival), then the waiting stops
+    once, every stop acknowledged with that outcome (superseded by an e-stop that ran)."""
+    if estop is not None:
+        node.counters.inc("cmd_estop")
+        try:
+            dispatch(node, estop)
+        except Exception:  # ESTOP stays latched whatever the backend says
+            node.counters.inc("cmd_errors")
+            log.exception("the backend failed its e-stop (ESTOP stays latched)")
+    if not stops:
+        return
+    if estop is not None:
+        outcome = (True, "stop: superseded by estop")
+        for c in stops:
+            node.counters.inc("cmd_stop")
+            node.io.ack(c.id, *outcome, "ack_lane")
+        return
+    first, *rest = stops
+    ok, msg = execute(node, first, "ack_lane")
+    for c in rest:
+        node.counters.inc("cmd_stop")
         node.io.ack(c.id, ok, msg[:500], "ack_lane")
 
 

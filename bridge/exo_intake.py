@@ -2,10 +2,12 @@
 
 * The **lane** takes ``estop`` and ``stop`` (from their own key, :attr:`DeviceKeys.lane`, or
   the command key): never rate-limited, never queued behind other commands, never dropped. An
-  ``estop`` latches :attr:`core.types.Fault.ESTOP` on arrival (plans are refused from that
-  instant); the loop runs the lane first at its next tick and acknowledges every one at
-  REAL_TIME priority. Beyond :data:`LANE_MAX` waiting lane commands (a flood) a new one is
-  acknowledged at once as coalesced with the waiting ones of its kind, which are idempotent.
+  ``estop`` latches :attr:`core.types.Fault.ESTOP` on arrival (plans and ``start`` are refused
+  from that instant) and is acknowledged at once at REAL_TIME priority; the loop commands the
+  backend's controlled stop first thing at its next tick (once, however many arrived). A
+  ``stop`` runs at that tick too and is acknowledged with the backend's answer; beyond
+  :data:`LANE_MAX` waiting stops (a flood) a new one is acknowledged at once as coalesced
+  with the waiting ones, which are idempotent.
 * The **queue** takes every other command, at most ``queue_max`` waiting and at most the
   sender's rate (:data:`bridge.limits.COMMAND`); a command that does not fit is refused with
   the reason at once (``ok=false``), never silently dropped. Refusals are themselves limited
@@ -52,6 +54,7 @@ class CommandIntake:
         self.io, self.counters, self._latch = io, counters, latch
         self.queue_max = queue_max
         self._lane: deque[s.CommandWire] = deque()
+        self._estop: s.CommandWire | None = None
         self._queue: deque[s.CommandWire] = deque()
         self._lock = threading.Lock()
         self._senders = SenderLimiter(COMMAND.sender_rate, COMMAND.sender_burst)
@@ -86,16 +89,19 @@ class CommandIntake:
 
     def _offer_lane(self, cmd: s.CommandWire) -> None:
         if cmd.kind == "estop":
-            self._latch(Fault.ESTOP)  # refuses plans from now on, whatever the loop does
+            self._latch(Fault.ESTOP)  # refuses plans and start from now on, whatever the loop does
+            with self._lock:
+                if self._estop is None:
+                    self._estop = cmd
+            self.io.ack(cmd.id, True, "estop latched", "ack_lane")
+            return
         with self._lock:
             room = len(self._lane) < LANE_MAX
             if room:
                 self._lane.append(cmd)
         if not room:
             self.counters.inc("cmd_lane_coalesced")
-            self.io.ack(
-                cmd.id, True, f"{cmd.kind} coalesced with the waiting {cmd.kind}s", "ack_lane"
-            )
+            self.io.ack(cmd.id, True, "stop coalesced with the waiting stops", "ack_lane")
 
     def refuse(self, cmd: s.CommandWire, reason: str, message: str) -> None:
         """Refuses ``cmd`` now (counted ``cmd_refused_<reason>``; acked within the limit)."""
@@ -105,12 +111,14 @@ class CommandIntake:
         else:
             self.counters.inc("cmd_refused_unacked")
 
-    def take_lane(self) -> list[s.CommandWire]:
-        """Every waiting lane command, oldest first (the loop runs them before anything)."""
+    def take_lane(self) -> tuple[s.CommandWire | None, list[s.CommandWire]]:
+        """The first e-stop that arrived since the last call (None if none; already
+        acknowledged) and every waiting stop, oldest first: the loop runs them before anything."""
         with self._lock:
-            out = list(self._lane)
+            estop, self._estop = self._estop, None
+            stops = list(self._lane)
             self._lane.clear()
-        return out
+        return estop, stops
 
     def take(self, n: int) -> list[s.CommandWire]:
         """Up to ``n`` waiting queued commands, oldest first."""
@@ -121,4 +129,4 @@ class CommandIntake:
     @property
     def waiting(self) -> int:
         """Commands waiting in both lanes [-]."""
-        return len(self._lane) + len(self._queue)
+        return len(self._lane) + len(self._queue) + (self._estop is not None)

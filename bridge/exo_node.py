@@ -198,9 +198,9 @@ class ExoNode:
 
     def step(self) -> ExoState:
         """Runs one control period: commands, plans, backend tick, supervision, publish."""
-        lane = self.intake.take_lane()
-        if lane:
-            run_lane(self, lane)
+        estop, stops = self.intake.take_lane()
+        if estop is not None or stops:
+            run_lane(self, estop, stops)
         for cmd in self.intake.take(self.config.cmds_per_tick):
             execute(self, cmd)
         while self._plans:

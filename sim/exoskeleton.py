@@ -214,6 +214,9 @@ class SimulatedExoskeleton:
         self.mode = "walking"
 
     def _reset(self) -> None:
+        if self.mode in WALKING_MODES and not self.ctl.finished:  # e.g. an e-stop's stop
+            raise FaultError(f"reset refused while the {self.mode} stop is still running: wait "
+                             "until the device stands, then reset")  # fmt: skip
         if self.mode == "fallen":
             self.plant.reset_standing(t=self.plant.time)  # device time runs on (monotonic)
         self.faults = 0

@@ -213,12 +213,18 @@ def test_estop_is_never_dropped_behind_a_command_flood(session, node, acks):
     session.put(KEYS.cmd, command("estop", 1))  # on the command key, as an old client sends
     for i in range(300):  # a flood before the loop's next tick
         session.put(KEYS.cmd, command("ping", 100 + i))
+    c = node.counters
+    assert wait_until(lambda: c.get("cmd_rx") + c.get("cmd_drop_rate") == 301)  # the stream's burst
     assert node.faults & Fault.ESTOP  # latched on arrival, before any tick
+    assert wait_until(lambda: 1 in acks.by_id) and acks.by_id[1].ok  # acknowledged as latched
     steps(node, 1)
-    assert wait_until(lambda: 1 in acks.by_id)
-    assert acks.by_id[1].ok and node.backend.mode == "estop"
-    refused = [a.message for a in acks.by_id.values() if not a.ok]  # over rate or queue size
-    assert refused and all("commands/s" in m or "queue full" in m for m in refused), refused
+    assert node.backend.mode == "estop"  # the controlled stop began at the next tick
+
+    def refused():  # over the sender's rate or the queue's size
+        return [a.message for a in list(acks.by_id.values()) if not a.ok]
+
+    assert wait_until(lambda: len(refused()) >= 50)
+    assert all("commands/s" in m or "queue full" in m for m in refused()), refused()
 
 
 def test_full_queue_refuses_with_the_reason(session, acks):
@@ -226,6 +232,7 @@ def test_full_queue_refuses_with_the_reason(session, acks):
     try:
         for i in range(6):
             session.put(KEYS.cmd, command("ping", 10 + i))
+        assert wait_until(lambda: node.counters.get("cmd_rx") == 6)
         assert wait_until(lambda: {14, 15} <= set(acks.by_id))
         assert all(not acks.by_id[i].ok and "queue full" in acks.by_id[i].message
                    for i in (14, 15))  # fmt: skip
@@ -302,6 +309,7 @@ def test_pushes_are_bounded_and_only_while_walking_or_standing(session, node, ac
     """Why: "Push is unbounded: 1e6 N for 100 s is accepted (even idle)"."""
     node.step()
     session.put(KEYS.cmd, command("push", 1, value=50.0, duration=0.5))  # idle
+    assert wait_until(lambda: node.counters.get("cmd_rx") == 1)
     steps(node, 1)
     node.backend.command("start")
     steps(node, 2)
@@ -309,6 +317,7 @@ def test_pushes_are_bounded_and_only_while_walking_or_standing(session, node, ac
         session.put(KEYS.cmd, command("push", cid, value=force, duration=dur))
     session.put(KEYS.cmd, command("push", 5, value=200.0, duration=0.5))
     session.put(KEYS.cmd, command("push", 6, value=200.0, duration=0.5))  # 400 N in all
+    assert wait_until(lambda: node.counters.get("cmd_rx") == 6)
     steps(node, 1)
     assert wait_until(lambda: set(range(1, 7)) <= set(acks.by_id))
     a = acks.by_id
@@ -321,5 +330,6 @@ def test_pushes_are_bounded_and_only_while_walking_or_standing(session, node, ac
     assert pushes == [{"force": 200.0, "duration": 0.5, "direction": (-1.0, 0.0, 0.0)}]
     steps(node, 501)  # the first push has ended: a new one is accepted
     session.put(KEYS.cmd, command("push", 7, value=200.0, duration=0.5))
+    assert wait_until(lambda: node.counters.get("cmd_rx") == 7)
     steps(node, 1)
     assert wait_until(lambda: 7 in acks.by_id) and acks.by_id[7].ok

@@ -173,7 +173,8 @@ def _stale_future_and_malformed(session, dev, client):
 def test_estop_latches_until_reset(rig):
     _, dev, client = rig
     assert client.send("estop").ok
-    assert dev.fake.mode == "estop"
+    assert dev.node.faults & Fault.ESTOP  # latched when acknowledged; the stop at the next tick
+    assert wait_until(lambda: dev.fake.mode == "estop")
     assert wait_until(lambda: client.latest_state() and client.latest_state().faults & Fault.ESTOP)
     assert not client.send("start").ok
     assert client.send("reset").ok
@@ -197,7 +198,8 @@ def test_two_devices_on_one_network_do_not_mix():
         pa, pb = planner(sb, "alpha"), planner(sa, "beta")  # cross-wired on purpose
         ca, cb = BridgeClient(sb, "alpha"), BridgeClient(sa, "beta")
         nodes = [ca, cb, pa, pb, da, db]
-        assert wait_until(lambda: len(da.fake.plans) > 5 and len(db.fake.plans) > 5)
+        ok = wait_until(lambda: len(da.fake.plans) > 5 and len(db.fake.plans) > 5)
+        assert ok, (da.node.counters.snapshot(), db.node.counters.snapshot())
         assert wait_until(lambda: ca.status("device") is not None and cb.status("device"))
         assert ca.status("device").boot == da.node.boot and cb.status("device").boot == db.node.boot
         for dev in (da, db):
@@ -205,8 +207,8 @@ def test_two_devices_on_one_network_do_not_mix():
         assert pa.counters.get("state_rx") > 0 and pb.counters.get("state_rx") > 0
         # a command to beta never reaches alpha
         assert cb.send("estop").ok
-        time.sleep(0.05)
-        assert da.fake.mode == "idle" and db.fake.mode == "estop"
+        assert wait_until(lambda: db.fake.mode == "estop")
+        assert da.fake.mode == "idle"
         # a message addressed to beta but published on alpha's key is rejected as foreign
         bad = MsgpackCodec().dumps(s.CommandWire(v=1, device="beta", id=1, kind="estop"))
         sa.put(DeviceKeys("alpha").cmd, bad)

@@ -100,3 +100,27 @@ def test_a_running_ddpc_planner_keeps_planning_after_a_fall_and_reset(exo_factor
     gate.forget()
     after = run(400)
     assert len(after) >= 30 and after.count("") == len(after), (len(after), after)
+
+
+def test_reset_is_refused_while_an_estop_stop_is_still_running(exo_factory):
+    """Found by the soak: a reset sent while the e-stop's controlled stop was still stepping
+    held the device on one foot and it fell."""
+    from core.errors import FaultError
+    from sim.gait import SINGLE
+
+    exo = exo_factory()
+    exo.command("start")
+    for _ in range(4000):
+        if exo.tick().mode == "walking" and exo.ctl.segment.kind == SINGLE:
+            break
+    assert exo.ctl.segment.kind == SINGLE
+    exo.command("estop")
+    with pytest.raises(FaultError, match="wait until the device stands"):
+        exo.command("reset")
+    for _ in range(6000):
+        if exo.tick() and exo.ctl.finished:
+            break
+    exo.command("reset")
+    for _ in range(500):
+        st = exo.tick()
+    assert st.mode == "idle" and st.faults == 0 and exo.plant.ground_truth().com[2] > 0.8

@@ -1,0 +1,152 @@
+"""A hostile peer: floods every key of one device with random, mutated and forged messages.
+
+``python -m tests.bench.flood --device-id ID --connect tcp/127.0.0.1:PORT --duration 60``
+publishes as fast as it can, using only ``zenoh`` and ``msgspec`` as an attacker on the same
+network would: random bytes and mutated valid messages on every key, oversized messages,
+plans forged from the live planner's boot id (learnt from its heartbeat) with the CoM 2 m away
+or dt = 1e9, plans from other boots, heartbeats of other boots claiming a failing QP, states
+with sequence numbers 3e9 apart (the memory attack on the planner), a command flood (pings,
+refused pushes of 1e6 N, profile paths, step lengths of 0.10-0.14 m) and garbage on the E-STOP
+lane. It sends no valid start, stop, e-stop, reset or push a device would obey (without
+authentication any peer could: that is the access control's business): the soak checks that
+the device keeps walking through everything it must refuse. Writes a JSON report of what it sent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import time
+
+import msgspec
+import numpy as np
+import zenoh
+
+from bridge import schema as s
+from bridge.codec import MsgpackCodec
+from bridge.keys import DeviceKeys
+from core.types import ExoState, PlanSegment
+
+CODEC = MsgpackCodec()
+
+
+def _mutate(rng: random.Random, raw: bytes) -> bytes:
+    b = bytearray(raw)
+    for _ in range(rng.randint(1, 6)):
+        op = rng.random()
+        if op < 0.5 and b:
+            b[rng.randrange(len(b))] = rng.randrange(256)
+        elif op < 0.75:
+            b = b[: rng.randrange(len(b) + 1)]
+        else:
+            i = rng.randrange(len(b) + 1)
+            b[i:i] = rng.randbytes(rng.randint(1, 16))
+    return bytes(b)
+
+
+def _plan(device: str, boot: str, t: float, seq: int, offset: float, dt: float) -> bytes:
+    eta = np.tile([0.0, 0.08 + offset, 0.83, 0.0, -0.08 + offset, 0.83], (20, 1))
+    seg = PlanSegment(t0=t, dt=dt, eta=eta, mu=np.zeros((20, 4)), source="ddpc", seq=seq,
+                      stamp=t)  # fmt: skip
+    return CODEC.encode_plan(seg, device, boot, 0.1)
+
+
+def _cmd(device: str, cid: int, kind: str, **kw) -> bytes:
+    return CODEC.dumps(s.CommandWire(v=1, device=device, id=cid, kind=kind, sender="flood", **kw))
+
+
+def pool(device: str, seed: int, n: int = 3000) -> list[tuple[str, bytes]]:
+    """(key, payload) pairs: garbage, mutations and forgeries that need no live knowledge."""
+    rng = random.Random(seed)
+    k = DeviceKeys(device)
+    hb = CODEC.dumps(s.HeartbeatWire(v=1, device=device, node="planner", boot="forged", seq=1,
+                                     wall=0.0, t=0.0, mode="planning", faults=64))  # fmt: skip
+    valid = {
+        k.state: CODEC.encode_state(ExoState(t=1.0, seq=1), device),
+        k.plan: _plan(device, "forged", 1.0, 1, 0.0, 0.02),
+        k.cmd: _cmd(device, 1, "ping"),
+        k.lane: _cmd(device, 1, "ping"),  # only estop and stop travel there: refused
+        k.heartbeat("planner"): hb,
+        k.status("planner"): CODEC.dumps(
+            s.StatusWire(v=1, device=device, node="planner", boot="forged", seq=1, wall=0.0,
+                         t=0.0, mode="planning", faults=0, info={"controller": "lip"})
+        ),
+        k.planner_cmd: CODEC.dumps(
+            s.PlannerCommandWire(v=1, device=device, id=1, kind="apply", args={"profile": "/x"})
+        ),
+    }
+    keys = list(valid)
+    out: list[tuple[str, bytes]] = []
+    for i in range(n):
+        key = rng.choice(keys)
+        r = rng.random()
+        if r < 0.25:
+            out.append((key, rng.randbytes(rng.randint(0, 1500))))
+        elif r < 0.6:
+            out.append((key, _mutate(rng, valid[key])))
+        elif r < 0.62:
+            out.append((key, b"\x00" * rng.choice((2100, 4100, 70_000))))
+        elif r < 0.75:
+            out.append((k.heartbeat("planner"), hb))
+        elif r < 0.8:
+            q = rng.choice((1, 3_000_000_001, rng.randrange(2**62)))
+            out.append((k.state, CODEC.encode_state(ExoState(t=q * 1e-3 % 1e5, seq=q), device)))
+        else:
+            kind = rng.choice(("ping", "push", "profile", "set_step_length"))
+            kw = {
+                "push": {"value": 1e6, "duration": 100.0},
+                "profile": {"profile": rng.choice(("/bin/ls", "/dev/zero", "../default"))},
+                "set_step_length": {"value": rng.uniform(0.10, 0.14)},
+            }.get(kind, {})
+            out.append((k.cmd, _cmd(device, 10_000 + i, kind, **kw)))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="flood a device's keys")
+    p.add_argument("--device-id", required=True)
+    p.add_argument("--connect", required=True)
+    p.add_argument("--duration", type=float, default=60.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report", default=None)
+    a = p.parse_args(argv)
+    zc = zenoh.Config()
+    zc.insert_json5("mode", '"client"')
+    zc.insert_json5("connect/endpoints", json.dumps([a.connect]))
+    zc.insert_json5("scouting/multicast/enabled", "false")
+    keys, rng = DeviceKeys(a.device_id), random.Random(a.seed + 1)
+    live = {"boot": "", "t": 0.0}
+
+    def on_hb(sample: zenoh.Sample) -> None:
+        d = msgspec.msgpack.decode(sample.payload.to_bytes())
+        live["boot"], live["t"] = d.get("boot", ""), float(d.get("t", 0.0))
+
+    sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0}
+    with zenoh.open(zc) as session:
+        sub = session.declare_subscriber(keys.heartbeat("planner"), on_hb)
+        msgs = pool(a.device_id, a.seed)
+        end = time.monotonic() + a.duration
+        i = 0
+        while time.monotonic() < end:
+            key, payload = msgs[i % len(msgs)]
+            if i % 50 == 0 and live["boot"]:  # forged plans from the live planner's boot
+                far = rng.random() < 0.5  # the CoM 2 m away, or dt = 1e9
+                payload = _plan(a.device_id, live["boot"], live["t"], rng.randrange(2**40),
+                                2.0 if far else 0.0, 0.02 if far else 1e9)  # fmt: skip
+                key = keys.plan
+                sent["forged_live_plans"] += 1
+            session.put(key, payload)
+            sent["messages"] += 1
+            sent["bytes"] += len(payload)
+            i += 1
+        sub.undeclare()
+    sent["rate_per_s"] = sent["messages"] / a.duration
+    if a.report:
+        with open(a.report, "w") as f:
+            json.dump(sent, f)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

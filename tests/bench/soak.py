@@ -1,0 +1,266 @@
+"""Fuzz-and-flood soak: the MuJoCo device and a planner as processes, a hostile peer flooding
+them (:mod:`tests.bench.flood`), and this process as the operator's console.
+
+Timeline: the device walks under the planner (nominal controller: the bridge is under test,
+not the planner's tuning); the flood starts once it walks and runs ``duration`` seconds. For
+the first ``walk_share`` of it the device must keep walking (or, if the machine starves the
+planner past its heartbeat timeout, stand under control); then the console runs e-stop cycles
+through the flood: an e-stop (its acknowledgement time and the time until a state with ESTOP
+latched arrives), a burst of further e-stops (their acknowledgement times), a reset once the
+controlled stop is over, start, walk again. The resident memory of both node processes is
+sampled every 0.5 s throughout. Used by ``tests/test_bridge_soak.py`` (slow, asserts) and
+``ddpc bench bridge`` (prints the tables).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bridge.client import BridgeClient
+from bridge.session import SessionConfig, free_port, open_session
+from core.types import Fault
+
+ROOT = Path(__file__).resolve().parents[2]
+PLANNER_TIMEOUT = 1.0
+"""Planner heartbeat timeout of the device [s] (a loaded 2-core machine starves processes
+for hundreds of ms; see tests/test_bridge_procs.py)."""
+BURST = 10
+"""Further e-stops sent after each latching one [-]."""
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of process ``pid`` [MB] (NaN once it has exited)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+@dataclass
+class SoakResult:
+    """What the soak measured."""
+
+    rss: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    """Per node: (seconds since the flood began, RSS [MB])."""
+    latch_ms: list[float] = field(default_factory=list)
+    """Per e-stop cycle: send to the first state with ESTOP latched seen by the console [ms]."""
+    ack_ms: list[float] = field(default_factory=list)
+    """Every e-stop: send to acknowledgement [ms]."""
+    unacked: int = 0
+    """E-stops without an acknowledgement within 2 s [-]."""
+    walked_steps: int = 0
+    """Steps walked during the walking part of the flood [-]."""
+    modes: set[str] = field(default_factory=set)
+    """Device modes seen during the whole flood."""
+    walk_modes: set[str] = field(default_factory=set)
+    """Device modes seen during the walking part."""
+    faults_seen: int = 0
+    """OR of the fault bits of every state seen during the walking part [-]."""
+    device: dict = field(default_factory=dict)
+    """The device's last status counters."""
+    planner: dict = field(default_factory=dict)
+    """The planner's last status counters."""
+    flood: dict = field(default_factory=dict)
+    """The flooder's report (messages, bytes, rate)."""
+    cycles: int = 0
+    """E-stop cycles completed [-]."""
+    notes: list[str] = field(default_factory=list)
+    """Anything that went wrong, in words."""
+
+    def growth_mb(self, node: str, warmup: float = 10.0) -> float:
+        """RSS at the end minus RSS ``warmup`` [s] into the flood [MB]."""
+        pts = [(t, m) for t, m in self.rss.get(node, []) if np.isfinite(m)]
+        base = [m for t, m in pts if t >= warmup]
+        return base[-1] - base[0] if len(base) > 1 else float("nan")
+
+
+def _wait(pred, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.002)
+    return pred()
+
+
+class _Sampler(threading.Thread):
+    def __init__(self, pids: dict[str, int], res: SoakResult, t0: float) -> None:
+        super().__init__(daemon=True)
+        self.pids, self.res, self.t0 = pids, res, t0
+        self.stop = threading.Event()
+        for name in pids:
+            res.rss[name] = []
+
+    def run(self) -> None:
+        while not self.stop.wait(0.5):
+            now = time.monotonic() - self.t0
+            for name, pid in self.pids.items():
+                self.res.rss[name].append((now, rss_mb(pid)))
+
+
+def _estop_cycle(client: BridgeClient, res: SoakResult) -> None:
+    mark = client.latest_state().seq
+    t0 = time.perf_counter()
+    r = client.estop(timeout=2.0)
+    if r.acked:
+        res.ack_ms.append(r.rtt_ms)
+    res.unacked += not r.acked
+    if _wait(lambda: (st := client.latest_state()).seq > mark and st.faults & Fault.ESTOP, 2.0):
+        res.latch_ms.append((time.perf_counter() - t0) * 1e3)
+    else:
+        res.notes.append("an e-stop never showed in the state stream within 2 s")
+    for _ in range(BURST):
+        time.sleep(0.03)
+        r = client.estop(timeout=2.0)
+        if r.acked:
+            res.ack_ms.append(r.rtt_ms)
+        res.unacked += not r.acked
+
+
+def _recover(client: BridgeClient, res: SoakResult) -> None:
+    """Waits out the controlled stop, resets and starts again (a refusal is noted)."""
+    time.sleep(2.5)  # end of step, closing step, stand
+    reset = client.send("reset", timeout=2.0)
+    for _ in range(20):
+        if reset.ok:
+            break
+        time.sleep(0.5)
+        reset = client.send("reset", timeout=2.0)
+    started = client.send("start", timeout=2.0)
+    if not (reset.ok and started.ok):
+        st = client.latest_state()
+        res.notes.append(f"reset/start after an e-stop: {reset.message!r}, {started.message!r} "
+                         f"(mode {st.mode}, faults 0x{st.faults:x})")  # fmt: skip
+    time.sleep(1.5)
+
+
+def run_soak(
+    duration: float = 60.0, walk_share: float = 0.6, tmp: Path | None = None, flood: bool = True
+) -> SoakResult:
+    """Runs the soak (see the module docstring); ``duration`` [s] of flood."""
+    port = free_port()
+    dev_id = f"soak{port}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    common = ["--port", str(port), "--device-id", dev_id]
+    py = [sys.executable, "-m"]
+    kw = {"env": env, "cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs: list[subprocess.Popen] = []
+    res = SoakResult()
+    tmp = Path(tmp or "/tmp")
+    flood_rep = tmp / f"flood-{port}.json"
+    sess = client = sampler = None
+    try:
+        sim = subprocess.Popen([*py, "ddpc", "sim", *common, "--planner-timeout",
+                                str(PLANNER_TIMEOUT)], **kw)  # fmt: skip
+        procs.append(sim)
+        cfg = SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{port}",))
+        sess = open_session(cfg, wait=60.0)
+        client = BridgeClient(sess, dev_id)
+        planner = subprocess.Popen([*py, "ddpc", "planner", *common, "--controller", "nominal"],
+                                   **kw)  # fmt: skip
+        procs.append(planner)
+        if not _wait(lambda: client.peer("planner").alive and client.latest_state(), 120.0):
+            raise RuntimeError("the nodes did not come up within 120 s")
+        if not (client.send("start", timeout=5.0).ok and _wait(
+                lambda: client.latest_state().mode == "walking", 30.0)):  # fmt: skip
+            raise RuntimeError("the device did not start walking")
+        t0 = time.monotonic()
+        sampler = _Sampler({"device": sim.pid, "planner": planner.pid}, res, t0)
+        sampler.start()
+        flood_cmd = [*py, "tests.bench.flood", "--device-id", dev_id, "--connect",
+                     f"tcp/127.0.0.1:{port}", "--duration", str(duration if flood else 0.0),
+                     "--report", str(flood_rep)]  # fmt: skip
+        flooder = subprocess.Popen(flood_cmd, **kw)
+        procs.append(flooder)
+        step0 = client.latest_state().step_index
+        walk_end = t0 + walk_share * duration
+        while time.monotonic() < walk_end:
+            st = client.latest_state()
+            res.modes.add(st.mode)
+            res.faults_seen |= st.faults
+            time.sleep(0.01)
+        res.walk_modes = set(res.modes)
+        res.walked_steps = client.latest_state().step_index - step0
+        while time.monotonic() < t0 + duration - 5.0:
+            res.modes.add(client.latest_state().mode)
+            _estop_cycle(client, res)  # walking or, after a loss, standing: it must latch
+            res.cycles += 1
+            _recover(client, res)
+        flooder.wait(timeout=duration + 60)
+        res.flood = json.loads(flood_rep.read_text()) if flood_rep.exists() else {}
+        time.sleep(1.0)
+        for node in ("device", "planner"):
+            status = client.status(node)
+            setattr(res, node, dict(status.counters) if status else {})
+    finally:
+        if sampler is not None:
+            sampler.stop.set()
+        if client is not None:
+            client.close()
+        if sess is not None:
+            sess.close()
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+    return res
+
+
+def distribution(ms: list[float]) -> str:
+    """median / p99 / max [ms] and count."""
+    if not ms:
+        return "none"
+    a = np.asarray(ms)
+    return (f"median {np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms, "
+            f"max {a.max():.1f} ms (n={a.size})")  # fmt: skip
+
+
+def report(res: SoakResult) -> str:
+    """The soak's figures in words (memory per node, e-stop latencies, refusals)."""
+    lines = []
+    for node, pts in res.rss.items():
+        mem = [m for _, m in pts if np.isfinite(m)]
+        if mem:
+            lines.append(
+                f"{node} RSS: start {mem[0]:.1f} MB, max {max(mem):.1f} MB, end {mem[-1]:.1f} "
+                f"MB, growth after 10 s {res.growth_mb(node):+.1f} MB"
+            )
+            series = " ".join(f"{t:.0f}s:{m:.0f}" for t, m in pts[::10] if np.isfinite(m))
+            lines.append(f"  {node} RSS every 5 s [MB]: {series}")
+    lines.append(f"e-stop latched (state seen): {distribution(res.latch_ms)}")
+    lines.append(f"e-stop acknowledged: {distribution(res.ack_ms)}; unacked {res.unacked}")
+    f = res.flood
+    lines.append(
+        f"flood: {f.get('messages', 0)} messages, {f.get('bytes', 0) / 1e6:.0f} MB, "
+        f"{f.get('rate_per_s', 0):.0f}/s; walked {res.walked_steps} steps in the walking part; "
+        f"{res.cycles} e-stop cycles; modes {sorted(res.modes)}"
+    )
+    drops = {k: v for k, v in sorted(res.device.items())
+             if "drop" in k or "rejected" in k or "refused" in k or "other_boot" in k}  # fmt: skip
+    lines.append(f"device refused: {drops}")
+    pdrops = {k: v for k, v in sorted(res.planner.items()) if "drop" in k or "refused" in k}
+    lines.append(f"planner refused: {pdrops}")
+    lines.append(f"device counters: {res.device}")
+    lines += [f"note: {n}" for n in res.notes]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    dur = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
+    print(report(run_soak(dur, flood="noflood" not in sys.argv)))
