@@ -177,8 +177,8 @@ class ExoNode:
         if not self.planner.beat(hb.boot, time.monotonic()):
             self.counters.inc("planner_hb_other_boot")  # not the live planner: ignored
             return
-        if hb.faults & Fault.QP_FAILURE:
-            self.latch(Fault.QP_FAILURE)
+        if hb.faults & Fault.QP_FAILURE and not self.node_faults & Fault.PLANNER_LOST:
+            self.latch(Fault.QP_FAILURE)  # a planner heard after a loss is not believed yet
 
     def _on_planner_status(self, data: bytes) -> None:
         st = self.io.decode("planner_status", self.codec.decode_status, data)

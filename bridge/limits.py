@@ -99,22 +99,25 @@ _PLAN_BYTES = 1024 + 8 * (6 + 4) * s.MAX_PLAN_POINTS
 STATE = StreamLimit(max_bytes=_STATE_BYTES, rate=5000.0, burst=2000.0)
 """Device states (1 kHz in real time; up to 5x for a sped-up simulation)."""
 PLAN = StreamLimit(
-    max_bytes=_PLAN_BYTES, rate=1000.0, burst=200.0, sender_rate=400.0, sender_burst=100.0
+    max_bytes=_PLAN_BYTES, rate=5000.0, burst=1000.0, sender_rate=400.0, sender_burst=100.0
 )
-"""Plan segments (100 Hz from the planner; a few planners or a replay may add up)."""
-COMMAND = StreamLimit(max_bytes=2048, rate=500.0, burst=200.0, sender_rate=50.0, sender_burst=50.0)
-"""Operator commands (a few per second from a person; scripts burst)."""
+"""Plan segments (100 Hz from the planner): the stream's rate bounds the decoding work of a
+flood (about 20 us a plan), one boot's rate keeps a forger's plans from crowding the queue."""
+COMMAND = StreamLimit(
+    max_bytes=2048, rate=5000.0, burst=1000.0, sender_rate=50.0, sender_burst=50.0
+)
+"""Operator commands (a few per second from a person; scripts burst): the stream's rate bounds
+the decoding work, the sender's rate refuses a flooding sender and leaves room for others."""
 LANE = StreamLimit(max_bytes=2048, rate=1e6, burst=1e6)
 """The E-STOP/stop lane: never rate-limited (only its size is checked)."""
 PLANNER_COMMAND = StreamLimit(
-    max_bytes=65536, rate=100.0, burst=50.0, sender_rate=20.0, sender_burst=20.0
+    max_bytes=65536, rate=500.0, burst=100.0, sender_rate=20.0, sender_burst=20.0
 )
 """Planner settings (the console's whole planner description is a few kB)."""
-HEARTBEAT = StreamLimit(
-    max_bytes=1024, rate=1000.0, burst=200.0, sender_rate=200.0, sender_burst=50.0
-)
-"""Heartbeats (50 Hz per node)."""
-STATUS = StreamLimit(max_bytes=65536, rate=200.0, burst=50.0)
+HEARTBEAT = StreamLimit(max_bytes=1024, rate=5000.0, burst=1000.0)
+"""Heartbeats (50 Hz per node; another boot's are ignored while the live one beats, see
+:class:`bridge.liveness.HeartbeatMonitor`)."""
+STATUS = StreamLimit(max_bytes=65536, rate=1000.0, burst=200.0)
 """Status messages (5 Hz per node, counters included)."""
 ACK = StreamLimit(max_bytes=4096, rate=5000.0, burst=1000.0)
 """Acknowledgements (one per command)."""

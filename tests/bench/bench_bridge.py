@@ -266,11 +266,80 @@ def loss_note(r: dict) -> str:
     )
 
 
+def seqwatch_rows() -> tuple[list, dict[str, str]]:
+    """Two numbered messages ``gap`` apart (the issue's memory attack, scaled down so that the
+    naive set of holes fits): time and memory of main's naive accounting against ours."""
+    import tracemalloc
+
+    from bridge.seqwatch import SeqWatch
+    from tests.test_bridge_fuzz import NaiveSeqWatch
+
+    impls = (("naive set of holes", NaiveSeqWatch), ("counted, 4096-bit window", SeqWatch))
+    rows, notes = [], {}
+    for gap in (10**4, 10**6):
+        for label, make in impls:
+            w = make()
+            w.see(1)
+            t0 = time.perf_counter()
+            w.see(1 + gap)
+            ms = (time.perf_counter() - t0) * 1e3
+            rows.append(summarize("2 msgs, seq gap", label, f"gap {gap:.0e}", np.array([ms])))
+            w = make()
+            tracemalloc.start()
+            w.see(1)
+            w.see(1 + gap)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            notes[f"{label}, gap {gap:.0e}"] = f"{peak / 1e6:.3f} MB allocated"
+    notes["the issue's gap 3e9"] = "naive: ~210 GB (never finishes); counted: as above"
+    return rows, notes
+
+
+def flood_figures(quick: bool, quiet: bool) -> dict:
+    """The fuzz-and-flood soak (tests/bench/soak.py) with and without the flood, side by side:
+    node memory and e-stop latencies (target: latched within 100 ms)."""
+    from tests.bench.soak import report, run_soak
+
+    dur = 20.0 if quick else 60.0
+    out, rows, notes = {}, [], {}
+    for label, flood in (("no flood", False), ("flood", True)):
+        res = run_soak(dur, flood=flood)
+        rate = res.flood.get("rate_per_s", 0.0)
+        impl = f"{label} {rate:.0f} msg/s" if flood else label
+        if res.ack_ms:
+            rows.append(summarize("e-stop acknowledged (latched)", impl, "", np.array(res.ack_ms)))
+        if res.latch_ms:
+            rows.append(
+                summarize("e-stop latched in state stream", impl, "", np.array(res.latch_ms))
+            )
+        for node in ("device", "planner"):
+            mem = [m for _, m in res.rss.get(node, []) if np.isfinite(m)]
+            if mem:
+                notes[f"{impl}: {node} RSS"] = (
+                    f"start {mem[0]:.1f} MB, max {max(mem):.1f} MB, end {mem[-1]:.1f} MB, "
+                    f"growth 20 s -> end {res.growth_mb(node, 20.0):+.1f} MB"
+                )
+        notes[f"{impl}: max e-stop"] = (
+            f"ack {max(res.ack_ms, default=float('nan')):.1f} ms, state "
+            f"{max(res.latch_ms, default=float('nan')):.1f} ms, unacked {res.unacked}"
+        )
+        out[label] = {"report": report(res), "ack_ms": res.ack_ms, "latch_ms": res.latch_ms,
+                      "rss": res.rss, "unacked": res.unacked}  # fmt: skip
+    notes["load average"] = " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    if not quiet:
+        print_table(f"fuzz-and-flood soak, MuJoCo device + planner, {dur:g} s each", rows, notes)
+        print(out["flood"]["report"])
+    return out
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     duration = 3.0 if quick else 10.0
     crows = codec_rows(200 if quick else 2000)
     if not quiet:
         print_table("bridge codec (one process)", crows)
+    srows, snotes = seqwatch_rows()
+    if not quiet:
+        print_table("sequence accounting under two forged numbers", srows, snotes)
     rows, loop_rows, out = [], [], {"codec": [r.as_dict() for r in crows]}
     with tempfile.TemporaryDirectory() as d:
         from bridge.credentials import ROLES, CertificateFolder
@@ -301,6 +370,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
             notes,
         )
         print_table("device loop, 1 kHz (work per tick; one state publish)", loop_rows)
+    out["flood"] = flood_figures(quick, quiet)
     return out
 
 

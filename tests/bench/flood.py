@@ -69,8 +69,18 @@ def pool(device: str, seed: int, n: int = 3000) -> list[tuple[str, bytes]]:
         k.lane: _cmd(device, 1, "ping"),  # only estop and stop travel there: refused
         k.heartbeat("planner"): hb,
         k.status("planner"): CODEC.dumps(
-            s.StatusWire(v=1, device=device, node="planner", boot="forged", seq=1, wall=0.0,
-                         t=0.0, mode="planning", faults=0, info={"controller": "lip"})
+            s.StatusWire(
+                v=1,
+                device=device,
+                node="planner",
+                boot="forged",
+                seq=1,
+                wall=0.0,
+                t=0.0,
+                mode="planning",
+                faults=0,
+                info={"controller": "lip"},
+            )
         ),
         k.planner_cmd: CODEC.dumps(
             s.PlannerCommandWire(v=1, device=device, id=1, kind="apply", args={"profile": "/x"})

@@ -76,6 +76,10 @@ class SoakResult:
     """The flooder's report (messages, bytes, rate)."""
     cycles: int = 0
     """E-stop cycles completed [-]."""
+    reports: dict[str, dict] = field(default_factory=dict)
+    """The nodes' --report files (written at their exit)."""
+    forged_states: int = 0
+    """States the console received that were not the device's (the flood's) [-]."""
     notes: list[str] = field(default_factory=list)
     """Anything that went wrong, in words."""
 
@@ -110,14 +114,35 @@ class _Sampler(threading.Thread):
                 self.res.rss[name].append((now, rss_mb(pid)))
 
 
-def _estop_cycle(client: BridgeClient, res: SoakResult) -> None:
-    mark = client.latest_state().seq
+class _Device(threading.Thread):
+    """The device's own state stream as the console sees it, told apart from the flood's
+    forged states (the state carries no boot id, so without authentication any peer can
+    publish "states"): a state counts when its seq and time follow the last genuine one."""
+
+    def __init__(self, client: BridgeClient) -> None:
+        super().__init__(daemon=True)
+        self.client, self.stop = client, threading.Event()
+        self.latest = client.latest_state()
+        self.forged = 0
+
+    def run(self) -> None:
+        while not self.stop.wait(0.002):
+            for st in self.client.drain_states():
+                last = self.latest
+                if last.seq < st.seq <= last.seq + 20_000 and 0 <= st.t - last.t < 20.0:
+                    self.latest = st
+                else:
+                    self.forged += 1
+
+
+def _estop_cycle(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
+    mark = dev.latest.seq
     t0 = time.perf_counter()
     r = client.estop(timeout=2.0)
     if r.acked:
         res.ack_ms.append(r.rtt_ms)
     res.unacked += not r.acked
-    if _wait(lambda: (st := client.latest_state()).seq > mark and st.faults & Fault.ESTOP, 2.0):
+    if _wait(lambda: (st := dev.latest).seq > mark and st.faults & Fault.ESTOP, 2.0):
         res.latch_ms.append((time.perf_counter() - t0) * 1e3)
     else:
         res.notes.append("an e-stop never showed in the state stream within 2 s")
@@ -129,7 +154,7 @@ def _estop_cycle(client: BridgeClient, res: SoakResult) -> None:
         res.unacked += not r.acked
 
 
-def _recover(client: BridgeClient, res: SoakResult) -> None:
+def _recover(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
     """Waits out the controlled stop, resets and starts again (a refusal is noted)."""
     time.sleep(2.5)  # end of step, closing step, stand
     reset = client.send("reset", timeout=2.0)
@@ -140,7 +165,7 @@ def _recover(client: BridgeClient, res: SoakResult) -> None:
         reset = client.send("reset", timeout=2.0)
     started = client.send("start", timeout=2.0)
     if not (reset.ok and started.ok):
-        st = client.latest_state()
+        st = dev.latest
         res.notes.append(f"reset/start after an e-stop: {reset.message!r}, {started.message!r} "
                          f"(mode {st.mode}, faults 0x{st.faults:x})")  # fmt: skip
     time.sleep(1.5)
@@ -159,23 +184,30 @@ def run_soak(
     procs: list[subprocess.Popen] = []
     res = SoakResult()
     tmp = Path(tmp or "/tmp")
-    flood_rep = tmp / f"flood-{port}.json"
+    flood_rep, dev_rep, pl_rep = (tmp / f"{n}-{port}.json" for n in ("flood", "dev", "pl"))
     sess = client = sampler = None
     try:
         sim = subprocess.Popen([*py, "ddpc", "sim", *common, "--planner-timeout",
-                                str(PLANNER_TIMEOUT)], **kw)  # fmt: skip
+                                str(PLANNER_TIMEOUT), "--report", str(dev_rep)], **kw)  # fmt: skip
         procs.append(sim)
         cfg = SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{port}",))
         sess = open_session(cfg, wait=60.0)
         client = BridgeClient(sess, dev_id)
-        planner = subprocess.Popen([*py, "ddpc", "planner", *common, "--controller", "nominal"],
-                                   **kw)  # fmt: skip
+        planner = subprocess.Popen([*py, "ddpc", "planner", *common, "--controller", "nominal",
+                                    "--report", str(pl_rep)], **kw)  # fmt: skip
         procs.append(planner)
         if not _wait(lambda: client.peer("planner").alive and client.latest_state(), 120.0):
             raise RuntimeError("the nodes did not come up within 120 s")
-        if not (client.send("start", timeout=5.0).ok and _wait(
-                lambda: client.latest_state().mode == "walking", 30.0)):  # fmt: skip
-            raise RuntimeError("the device did not start walking")
+        for _ in range(10):  # a planner still loading may miss its first beats: reset, retry
+            time.sleep(2.0)
+            client.send("reset", timeout=5.0)
+            started = client.send("start", timeout=5.0)
+            if started.ok and _wait(lambda: client.latest_state().mode == "walking", 30.0):
+                break
+        else:
+            dev = client.status("device")
+            info = (dev.info, dev.counters) if dev else ()
+            raise RuntimeError(f"the device did not start walking: {started.message}; {info}")
         t0 = time.monotonic()
         sampler = _Sampler({"device": sim.pid, "planner": planner.pid}, res, t0)
         sampler.start()
@@ -184,26 +216,26 @@ def run_soak(
                      "--report", str(flood_rep)]  # fmt: skip
         flooder = subprocess.Popen(flood_cmd, **kw)
         procs.append(flooder)
-        step0 = client.latest_state().step_index
+        dev = _Device(client)
+        dev.start()
+        step0 = dev.latest.step_index
         walk_end = t0 + walk_share * duration
         while time.monotonic() < walk_end:
-            st = client.latest_state()
+            st = dev.latest
             res.modes.add(st.mode)
             res.faults_seen |= st.faults
             time.sleep(0.01)
         res.walk_modes = set(res.modes)
-        res.walked_steps = client.latest_state().step_index - step0
+        res.walked_steps = dev.latest.step_index - step0
         while time.monotonic() < t0 + duration - 5.0:
-            res.modes.add(client.latest_state().mode)
-            _estop_cycle(client, res)  # walking or, after a loss, standing: it must latch
+            res.modes.add(dev.latest.mode)
+            _estop_cycle(client, dev, res)  # walking or, after a loss, standing: it must latch
             res.cycles += 1
-            _recover(client, res)
+            _recover(client, dev, res)
+        res.forged_states = dev.forged
+        dev.stop.set()
         flooder.wait(timeout=duration + 60)
         res.flood = json.loads(flood_rep.read_text()) if flood_rep.exists() else {}
-        time.sleep(1.0)
-        for node in ("device", "planner"):
-            status = client.status(node)
-            setattr(res, node, dict(status.counters) if status else {})
     finally:
         if sampler is not None:
             sampler.stop.set()
@@ -219,6 +251,10 @@ def run_soak(
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+    for node, path in (("device", dev_rep), ("planner", pl_rep)):  # written at their exit
+        if path.exists():
+            res.reports[node] = rep = json.loads(path.read_text())
+            setattr(res, node, rep.get("counters", {}))
     return res
 
 
@@ -256,7 +292,14 @@ def report(res: SoakResult) -> str:
     lines.append(f"device refused: {drops}")
     pdrops = {k: v for k, v in sorted(res.planner.items()) if "drop" in k or "refused" in k}
     lines.append(f"planner refused: {pdrops}")
-    lines.append(f"device counters: {res.device}")
+    lines.append(f"walking part: modes {sorted(res.walk_modes)}, faults seen "
+                 f"0x{res.faults_seen:x}; forged states seen by the console "
+                 f"{res.forged_states}")  # fmt: skip
+    d = res.reports.get("device", {})
+    lines.append(f"device: planner heartbeat max gap {d.get('planner_hb_max_gap_s', 0) * 1e3:.0f}"
+                 f" ms, planner lost {res.device.get('planner_lost', 0)}x, tick max "
+                 f"{d.get('tick_max_s', 0) * 1e3:.0f} ms, {res.device.get('lag_resync', 0)} "
+                 f"pacing resyncs, {d.get('t', 0):.1f} s of device time")  # fmt: skip
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
 

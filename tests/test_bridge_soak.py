@@ -1,0 +1,41 @@
+"""Two-process fuzz-and-flood soak (slow): the MuJoCo device walks under a planner while a
+third process floods every key with random, mutated and forged messages for 60 s.
+
+What must hold: the device keeps walking or, if the loaded machine starves the planner past its
+heartbeat timeout, stands under control (never falls); every e-stop sent through the flood is
+acknowledged and shows latched in the state stream; the memory of both nodes stays flat after
+warm-up; the forgeries are refused and counted. The latencies are printed (measured, not
+asserted: ``ddpc bench bridge`` reports them against the 100 ms target).
+"""
+
+import pytest
+
+from core.types import Fault
+from tests.bench.soak import BURST, report, run_soak
+
+pytestmark = pytest.mark.slow
+
+FLAT_MB = 20.0
+"""Largest RSS growth of a node from 20 s into the flood to its end [MB] (warm-up steps of
+5-35 MB happen in the first 15 s; main's sequence accounting grew by ~0.4 GB/s)."""
+
+
+def test_fuzz_and_flood_while_walking(tmp_path):
+    res = run_soak(60.0, tmp=tmp_path)
+    print("\n" + report(res))
+    assert res.cycles >= 1, res.notes
+    assert res.unacked == 0 and len(res.ack_ms) == res.cycles * (1 + BURST)
+    assert len(res.latch_ms) == res.cycles, res.notes  # every e-stop seen latched
+    assert "fallen" not in res.modes and not res.faults_seen & Fault.FALL
+    assert res.walk_modes <= {"walking", "stopping", "standing"}, res.walk_modes
+    if res.walk_modes - {"walking"}:  # stood under control: only after a planner loss
+        assert res.faults_seen & Fault.PLANNER_LOST, (res.walk_modes, hex(res.faults_seen))
+    for node in ("device", "planner"):
+        assert res.growth_mb(node, warmup=20.0) < FLAT_MB, report(res)
+    d, p = res.device, res.planner
+    assert d.get("plan_rejected_boot", 0) > 0 and d.get("planner_hb_other_boot", 0) > 0
+    forged_live = sum(d.get(f"plan_rejected_{r}", 0) for r in ("source", "implausible", "dt"))
+    assert forged_live > 0 and d.get("plan_accepted", 0) > 0
+    assert d.get("cmd_refused_rate", 0) > 0 and d.get("cmd_drop_oversize", 0) > 0
+    assert p.get("state_drop_malformed", 0) > 0 and p.get("state_drop_oversize", 0) > 0
+    assert d.get("callback_errors", 0) == 0 and p.get("callback_errors", 0) == 0
