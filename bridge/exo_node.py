@@ -32,7 +32,7 @@ from bridge.loop_stats import LoopStats
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
 from bridge.seqwatch import SenderTable, SeqWatch
-from bridge.staleness import PlanGate, Planner
+from bridge.staleness import LivePlanner, PlanGate
 from core.errors import DdpcError
 from core.types import ExoState, Fault
 
@@ -230,7 +230,7 @@ class ExoNode:
 
     def _take_plan(self, plan: DecodedPlan) -> None:
         seg = plan.segment
-        live = Planner(self.planner.boot, self.planner_source)
+        live = LivePlanner(self.planner.boot, self.planner_source)
         if not self.config.require_planner:
             live = None
         eta = self.state.eta if self.state is not None else None

@@ -20,6 +20,11 @@ from core.errors import ConfigError
 SENDERS = 32
 """Senders tracked per stream (least recently seen forgotten first) [-]."""
 
+MAX_MESSAGE_BYTES = 1 << 20
+"""Largest message any stream accepts, the largest plan included [bytes]: the value for Zenoh's
+``transport/link/rx/max_message_size`` (default 1 GiB), so that a huge message is refused by
+the transport before it is reassembled in memory (the per-stream limits below act after)."""
+
 
 @dataclass(frozen=True)
 class StreamLimit:

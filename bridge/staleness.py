@@ -55,7 +55,7 @@ class GateConfig:
 
 
 @dataclass(frozen=True)
-class Planner:
+class LivePlanner:
     """What the device knows of the live planner (the one whose heartbeat it follows)."""
 
     boot: str
@@ -82,7 +82,7 @@ class PlanGate:
         boot: str,
         t_now: float,
         faults: int,
-        live: Planner | None = None,
+        live: LivePlanner | None = None,
         measured_eta: np.ndarray | None = None,
     ) -> str:
         """Why ``plan`` must be dropped at device time ``t_now`` [s]; "" if acceptable.

@@ -287,3 +287,37 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
     # the last segment is tracked to its end, then the nominal reference until the timeout
     assert t_last < t_end < t_nominal <= t_end + 0.0011, _gaps(rep)  # the first tick past it
     assert t_stand - t_nominal < PLANNER_TIMEOUT, _gaps(rep)
+
+
+def test_ddpc_planner_walks_again_after_a_fall_and_reset(pair):
+    """Why (issue 12): "Reset after a fall restarts device time at 0 while seq continues: the
+    running DDPC planner's plans are all rejected as future ..., the device says armed and
+    never walks". Device time now runs on through the reset, so the same planner process
+    (DDPC with the online G) drives the second walk."""
+    pair.spawn("planner", *DDPC)
+    dev = pair.spawn("sim", *TIMEOUT, report="d.json")
+    sess, client = _observer(pair)
+    try:
+        assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 60)
+        assert client.send("start", timeout=5).ok
+        # the online G: 5 s of nominal walking collected, then DDPC plans
+        assert _wait(lambda: (p := client.latest_plan()) is not None and p.source == "ddpc", 120)
+        push = client.send("push", value=300.0, duration=1.5, direction=(0.0, 1.0, 0.0))
+        assert push.ok, push.message
+        assert _wait(lambda: client.latest_state().mode == "fallen", 60)
+        t_fall = client.latest_state().t
+        assert _wait(lambda: client.send("reset", timeout=5).ok, 30)
+        assert client.send("start", timeout=5).ok
+        assert _wait(lambda: client.latest_state().mode == "walking", 30), client.status("device")
+        after = client.status("device").counters.get("plan_accepted", 0)
+        assert _wait(lambda: (p := client.latest_plan()).source == "ddpc" and p.t0 > t_fall, 120)
+        assert _wait(lambda: client.status("device").counters["plan_accepted"] > after + 100, 120)
+        st = client.latest_state()
+        assert st.t > t_fall and st.mode == "walking" and not st.faults & Fault.FALL
+    finally:
+        client.close()
+        sess.close()
+    dev.send_signal(signal.SIGINT)
+    assert dev.wait(timeout=10) == 0
+    c = pair.report("d.json")["counters"]
+    assert c.get("plan_rejected_future", 0) == 0, c

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bridge.liveness import Counters, HeartbeatMonitor
-from bridge.staleness import GateConfig, PlanGate
+from bridge.staleness import GateConfig, LivePlanner, PlanGate
 from core.errors import ConfigError
 from core.types import Fault, PlanSegment
 
@@ -25,6 +25,36 @@ def test_gate_reasons():
     assert g.reason_to_reject(_seg(1.01, 5), "a", 1.01, 0) == "out_of_order"
     assert g.reason_to_reject(_seg(1.01, 6), "a", 1.01, 0) == ""
     assert g.reason_to_reject(_seg(1.01, 1), "b", 1.01, 0) == ""  # a new planner process
+
+
+def test_gate_plausibility_and_the_live_planner():
+    g = PlanGate()
+    live = LivePlanner("a", "ddpc")
+    eta = np.array([0.0, 0.08, 0.83, 0.0, -0.08, 0.83])
+    seg = PlanSegment(t0=1.0, dt=0.02, eta=np.tile(eta, (20, 1)), mu=np.zeros((20, 4)),
+                      source="ddpc", seq=1, stamp=1.0)  # fmt: skip
+
+    def moved(dx=0.0, **kw):
+        e = seg.eta.copy()
+        e[:, [0, 3]] += dx
+        return PlanSegment(**{"t0": 1.0, "dt": 0.02, "eta": e, "mu": seg.mu, "seq": 1,
+                              "stamp": 1.0, "source": "ddpc", **kw})  # fmt: skip
+
+    assert g.reason_to_reject(seg, "a", 1.0, 0, live, eta) == ""
+    assert g.reason_to_reject(seg, "b", 1.0, 0, live, eta) == "boot"
+    assert g.reason_to_reject(moved(source="lip"), "a", 1.0, 0, live, eta) == "source"
+    assert g.reason_to_reject(moved(source="nominal"), "a", 1.0, 0, live, eta) == ""
+    assert g.reason_to_reject(seg, "a", 1.0, 0, LivePlanner("a"), eta) == ""  # no status yet
+    assert g.reason_to_reject(moved(dt=1e9), "a", 1.0, 0, live, eta) == "dt"
+    assert g.reason_to_reject(moved(dt=1e-4), "a", 1.0, 0, live, eta) == "dt"
+    assert g.reason_to_reject(moved(dt=0.3), "a", 1.0, 0, live, eta) == "dt"  # 5.7 s horizon
+    assert g.reason_to_reject(moved(0.14), "a", 1.0, 0, live, eta) == ""
+    assert g.reason_to_reject(moved(0.16), "a", 1.0, 0, live, eta) == "implausible"
+    assert g.reason_to_reject(moved(2.0), "a", 1.0, 0, live, None) == "implausible"  # > 1.5 m
+    assert g.reason_to_reject(moved(0.5), "a", 1.0, 0, live, None) == ""  # no state to compare
+    assert g.reason_to_reject(moved(0.5), "a", 1.0, 0, None, eta) == "implausible"  # standalone
+    with pytest.raises(ConfigError, match="dt_min"):
+        GateConfig(dt_min=0.1, dt_max=0.01)
 
 
 def test_ladder_rungs():
