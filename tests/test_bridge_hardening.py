@@ -333,3 +333,33 @@ def test_pushes_are_bounded_and_only_while_walking_or_standing(session, node, ac
     assert wait_until(lambda: node.counters.get("cmd_rx") == 7)
     steps(node, 1)
     assert wait_until(lambda: 7 in acks.by_id) and acks.by_id[7].ok
+
+
+# -- the planner node's settings ----------------------------------------------------------------
+class BrittlePlanner(FakePlanner):
+    """A planner whose settings parser fails the way a profile path from the wire made the
+    console's fail (reading a binary file as TOML)."""
+
+    def configure(self, kind: str, **args):
+        if kind == "apply":
+            b"\xff".decode()  # UnicodeDecodeError, not a DdpcError
+        return super().configure(kind, **args)
+
+
+def test_a_failing_planner_setting_is_refused_and_planning_goes_on(session):
+    p = PlannerNode(session, BrittlePlanner(), PlannerNodeConfig(DEV))
+    p.start()
+    client = BridgeClient(session, DEV)
+    try:
+        res = client.configure_planner("apply", profile="/bin/ls", timeout=5.0)
+        assert res.acked and not res.ok and "UnicodeDecodeError" in res.message
+        assert client.configure_planner("set_horizon", n=7, timeout=5.0).ok  # still serving
+        before = p.counters.get("plan_solved")
+        for k in range(1, 30):  # states of new 10 ms slots: the worker still lives and plans
+            session.put(KEYS.state, _state(k * 10))
+            time.sleep(0.01)
+        solved = p.counters.get
+        assert wait_until(lambda: solved("plan_solved") > before), str(p.counters.snapshot())
+    finally:
+        client.close()
+        p.stop()
