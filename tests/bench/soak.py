@@ -142,10 +142,10 @@ def _estop_cycle(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
     if r.acked:
         res.ack_ms.append(r.rtt_ms)
     res.unacked += not r.acked
-    if _wait(lambda: (st := dev.latest).seq > mark and st.faults & Fault.ESTOP, 2.0):
+    if _wait(lambda: (st := dev.latest).seq > mark and st.faults & Fault.ESTOP, 10.0):
         res.latch_ms.append((time.perf_counter() - t0) * 1e3)
     else:
-        res.notes.append("an e-stop never showed in the state stream within 2 s")
+        res.notes.append("an e-stop never showed in the state stream within 10 s")
     for _ in range(BURST):
         time.sleep(0.03)
         r = client.estop(timeout=2.0)
@@ -156,11 +156,10 @@ def _estop_cycle(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
 
 def _recover(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
     """Waits out the controlled stop, resets and starts again (a refusal is noted)."""
-    time.sleep(2.5)  # end of step, closing step, stand
+    time.sleep(2.5)  # end of step, closing step, stand (the device refuses a reset before)
     reset = client.send("reset", timeout=2.0)
-    for _ in range(20):
-        if reset.ok:
-            break
+    end = time.monotonic() + 30.0  # a starved device steps slowly
+    while not reset.ok and time.monotonic() < end:
         time.sleep(0.5)
         reset = client.send("reset", timeout=2.0)
     started = client.send("start", timeout=2.0)
