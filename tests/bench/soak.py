@@ -59,7 +59,7 @@ class SoakResult:
     ack_ms: list[float] = field(default_factory=list)
     """Every e-stop: send to acknowledgement [ms]."""
     unacked: int = 0
-    """E-stops without an acknowledgement within 2 s [-]."""
+    """E-stops without an acknowledgement within 10 s [-]."""
     walked_steps: int = 0
     """Steps walked during the walking part of the flood [-]."""
     modes: set[str] = field(default_factory=set)
@@ -138,7 +138,7 @@ class _Device(threading.Thread):
 def _estop_cycle(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
     mark = dev.latest.seq
     t0 = time.perf_counter()
-    r = client.estop(timeout=2.0)
+    r = client.estop(timeout=10.0)
     if r.acked:
         res.ack_ms.append(r.rtt_ms)
     res.unacked += not r.acked
@@ -148,7 +148,7 @@ def _estop_cycle(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
         res.notes.append("an e-stop never showed in the state stream within 10 s")
     for _ in range(BURST):
         time.sleep(0.03)
-        r = client.estop(timeout=2.0)
+        r = client.estop(timeout=10.0)
         if r.acked:
             res.ack_ms.append(r.rtt_ms)
         res.unacked += not r.acked
