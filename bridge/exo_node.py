@@ -174,9 +174,12 @@ class ExoNode:
         hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, data)
         if hb is None:
             return
-        if not self.planner.beat(hb.boot, time.monotonic()):
+        took = self.planner.take(hb.boot, time.monotonic())
+        if took == "ignored":
             self.counters.inc("planner_hb_other_boot")  # not the live planner: ignored
             return
+        if took == "takeover":  # the one it replaces was lost, even if no tick has seen it yet
+            self.latch(Fault.PLANNER_LOST)
         if hb.faults & Fault.QP_FAILURE and not self.node_faults & Fault.PLANNER_LOST:
             self.latch(Fault.QP_FAILURE)  # a planner heard after a loss is not believed yet
 

@@ -21,9 +21,11 @@ SENDERS = 32
 """Senders tracked per stream (least recently seen forgotten first) [-]."""
 
 MAX_MESSAGE_BYTES = 1 << 20
-"""Largest message any stream accepts, the largest plan included [bytes]: the value for Zenoh's
-``transport/link/rx/max_message_size`` (default 1 GiB), so that a huge message is refused by
-the transport before it is reassembled in memory (the per-stream limits below act after)."""
+"""Largest message any stream accepts, the largest plan included [bytes]: the bridge's value
+for Zenoh's ``transport/link/rx/max_message_size`` (default 1 GiB, set by
+:func:`bridge.session.build_config`), so that a huge message is refused by the transport before
+it is reassembled in memory (loosely in Zenoh 1.10, see :mod:`bridge.session`; the per-stream
+limits below act after)."""
 
 
 @dataclass(frozen=True)

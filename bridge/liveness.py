@@ -93,17 +93,24 @@ class HeartbeatMonitor:
     def beat(self, boot: str, now: float) -> bool:
         """Records a heartbeat from process ``boot`` at monotonic time ``now`` [s]; False when
         it was ignored (another process is live)."""
+        return self.take(boot, now) != "ignored"
+
+    def take(self, boot: str, now: float) -> str:
+        """Like :meth:`beat`, saying what the heartbeat did: "ignored" (another process is
+        live), "takeover" (``boot`` replaces a process silent past the timeout: that one was
+        lost, whether or not anyone has looked at :meth:`state` meanwhile) or "live"."""
         with self._lock:
-            if self._boot and boot != self._boot:
+            took_over = bool(self._boot) and boot != self._boot
+            if took_over:
                 if now - self._last <= self.timeout:
                     self.other_boots += 1
-                    return False
+                    return "ignored"
                 self._restarted = True
             elif self._last >= 0.0:
                 self.max_gap = max(self.max_gap, now - self._last)
             self._boot = boot
             self._last = now
-            return True
+            return "takeover" if took_over else "live"
 
     @property
     def boot(self) -> str:

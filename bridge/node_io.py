@@ -197,6 +197,21 @@ class NodeIO:
         for sub in self._subs:
             sub.undeclare()
         for pub in self._pubs.values():
-            pub.undeclare()
+            _undeclare(pub)
         self._subs.clear()
         self._pubs.clear()
+
+
+def _undeclare(pub: zenoh.Publisher, tries: int = 200) -> None:
+    """Undeclares ``pub``, waiting out a put still running on a callback thread (an
+    acknowledgement sent from a subscriber callback that began before its undeclare): zenoh
+    refuses with "Already borrowed" until it returns."""
+    for _ in range(tries - 1):
+        try:
+            pub.undeclare()
+            return
+        except RuntimeError as exc:
+            if "borrowed" not in str(exc):
+                raise
+            time.sleep(0.005)
+    pub.undeclare()

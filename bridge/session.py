@@ -24,6 +24,14 @@ stream's loss on loopback. The bridge therefore raises the data queue to
 :data:`TX_QUEUE_BATCHES` batches (about 16 ms of a 1 kHz stream); a publish still never waits
 longer than ``wait_before_drop``, so a slow or frozen subscriber costs the 1 kHz loop at most
 1 ms once, then samples are dropped at once until the queue drains.
+
+Message size: the transport reassembles a message of at most
+:data:`bridge.limits.MAX_MESSAGE_BYTES` (Zenoh's default is 1 GiB, which one peer could make
+a node buffer); a bigger one is discarded by Zenoh before any bridge code sees it (a config
+file that sets another ``transport/link/rx/max_message_size`` than Zenoh's default keeps it).
+Zenoh 1.10 enforces it loosely: probed on loopback with 1 MiB set, messages of 2-5 MB still
+arrived while 9 MB and more were discarded (with the default all did); the per-stream limits
+of :mod:`bridge.limits` then drop what got through unread.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ import zenoh
 
 from bridge.access import policy, tls_section
 from bridge.credentials import Identity
+from bridge.limits import MAX_MESSAGE_BYTES
 from core.errors import ConfigError
 
 log = logging.getLogger("bridge.session")
@@ -47,6 +56,8 @@ log = logging.getLogger("bridge.session")
 DEFAULT_PORT = 7447
 """Port the device node listens on by default [-]."""
 
+ZENOH_MAX_MESSAGE_BYTES = 1 << 30
+"""Zenoh's default ``transport/link/rx/max_message_size`` [bytes]."""
 TX_QUEUE_BATCHES = 16
 """Batches in the transmit queue of the data priority (Zenoh's default is 2) [-]."""
 
@@ -138,6 +149,9 @@ def build_config(cfg: SessionConfig) -> zenoh.Config:
     queue = cfg.tx_queue if cfg.tx_queue is not None or cfg.config_file else TX_QUEUE_BATCHES
     if queue is not None:
         zc.insert_json5("transport/link/tx/queue/size/data", json.dumps(queue))
+    rx_max = "transport/link/rx/max_message_size"
+    if json.loads(zc.get_json(rx_max)) == ZENOH_MAX_MESSAGE_BYTES:  # a file's own value stays
+        zc.insert_json5(rx_max, json.dumps(MAX_MESSAGE_BYTES))
     if cfg.identity is not None:
         _secure(zc, cfg.identity, cfg.forwarders)
     return zc

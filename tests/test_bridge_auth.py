@@ -23,7 +23,7 @@ from bridge.keys import NODE_PLANNER, DeviceKeys
 from bridge.planner_node import PlannerNode, PlannerNodeConfig
 from bridge.session import connector, free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
-from core.types import PlanSegment
+from core.types import Fault, PlanSegment
 
 ROOT = Path(__file__).resolve().parents[1]
 START = 60.0
@@ -40,8 +40,8 @@ def wait_until(pred, timeout=10.0):
     return pred()
 
 
-def start_cmd(device: str, cid: int) -> bytes:
-    return CODEC.dumps(s.CommandWire(v=s.SCHEMA_VERSION, device=device, id=cid, kind="start"))
+def start_cmd(device: str, cid: int, kind: str = "start") -> bytes:
+    return CODEC.dumps(s.CommandWire(v=s.SCHEMA_VERSION, device=device, id=cid, kind=kind))
 
 
 def plan_for(device: str, t: float, seq: int) -> bytes:
@@ -123,6 +123,7 @@ def test_anonymous_peers_can_neither_read_the_state_nor_drive_the_device(tls_dir
         for i in range(100):
             for sess in outsiders.values():
                 sess.put(keys.cmd, start_cmd(dev_id, 1000 + i))
+                sess.put(keys.lane, start_cmd(dev_id, 3000 + i, "estop"))
                 sess.put(keys.plan, plan_for(dev_id, t, i + 1))
                 sess.put(keys.heartbeat(NODE_PLANNER), planner_heartbeat(dev_id, i + 1))
             time.sleep(0.01)
@@ -133,7 +134,8 @@ def test_anonymous_peers_can_neither_read_the_state_nor_drive_the_device(tls_dir
         assert seen == dict.fromkeys(outsiders, 0), seen  # nothing read
         assert states_seen > 100  # ... while the operator reads the stream
         assert st.mode == "idle" and not st.q.any(), st  # nothing moved it (joints at rest)
-        touched = {k: v for k, v in counters.items() if k.startswith(("cmd", "plan"))}
+        assert st.faults == 0, hex(st.faults)  # no e-stop latched
+        touched = {k: v for k, v in counters.items() if k.startswith(("cmd", "plan", "lane"))}
         assert touched == {}, touched  # nothing reached its decoders
         # the control: the operator's own start walks it, so a start that got through would
         res = client.send("start", timeout=5.0)
@@ -228,6 +230,38 @@ def test_only_the_operator_reaches_the_estop_lane(rig):
         assert set(got) == {b"operator"}, got
     finally:
         sub.undeclare()
+
+
+def test_only_the_operator_can_estop_the_device(rig):
+    """The device node's lane: the planner's identity (which could have a reason to stop the
+    device, but the policy gives it none: a lost or failing planner is the device's staleness
+    ladder's business) can neither e-stop nor stop it, on the lane or the command key; the
+    operator's e-stop latches and is acknowledged."""
+    assert wait_until(lambda: rig.client.latest_state() is not None)
+    pl = PlannerNode(rig.pl_s, FakePlanner(), PlannerNodeConfig("w1"))
+    pl.start()
+    try:
+        assert wait_until(lambda: rig.node.planner.state(time.monotonic()).alive)
+        assert rig.client.send("start").ok
+        assert wait_until(lambda: rig.fake.mode == "walking")
+        for i in range(20):
+            rig.pl_s.put(rig.keys.lane, start_cmd("w1", 7000 + i, "estop"))
+            rig.pl_s.put(rig.keys.lane, start_cmd("w1", 7100 + i, "stop"))
+            rig.pl_s.put(rig.keys.cmd, start_cmd("w1", 7200 + i, "estop"))
+        # plans the planner publishes after its lane puts reach the device after them (FIFO)
+        n = rig.node.counters.get("plan_rx")
+        assert wait_until(lambda: rig.node.counters.get("plan_rx") > n + 5)
+        c = rig.node.counters.snapshot()
+        assert c.get("lane_rx", 0) == 0 and c.get("cmd_rx", 0) == 1, c  # the operator's start
+        assert not rig.node.faults & Fault.ESTOP and rig.fake.mode == "walking"
+        assert [k for k, _ in rig.fake.commands] == ["start"], rig.fake.commands
+        res = rig.client.estop(timeout=5.0)  # the control: the operator's e-stop
+        assert res.acked and res.ok, res.message
+        assert rig.node.faults & Fault.ESTOP
+        assert wait_until(lambda: rig.client.latest_state().faults & Fault.ESTOP)
+        assert rig.node.counters.get("lane_rx") == 1
+    finally:
+        pl.stop()
 
 
 def test_planner_identity_cannot_command_the_device(rig):

@@ -17,8 +17,9 @@ from bridge.client import BridgeClient
 from bridge.codec import MsgpackCodec
 from bridge.exo_node import ExoNode, ExoNodeConfig
 from bridge.keys import DeviceKeys
+from bridge.limits import MAX_MESSAGE_BYTES
 from bridge.planner_node import PlannerNode, PlannerNodeConfig
-from bridge.session import free_port, listener, open_session
+from bridge.session import connector, free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
 from core.types import Fault, PlanSegment
 
@@ -137,6 +138,30 @@ def test_forged_heartbeat_from_another_boot_does_not_latch_planner_lost(session)
         node.close()
 
 
+def test_a_forged_heartbeat_taking_over_before_the_loop_saw_the_loss_latches_no_qp_failure(
+    session,
+):
+    """Found by the soak on a loaded machine: the live planner went silent past the timeout,
+    and a forged heartbeat claiming QP_FAILURE arrived before the (starved) control loop had
+    latched PLANNER_LOST; it took over and its claim was believed (0x44 latched while the
+    device was supposed to stand only for the loss). A takeover now latches PLANNER_LOST itself,
+    so the claim of the process heard after the loss waits for the operator's reset."""
+    node = ExoNode(session, FakeExoskeleton(), ExoNodeConfig(DEV, planner_timeout=0.2))
+    try:
+        session.put(KEYS.heartbeat("planner"), heartbeat("live"))
+        assert wait_until(lambda: node.counters.get("planner_hb_rx") == 1)
+        steps(node, 3)
+        time.sleep(0.3)  # the planner is silent past the timeout; no tick runs meanwhile
+        session.put(KEYS.heartbeat("planner"), heartbeat("forger", faults=Fault.QP_FAILURE))
+        assert wait_until(lambda: node.counters.get("planner_hb_rx") == 2)
+        assert node.planner.boot == "forger"  # a process heard after a loss takes over
+        steps(node, 3)
+        assert node.faults & Fault.PLANNER_LOST
+        assert not node.faults & Fault.QP_FAILURE, hex(node.faults)
+    finally:
+        node.close()
+
+
 # -- bounded memory ---------------------------------------------------------------------------
 def _peak_during(fn) -> int:
     tracemalloc.start()
@@ -203,6 +228,32 @@ def test_oversized_messages_are_dropped_unread(session, node):
     session.put(KEYS.plan, b"\x00" * 10_000_000)
     assert wait_until(lambda: node.counters.get("plan_drop_oversize") == 1)
     assert node.counters.get("cmd_drop_oversize") == 1
+
+
+def test_a_huge_message_is_discarded_by_the_transport_before_the_node():
+    """A peer's 16 MB message (sent blocking, so that its own queue cannot drop it) is
+    discarded by the receiving transport: the bridge sets ``max_message_size`` (Zenoh's 1 GiB
+    default reassembles it in memory first; on that default this test fails). A 64 KB one
+    still reaches the node's subscriber and is dropped there unread; the link goes on."""
+    import zenoh
+
+    port = free_port()
+    dev = open_session(listener(port))
+    n = ExoNode(dev, FakeExoskeleton(), ExoNodeConfig(DEV))
+    peer = open_session(connector(port), wait=10.0)
+    try:
+        assert wait_until(lambda: peer.put(KEYS.cmd, b"") or n.counters.get("cmd_drop_malformed"))
+        pub = peer.declare_publisher(KEYS.cmd, congestion_control=zenoh.CongestionControl.BLOCK)
+        pub.put(b"\x00" * (MAX_MESSAGE_BYTES * 16))
+        pub.put(b"\x00" * 65_536)
+        pub.put(command("ping", 1))
+        assert wait_until(lambda: n.counters.get("cmd_rx") == 1, 10.0)  # the link lives
+        assert n.counters.get("cmd_drop_oversize") == 1  # the 64 KB one only
+        pub.undeclare()
+    finally:
+        peer.close()
+        n.close()
+        dev.close()
 
 
 # -- commands: the E-STOP lane, a bounded queue --------------------------------------------

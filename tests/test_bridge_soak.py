@@ -23,10 +23,12 @@ FLAT_MB = 20.0
 def test_fuzz_and_flood_while_walking(tmp_path):
     res = run_soak(60.0, tmp=tmp_path)
     print("\n" + report(res))
+    assert res.flood.get("messages", 0) > 10_000, (res.flood, res.notes)  # it flooded
     assert res.cycles >= 1, res.notes
     assert res.unacked == 0 and len(res.ack_ms) == res.cycles * (1 + BURST)
     assert len(res.latch_ms) == res.cycles, res.notes  # every e-stop seen latched
     assert "fallen" not in res.modes and not res.faults_seen & Fault.FALL
+    assert not res.faults_seen & Fault.QP_FAILURE, hex(res.faults_seen)  # forged claims
     assert res.walk_modes <= {"walking", "stopping", "standing"}, res.walk_modes
     if res.walk_modes - {"walking"}:  # stood under control: only after a planner loss
         assert res.faults_seen & Fault.PLANNER_LOST, (res.walk_modes, hex(res.faults_seen))

@@ -295,40 +295,63 @@ def seqwatch_rows() -> tuple[list, dict[str, str]]:
     return rows, notes
 
 
+def _latency_line(case: str, impl: str, ms: list[float]) -> str:
+    if not ms:
+        return f"{case:<34} {impl:<24} {'-':>9} {'-':>9} {'-':>9} {0:>5}"
+    a = np.asarray(ms)
+    return (f"{case:<34} {impl:<24} {np.median(a):>9.1f} {np.percentile(a, 99):>9.1f} "
+            f"{a.max():>9.1f} {a.size:>5}")  # fmt: skip
+
+
+def _rss_line(node: str, impl: str, res) -> str:
+    mem = [m for _, m in res.rss.get(node, []) if np.isfinite(m)]
+    if not mem:
+        return f"{node:<10} {impl:<24} (no samples)"
+    return (f"{node:<10} {impl:<24} {mem[0]:>9.1f} {max(mem):>9.1f} {mem[-1]:>9.1f} "
+            f"{res.growth_mb(node, 20.0):>+12.1f} {len(mem):>6}")  # fmt: skip
+
+
 def flood_figures(quick: bool, quiet: bool) -> dict:
-    """The fuzz-and-flood soak (tests/bench/soak.py) with and without the flood, side by side:
-    node memory and e-stop latencies (target: latched within 100 ms)."""
+    """The fuzz-and-flood soak (tests/bench/soak.py: MuJoCo device + planner processes, mutual
+    TLS, a flooder holding every role's certificate) with and without the flood in one run:
+    node memory (RSS start/peak/end) and e-stop latencies (target: latched within 100 ms)."""
     from tests.bench.soak import report, run_soak
 
     dur = 20.0 if quick else 60.0
-    out, rows, notes = {}, [], {}
+    out, results = {}, []
+    load = [" ".join(Path("/proc/loadavg").read_text().split()[:3])]
     for label, flood in (("no flood", False), ("flood", True)):
-        res = run_soak(dur, flood=flood)
+        with tempfile.TemporaryDirectory(prefix="soak-") as d:
+            res = run_soak(dur, flood=flood, tmp=Path(d))
+        load.append(" ".join(Path("/proc/loadavg").read_text().split()[:3]))
         rate = res.flood.get("rate_per_s", 0.0)
-        impl = f"{label} {rate:.0f} msg/s" if flood else label
-        if res.ack_ms:
-            rows.append(summarize("e-stop acknowledged (latched)", impl, "", np.array(res.ack_ms)))
-        if res.latch_ms:
-            rows.append(
-                summarize("e-stop latched in state stream", impl, "", np.array(res.latch_ms))
-            )
-        for node in ("device", "planner"):
-            mem = [m for _, m in res.rss.get(node, []) if np.isfinite(m)]
-            if mem:
-                notes[f"{impl}: {node} RSS"] = (
-                    f"start {mem[0]:.1f} MB, max {max(mem):.1f} MB, end {mem[-1]:.1f} MB, "
-                    f"growth 20 s -> end {res.growth_mb(node, 20.0):+.1f} MB"
-                )
-        notes[f"{impl}: max e-stop"] = (
-            f"ack {max(res.ack_ms, default=float('nan')):.1f} ms, state "
-            f"{max(res.latch_ms, default=float('nan')):.1f} ms, unacked {res.unacked}"
-        )
+        impl = f"{label} ({rate:.0f} msg/s)" if flood else label
+        results.append((impl, res))
         out[label] = {"report": report(res), "ack_ms": res.ack_ms, "latch_ms": res.latch_ms,
-                      "rss": res.rss, "unacked": res.unacked}  # fmt: skip
-    notes["load average"] = " ".join(Path("/proc/loadavg").read_text().split()[:3])
-    if not quiet:
-        print_table(f"fuzz-and-flood soak, MuJoCo device + planner, {dur:g} s each", rows, notes)
-        print(out["flood"]["report"])
+                      "rss": res.rss, "unacked": res.unacked, "cycles": res.cycles,
+                      "flood": res.flood, "notes": res.notes}  # fmt: skip
+    out["load_average"] = load
+    if quiet:
+        return out
+    print(f"\n## e-stop latency, fuzz-and-flood soak ({dur:g} s each, MuJoCo device walking)")
+    head = f"{'case':<34} {'impl':<24} {'median ms':>9} {'p99 ms':>9} {'max ms':>9} {'n':>5}"
+    print(head + "\n" + "-" * len(head))
+    for impl, res in results:
+        print(_latency_line("e-stop: send -> ESTOP in state", impl, res.latch_ms))
+        print(_latency_line("e-stop: send -> acknowledged", impl, res.ack_ms))
+    for impl, res in results:
+        print(f"  {impl}: {res.cycles} e-stop cycles, {res.unacked} unacked; "
+              f"{res.walked_steps} steps walked before the e-stops")  # fmt: skip
+    print("  target: every e-stop latched within 100 ms")
+    print("\n## node memory (RSS [MB], sampled every 0.5 s from the flood's start)")
+    head = (f"{'node':<10} {'impl':<24} {'start':>9} {'peak':>9} {'end':>9} "
+            f"{'20 s -> end':>12} {'n':>6}")  # fmt: skip
+    print(head + "\n" + "-" * len(head))
+    for node in ("device", "planner"):
+        for impl, res in results:
+            print(_rss_line(node, impl, res))
+    print(f"  load average (1/5/15 min) before, after no flood, after flood: {' | '.join(load)}")
+    print("\n" + out["flood"]["report"])
     return out
 
 
@@ -375,4 +398,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--flood-only" in sys.argv:  # the soak tables alone (about 4 min)
+        flood_figures(quick="--quick" in sys.argv, quiet=False)
+    else:
+        main(quick="--quick" in sys.argv)

@@ -1,15 +1,24 @@
-"""A hostile peer: floods every key of one device with random, mutated and forged messages.
+"""A hostile or broken peer: floods every key of one device with random, mutated and forged
+messages::
 
-``python -m tests.bench.flood --device-id ID --connect tcp/127.0.0.1:PORT --duration 60``
-publishes as fast as it can, using only ``zenoh`` and ``msgspec`` as an attacker on the same
-network would: random bytes and mutated valid messages on every key, oversized messages,
-plans forged from the live planner's boot id (learnt from its heartbeat) with the CoM 2 m away
-or dt = 1e9, plans from other boots, heartbeats of other boots claiming a failing QP, states
-with sequence numbers 3e9 apart (the memory attack on the planner), a command flood (pings,
-refused pushes of 1e6 N, profile paths, step lengths of 0.10-0.14 m) and garbage on the E-STOP
-lane. It sends no valid start, stop, e-stop, reset or push a device would obey (without
-authentication any peer could: that is the access control's business): the soak checks that
-the device keeps walking through everything it must refuse. Writes a JSON report of what it sent.
+    python -m tests.bench.flood --device-id ID --connect tls/127.0.0.1:PORT --tls-dir DIR
+
+publishes as fast as it can with zenoh and msgspec: random bytes and mutated valid messages on
+every key, oversized messages, plans forged from the live planner's boot id (learnt from its
+heartbeat) with the CoM 2 m away or dt = 1e9, plausible plans from other boots, heartbeats of
+other boots claiming a failing QP, states with sequence numbers 3e9 apart (the memory attack on
+the planner), a command flood (pings, refused pushes of 1e6 N, profile paths, step lengths of
+0.10-0.14 m) and garbage on the E-STOP lane.
+
+Under the default mutual TLS and access policy an anonymous peer gets nothing through
+(tests/test_bridge_auth.py), so the flood that tests the nodes' bounded intake comes from
+peers that hold valid certificates (a buggy or compromised tool): with ``--tls-dir`` it opens
+one session per role and sends each message with the role that may publish its key
+(:data:`bridge.access.PUBLISHES`; states as the device, plans and planner heartbeats as the
+planner, commands and the lane as the operator). Without ``--tls-dir``: one plain TCP session
+(nodes started with ``--auth none``). It sends no valid start, stop, e-stop, reset or push a
+device would obey: the soak checks that the device keeps walking through everything it must
+refuse. Writes a JSON report of what it sent.
 """
 
 from __future__ import annotations
@@ -18,12 +27,14 @@ import argparse
 import json
 import random
 import time
+from pathlib import Path
 
 import msgspec
 import numpy as np
 import zenoh
 
 from bridge import schema as s
+from bridge.access import PUBLISHES
 from bridge.codec import MsgpackCodec
 from bridge.keys import DeviceKeys
 from core.types import ExoState, PlanSegment
@@ -113,45 +124,89 @@ def pool(device: str, seed: int, n: int = 3000) -> list[tuple[str, bytes]]:
     return out
 
 
+def _session(connect: str, tls: dict | None) -> zenoh.Session:
+    zc = zenoh.Config()
+    zc.insert_json5("mode", '"client"')
+    zc.insert_json5("connect/endpoints", json.dumps([connect]))
+    zc.insert_json5("scouting/multicast/enabled", "false")
+    if tls is not None:
+        zc.insert_json5("transport/link/tls", json.dumps(tls))
+    return zenoh.open(zc)
+
+
+def _role_sessions(connect: str, tls_dir: str | None) -> dict[str, zenoh.Session]:
+    """One session per role (mutual TLS from ``tls_dir``), or one plain session as "any"."""
+    if tls_dir is None:
+        return {"any": _session(connect, None)}
+    from bridge.access import tls_section
+    from bridge.credentials import CertificateFolder
+
+    folder, out = CertificateFolder(Path(tls_dir)), {}
+    for role in ("device", "planner", "operator"):
+        out[role] = _session(connect, tls_section(folder.identity(role, create=False)))
+    return out
+
+
+def owner(device: str, key: str, sessions: dict[str, zenoh.Session]) -> zenoh.Session:
+    """The session whose role may publish ``key`` (the state: the device's)."""
+    if "any" in sessions:
+        return sessions["any"]
+    sub = key.removeprefix(f"exo/{device}/")
+    return next((sessions[r] for r, subs in PUBLISHES.items() if sub in subs), sessions["device"])
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="flood a device's keys")
     p.add_argument("--device-id", required=True)
     p.add_argument("--connect", required=True)
+    p.add_argument("--tls-dir", default=None, help="credentials: flood with every role")
     p.add_argument("--duration", type=float, default=60.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--report", default=None)
     a = p.parse_args(argv)
-    zc = zenoh.Config()
-    zc.insert_json5("mode", '"client"')
-    zc.insert_json5("connect/endpoints", json.dumps([a.connect]))
-    zc.insert_json5("scouting/multicast/enabled", "false")
     keys, rng = DeviceKeys(a.device_id), random.Random(a.seed + 1)
     live = {"boot": "", "t": 0.0}
 
-    def on_hb(sample: zenoh.Sample) -> None:
-        d = msgspec.msgpack.decode(sample.payload.to_bytes())
-        live["boot"], live["t"] = d.get("boot", ""), float(d.get("t", 0.0))
+    def on_hb(sample: zenoh.Sample) -> None:  # our own garbage loops back here too
+        try:
+            d = msgspec.msgpack.decode(sample.payload.to_bytes())
+            boot, t = d["boot"], float(d["t"])
+        except (msgspec.DecodeError, KeyError, TypeError, ValueError):
+            return
+        if isinstance(boot, str) and not boot.startswith("forged"):
+            live["boot"], live["t"] = boot, t
 
-    sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0}
-    with zenoh.open(zc) as session:
-        sub = session.declare_subscriber(keys.heartbeat("planner"), on_hb)
-        msgs = pool(a.device_id, a.seed)
+    sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0, "other_boot_plans": 0}
+    sessions = _role_sessions(a.connect, a.tls_dir)
+    try:
+        watch = next(iter(sessions.values()))
+        sub = watch.declare_subscriber(keys.heartbeat("planner"), on_hb)
+        msgs = [(owner(a.device_id, k, sessions), k, m) for k, m in pool(a.device_id, a.seed)]
+        plans = owner(a.device_id, keys.plan, sessions)
         end = time.monotonic() + a.duration
         i = 0
         while time.monotonic() < end:
-            key, payload = msgs[i % len(msgs)]
+            sess, key, payload = msgs[i % len(msgs)]
             if i % 50 == 0 and live["boot"]:  # forged plans from the live planner's boot
                 far = rng.random() < 0.5  # the CoM 2 m away, or dt = 1e9
                 payload = _plan(a.device_id, live["boot"], live["t"], rng.randrange(2**40),
                                 2.0 if far else 0.0, 0.02 if far else 1e9)  # fmt: skip
-                key = keys.plan
+                sess, key = plans, keys.plan
                 sent["forged_live_plans"] += 1
-            session.put(key, payload)
+            elif i % 50 == 25:  # a plausible plan, now, from another (random) planner boot
+                payload = _plan(a.device_id, f"forged{rng.randrange(10**6)}", live["t"],
+                                rng.randrange(2**40), 0.0, 0.02)  # fmt: skip
+                sess, key = plans, keys.plan
+                sent["other_boot_plans"] += 1
+            sess.put(key, payload)
             sent["messages"] += 1
             sent["bytes"] += len(payload)
             i += 1
         sub.undeclare()
-    sent["rate_per_s"] = sent["messages"] / a.duration
+    finally:
+        for sess in sessions.values():
+            sess.close()
+    sent["rate_per_s"] = sent["messages"] / a.duration if a.duration > 0 else 0.0
     if a.report:
         with open(a.report, "w") as f:
             json.dump(sent, f)

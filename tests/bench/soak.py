@@ -1,6 +1,12 @@
 """Fuzz-and-flood soak: the MuJoCo device and a planner as processes, a hostile peer flooding
 them (:mod:`tests.bench.flood`), and this process as the operator's console.
 
+All of it runs as deployed: mutual TLS with a certificate per role and the access policy (the
+default of ``ddpc sim`` and ``ddpc planner``); the flooder holds valid certificates of every
+role (an anonymous peer gets nothing through, tests/test_bridge_auth.py), so what it sends
+reaches the nodes' decoders and tests their bounded intake. With ``auth="none"`` the same over
+plain TCP.
+
 Timeline: the device walks under the planner (nominal controller: the bridge is under test,
 not the planner's tuning); the flood starts once it walks and runs ``duration`` seconds. For
 the first ``walk_share`` of it the device must keep walking (or, if the machine starves the
@@ -18,6 +24,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -26,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from bridge.client import BridgeClient
-from bridge.session import SessionConfig, free_port, open_session
+from bridge.credentials import ROLES, CertificateFolder
+from bridge.session import connector, free_port, open_session
 from core.types import Fault
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -171,26 +179,39 @@ def _recover(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
 
 
 def run_soak(
-    duration: float = 60.0, walk_share: float = 0.6, tmp: Path | None = None, flood: bool = True
+    duration: float = 60.0,
+    walk_share: float = 0.6,
+    tmp: Path | None = None,
+    flood: bool = True,
+    auth: str = "tls",
 ) -> SoakResult:
-    """Runs the soak (see the module docstring); ``duration`` [s] of flood."""
+    """Runs the soak (see the module docstring); ``duration`` [s] of flood; ``auth`` "tls"
+    (the default deployment, credentials made in ``tmp``) or "none" (plain TCP)."""
     port = free_port()
     dev_id = f"soak{port}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    tmp = Path(tmp or tempfile.mkdtemp(prefix="soak-"))
     common = ["--port", str(port), "--device-id", dev_id]
+    operator, flood_auth = None, []
+    if auth == "tls":
+        folder = CertificateFolder(tmp / "tls")
+        ids = {r: folder.identity(r) for r in ROLES}  # all made before the nodes start
+        operator = ids["operator"]
+        common += ["--tls-dir", str(folder.folder)]
+        flood_auth = ["--tls-dir", str(folder.folder)]
+    else:
+        common += ["--auth", "none"]
     py = [sys.executable, "-m"]
     kw = {"env": env, "cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     procs: list[subprocess.Popen] = []
     res = SoakResult()
-    tmp = Path(tmp or "/tmp")
     flood_rep, dev_rep, pl_rep = (tmp / f"{n}-{port}.json" for n in ("flood", "dev", "pl"))
     sess = client = sampler = None
     try:
         sim = subprocess.Popen([*py, "ddpc", "sim", *common, "--planner-timeout",
                                 str(PLANNER_TIMEOUT), "--report", str(dev_rep)], **kw)  # fmt: skip
         procs.append(sim)
-        cfg = SessionConfig(mode="client", connect=(f"tcp/127.0.0.1:{port}",))
-        sess = open_session(cfg, wait=60.0)
+        sess = open_session(connector(port, operator, mode="client"), wait=60.0)
         client = BridgeClient(sess, dev_id)
         planner = subprocess.Popen([*py, "ddpc", "planner", *common, "--controller", "nominal",
                                     "--report", str(pl_rep)], **kw)  # fmt: skip
@@ -211,9 +232,11 @@ def run_soak(
         sampler = _Sampler({"device": sim.pid, "planner": planner.pid}, res, t0)
         sampler.start()
         flood_cmd = [*py, "tests.bench.flood", "--device-id", dev_id, "--connect",
-                     f"tcp/127.0.0.1:{port}", "--duration", str(duration if flood else 0.0),
+                     f"{'tls' if operator else 'tcp'}/127.0.0.1:{port}", *flood_auth,
+                     "--duration", str(duration if flood else 0.0),
                      "--report", str(flood_rep)]  # fmt: skip
-        flooder = subprocess.Popen(flood_cmd, **kw)
+        flood_err = open(tmp / f"flood-{port}.err", "w")  # noqa: SIM115 (closed below)
+        flooder = subprocess.Popen(flood_cmd, **{**kw, "stderr": flood_err})
         procs.append(flooder)
         dev = _Device(client)
         dev.start()
@@ -234,7 +257,11 @@ def run_soak(
         res.forged_states = dev.forged
         dev.stop.set()
         flooder.wait(timeout=duration + 60)
+        flood_err.close()
         res.flood = json.loads(flood_rep.read_text()) if flood_rep.exists() else {}
+        if flooder.returncode:
+            tail = (tmp / f"flood-{port}.err").read_text().strip().splitlines()[-1:]
+            res.notes.append(f"the flooder failed (exit {flooder.returncode}): {tail}")
     finally:
         if sampler is not None:
             sampler.stop.set()
