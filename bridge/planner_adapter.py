@@ -47,9 +47,14 @@ class HookPlanner:
         self.hook = hook
         self.source = hook.source
         self.model_id = model_id
+        self._observe = getattr(hook, "observe", None)
 
     def observe(self, state: ExoState) -> None:
-        """The hooks sample the states they are given at each planning cycle."""
+        """Every device state, in order (the node calls it for each state it received before
+        each planning cycle): DDPC averages the CoP over each dt from these, as G's
+        collection data does; in-process the walk's ``on_tick`` does the same."""
+        if self._observe is not None:
+            self._observe(state)
 
     def plan(self, state: ExoState) -> PlanSegment | None:
         """One planning cycle; None before the hook's first step or after a failed QP."""

@@ -37,6 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ddpc.store import DataStore
     from sim.collect import CollectConfig, collect_episode, parse_payload, with_payloads
+    from sim.model import build_model
     from sim.profile import load_profile
     from sim.randomize import ModelRandomization
 
@@ -44,11 +45,14 @@ def run(args: argparse.Namespace) -> int:
                             tuple(parse_payload(s) for s in args.payload))
     cfg = CollectConfig(tuple(args.step_lengths), args.step_duration, args.duration)
     rand = None if args.model_seed is None else ModelRandomization(args.model_seed)
+    # The controller believes in the nominal model (no randomization, no extra payload), as
+    # in every `ddpc walk`/`eval` run that will use a G fitted on these walks.
+    nominal = build_model(load_profile(args.profile))
     store = DataStore(args.data)
     out = args.out or store.collection_dir(profile.name)
     for length in cfg.step_lengths:
         t0 = time.perf_counter()
-        ep = collect_episode(profile, length, cfg, rand)
+        ep = collect_episode(profile, length, cfg, rand, controller_model=nominal)
         (path,) = store.save_episodes(out, [ep])
         m = ep.meta.extra["metrics"]
         print(json.dumps({"file": str(path), "step_length": length, "ticks": len(ep.arrays["t"]),

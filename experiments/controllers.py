@@ -67,12 +67,12 @@ def make_controller(spec, exo: SimulatedExoskeleton) -> Controller:
         on = OnlineSpec()
         return Controller("ddpc", DdpcHook(gait, hyper_for(10, 20, 0.02, on.T), None, on),
                           {"source": "online", "T": on.T, "rebuild_every": on.rebuild_every})
-    model, info = _g_of(spec)
+    model, info = _g_of(spec, exo)
     hp = hyper_for(model.t_ini, model.horizon, info["dt"], max(model.samples, 1))
     return Controller("ddpc", DdpcHook(gait, hp, model), info)
 
 
-def _g_of(spec):
+def _g_of(spec, exo: SimulatedExoskeleton):
     from experiments.fitting import FitSpec
 
     if spec.g_file:
@@ -87,7 +87,8 @@ def _g_of(spec):
 
     fit = FitSpec()
     rep = collect_and_fit(plant_profile(spec), fit, randomization=randomization_of(spec),
-                          plant_options=plant_options_of(spec))
+                          plant_options=plant_options_of(spec),
+                          controller_model=exo.controller_model)
     h = rep.holdout
     return rep.model, {"source": "collected on the fly", "dt": fit.dt,
                        "holdout_rms_xy": None if h is None else h.rms_xy}

@@ -34,7 +34,7 @@ def plan(opts: EvalOptions) -> tuple[list[GJob], list[RunSpec]]:
             g = GJob(f"{tag}_G", opts.data_root, profile=profile, model_seed=seed,
                      episode_duration=10.0)
             gw = GJob(f"{tag}_Gw", opts.data_root, profile=profile, payloads=(load,),
-                      model_seed=seed, episode_duration=10.0)
+                      model_seed=seed, episode_duration=10.0, controller_knows_payload=True)
             jobs += [g, gw]
             base = RunSpec("", profile=profile, payloads=(load,), model_seed=seed,
                            step_length=0.12, duration=opts.duration,

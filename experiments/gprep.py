@@ -36,6 +36,9 @@ class GJob:
     """Length of each collection walk [s] (about 375 samples at 0.02 s after the start)."""
     fit: FitSpec = field(default_factory=FitSpec)
     """Hyperparameters of the fit."""
+    controller_knows_payload: bool = False
+    """The collection's controller model has the extra payloads, as the runs' that use this
+    G (:attr:`experiments.runs.RunSpec.controller_knows_payload`) [-]."""
 
     @property
     def g_file(self) -> str:
@@ -47,7 +50,10 @@ def prepare_g(job: GJob) -> dict:
     """Collects, writes the episodes, fits and writes the snapshot; returns the summary.
 
     A collection walk that falls is left out and listed in ``collection_fell`` (G is built
-    from the walks that did not fall; the fit still checks that their data suffice).
+    from the walks that did not fall; the fit still checks that their data suffice). The
+    collection's low-level controller believes in the runs' nominal model
+    (:func:`experiments.runs.controller_model_of`), never the randomized plant's: G describes
+    the closed loop it will plan for.
 
     Raises:
         CollectionFell: Every collection walk fell.
@@ -56,18 +62,21 @@ def prepare_g(job: GJob) -> dict:
     from core.errors import CollectionFell
     from ddpc.store import DataStore
     from experiments.pipeline import fit_loaded
-    from experiments.runs import RunSpec, plant_profile, randomization_of
+    from experiments.runs import RunSpec, controller_model_of, plant_profile, randomization_of
     from sim.collect import CollectConfig, collect_episode
     from sim.dataset import read_dataset
 
-    spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed)
+    spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed,
+                   controller_knows_payload=job.controller_knows_payload)
     store = DataStore(job.data_root)
     cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration)
     profile, randomization = plant_profile(spec), randomization_of(spec)
+    nominal = controller_model_of(spec)
     episodes, fell = [], []
     for length in cfg.step_lengths:
         try:
-            episodes.append(collect_episode(profile, length, cfg, randomization))
+            episodes.append(collect_episode(profile, length, cfg, randomization,
+                                            controller_model=nominal))
         except CollectionFell as exc:  # this plant cannot walk that gait: use the others
             fell.append({"step_length": length, "time": exc.diagnostics.get("time")})
     if not episodes:

@@ -7,6 +7,7 @@ from pathlib import Path
 from experiments.fitting import FitReport, FitSpec, fit_episodes
 from sim.collect import CollectConfig, Episode, ResampleSpec, Samples, collect, resample
 from sim.dataset import Dataset
+from sim.model import ExoModel
 from sim.plant import PlantOptions
 from sim.profile import UserProfile
 from sim.randomize import ModelRandomization
@@ -33,7 +34,12 @@ def as_loaded(episodes: list[Episode]) -> list[tuple[str, Dataset]]:
 
 def collect_and_fit(profile: UserProfile, spec: FitSpec, config: CollectConfig | None = None,
                     randomization: ModelRandomization | None = None,
-                    plant_options: PlantOptions | None = None) -> FitReport:
-    """Collects on the fly (no files) and fits G."""
-    episodes = collect(profile, config, randomization, plant_options)
+                    plant_options: PlantOptions | None = None,
+                    controller_model: ExoModel | None = None) -> FitReport:
+    """Collects on the fly (no files) and fits G.
+
+    ``controller_model``: the model of the runs' low-level controller (default: the nominal
+    model of ``profile``), never the randomized plant's.
+    """
+    episodes = collect(profile, config, randomization, plant_options, controller_model)
     return fit_loaded(as_loaded(episodes), spec)

@@ -18,7 +18,7 @@ import numpy as np
 from core.errors import ConfigError
 from sim.collect import parse_payload, with_payloads
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
-from sim.model import build_model
+from sim.model import ExoModel, build_model
 from sim.plant import PlantOptions, SensorNoise
 from sim.profile import UserProfile, load_profile
 from sim.push import Push, PushSchedule
@@ -148,17 +148,22 @@ def pushes_of(spec: RunSpec) -> PushSchedule | None:
     return PushSchedule(pushes=imp, staircase=stair)
 
 
-def build_exo(spec: RunSpec) -> SimulatedExoskeleton:
-    """The exoskeleton of a run; its controller believes in the profile's nominal model.
+def controller_model_of(spec: RunSpec) -> ExoModel:
+    """The model a run's low-level controller believes in: the profile's nominal model.
 
-    The controller's model has the profile's own payloads but not the run's extra ones: an
-    extra payload is a mismatch, like a randomized model.
+    It has the profile's own payloads but not the run's extra ones (unless
+    ``controller_knows_payload``): an extra payload is a mismatch, like a randomized model,
+    which the controller never knows either. Collections for a run's G use the same model.
     """
+    return build_model(plant_profile(spec) if spec.controller_knows_payload
+                       else load_profile(spec.profile))
+
+
+def build_exo(spec: RunSpec) -> SimulatedExoskeleton:
+    """The exoskeleton of a run; its controller believes in :func:`controller_model_of`."""
     plant = build_model(plant_profile(spec), randomization_of(spec))
-    nominal = build_model(plant_profile(spec) if spec.controller_knows_payload
-                          else load_profile(spec.profile))
     return SimulatedExoskeleton(
-        plant, controller_model=nominal,
+        plant, controller_model=controller_model_of(spec),
         config=ExoConfig(step_length=spec.step_length, duration=spec.step_duration),
         plant_options=plant_options_of(spec), pushes=pushes_of(spec),
     )

@@ -75,5 +75,5 @@ def _model(args: argparse.Namespace, exo: Any):
 
     spec = FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt)
     rep = collect_and_fit(exo.model.profile, spec, randomization=exo.model.randomization,
-                          plant_options=exo.plant_options)
+                          plant_options=exo.plant_options, controller_model=exo.controller_model)
     return rep.model, spec.dt

@@ -155,18 +155,23 @@ def collect_episode(
         config: Step duration and episode length.
         randomization: Plant randomization (None: the nominal model).
         plant_options: Plant options (noise, delay...).
-        controller_model: The model the controller believes in (default: the plant's).
+        controller_model: The model the low-level controller believes in. Default: the
+            nominal model of ``profile`` (no randomization), the model every DDPC run's
+            controller uses: G describes the closed loop *with* that controller, so a
+            collection on a randomized plant must not hand the controller the plant's model.
 
     Returns:
-        The episode.
+        The episode (its metadata names the controller's model under
+        ``extra["controller_model"]``).
 
     Raises:
         CollectionFell: The walk fell (its data would not describe the gait).
     """
     cfg = config or CollectConfig()
     model = build_model(profile, randomization)
+    nominal = controller_model if controller_model is not None else build_model(profile)
     exo = SimulatedExoskeleton(
-        model, controller_model, ExoConfig(step_length=step_length, duration=cfg.step_duration),
+        model, nominal, ExoConfig(step_length=step_length, duration=cfg.step_duration),
         plant_options,
     )
     rec = TickRecorder(FIELDS, capacity=round(cfg.episode_duration / exo.dt) + 2)
@@ -185,7 +190,7 @@ def collect_episode(
             "episode_duration": cfg.episode_duration}
     meta = DatasetMeta.for_profile(
         profile, randomization, gait=gait, kind=COLLECTION_KIND, dt=exo.dt,
-        extra={"metrics": metrics.as_dict()},
+        extra={"metrics": metrics.as_dict(), "controller_model": model_summary(nominal)},
     )
     return Episode(arrays={k: v.copy() for k, v in rec.arrays().items()}, meta=meta)
 
@@ -195,11 +200,21 @@ def collect(
     config: CollectConfig | None = None,
     randomization: ModelRandomization | None = None,
     plant_options: PlantOptions | None = None,
+    controller_model: ExoModel | None = None,
 ) -> list[Episode]:
-    """One :func:`collect_episode` per step length of ``config``."""
+    """One :func:`collect_episode` per step length of ``config`` (one controller model)."""
     cfg = config or CollectConfig()
-    return [collect_episode(profile, L, cfg, randomization, plant_options)
+    nominal = controller_model if controller_model is not None else build_model(profile)
+    return [collect_episode(profile, L, cfg, randomization, plant_options, nominal)
             for L in cfg.step_lengths]
+
+
+def model_summary(model: ExoModel) -> dict:
+    """Which model a controller believed in, for episode metadata (JSON-ready)."""
+    rnd = model.randomization
+    return {"profile": model.profile.name, "payload_mass": model.profile.payload_mass,
+            "seed": None if rnd is None else int(rnd.seed),
+            "total_mass": round(float(model.total_mass), 9)}
 
 
 @dataclass(frozen=True)

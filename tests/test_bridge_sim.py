@@ -74,12 +74,12 @@ def pair(tmp_path, tls_dir):
     p.close()
 
 
-def _in_process(duration: float = 11.0, planner=None) -> dict:
+def _in_process(duration: float = 11.0, planner=None, observe=None) -> dict:
     from sim.exoskeleton import SimulatedExoskeleton
     from sim.walk_session import SessionConfig, walk_session
 
     exo = SimulatedExoskeleton("default")
-    return walk_session(exo, SessionConfig(duration=duration), planner=planner).as_dict()
+    return walk_session(exo, SessionConfig(duration=duration), planner, observe).as_dict()
 
 
 def _assert_same_walk(bridge: dict, ref: dict, cop_tol: float = 0.003) -> None:
@@ -175,7 +175,9 @@ def test_two_processes_walk_like_in_process(pair, controller):
     flags = DDPC if controller == "ddpc" else PLANNER
     rep = _walk_pair(pair, planner=flags)
     planner = build_planner(controller, online=controller == "ddpc")
-    ref = _in_process(planner=planner.plan if controller == "ddpc" else None)
+    ddpc = controller == "ddpc"  # in-process too, the planner observes every tick
+    ref = _in_process(planner=planner.plan if ddpc else None,
+                      observe=planner.observe if ddpc else None)
     assert rep["counters"]["plan_accepted"] > 1000, _gaps(rep)  # ~1100 plans in 11 s at 100 Hz
     assert rep["faults"] == 0, _gaps(rep)
     _assert_same_walk(rep["metrics"], ref, DDPC_COP_TOL if controller == "ddpc" else 0.003)

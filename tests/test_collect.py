@@ -117,3 +117,31 @@ def test_payload_parsing_and_config_errors():
         CollectConfig((0.5,))
     with pytest.raises(ConfigError, match="too short"):
         CollectConfig((0.1,), 1.0, 2.0)
+
+
+def test_collection_on_a_randomized_plant_runs_the_nominal_controller(monkeypatch):
+    """The collection's controller believes in the nominal model (as every DDPC run's), not
+    the randomized plant's; ``ddpc walk --collect`` and the on-the-fly G go through here."""
+    import sim.collect
+    from experiments.pipeline import collect_and_fit
+    from sim.randomize import ModelRandomization
+
+    exos = []
+
+    class Stop(Exception):
+        pass
+
+    def walk_session(exo, *args, **kwargs):
+        exos.append(exo)
+        raise Stop
+
+    monkeypatch.setattr(sim.collect, "walk_session", walk_session)
+    prof = load_profile("default")
+    with pytest.raises(Stop):
+        sim.collect.collect_episode(prof, 0.12, randomization=ModelRandomization(3))
+    with pytest.raises(Stop):
+        collect_and_fit(prof, FitSpec(), randomization=ModelRandomization(3))
+    for exo in exos:
+        assert exo.model.randomization is not None and exo.model.randomization.seed == 3
+        assert exo.controller_model.randomization is None
+        assert exo.controller_model.profile == prof
