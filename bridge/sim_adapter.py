@@ -46,7 +46,8 @@ class SimBackend:
         ctl, rec = self.exo.ctl, self.recorder
         cop = st.mu[0:2] if st.stance == LEFT else st.mu[2:4]
         rec.tick(
-            st.mode in WALKING, ctl.segment.kind == SINGLE, cop, ctl.y_act, ctl.targets.y, st.tau
+            st.mode in WALKING, ctl.segment.kind == SINGLE, cop, ctl.y_act, ctl.targets.y, st.tau,
+            st.stance,
         )
         while self._n_touch < len(self.exo.touchdowns):
             rec.touchdown(*self.exo.touchdowns[self._n_touch])

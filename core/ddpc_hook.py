@@ -29,9 +29,13 @@ from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
 from core.planner_stats import PlannerStats
-from core.reference import GaitReference, ddpc_reference
+from core.reference import PERIODIC_FROM_STEP, GaitReference, ddpc_reference
 from core.segments import with_start
 from core.types import ExoState, PlanSegment
+
+WINDOW_FROM_STEP = 1
+"""First step whose samples may enter the past window: collections drop step 0 (the initial
+double support and half step), so G has seen every step from 1 on [-]."""
 
 
 @dataclass(frozen=True)
@@ -81,8 +85,11 @@ class DdpcHook:
         hyper: Hyperparameters (T_ini, N, dt must match ``model``).
         model: G built offline, or None with ``online``.
         online: Online update settings (None: G fixed).
-        active_from_step: Plan from this many touchdowns on (before: the nominal gait; the
-            initial double support and half step are not part of the periodic gait) [-].
+        active_from_step: Plan from this many touchdowns on (before: the low-level
+            controller's own start plan; default :data:`core.reference.PERIODIC_FROM_STEP`,
+            where the walk has reached the periodic gait of the references) [-]. The past
+            window may reach back to step 1 (the collection data G is fitted on starts there,
+            :class:`sim.collect.ResampleSpec`), never into the double support and half step.
         com_tube: Half width of a (soft, from k >= 1) tube around the CoM xy reference in
             both foot frames [m]; None: only the hyperparameters' CoM bounds.
     """
@@ -91,7 +98,7 @@ class DdpcHook:
 
     def __init__(self, gait: GaitReference, hyper: Hyperparameters,
                  model: DataDrivenModel | None = None, online: OnlineSpec | None = None,
-                 active_from_step: int = 1, com_tube: float | None = None):
+                 active_from_step: int = PERIODIC_FROM_STEP, com_tube: float | None = None):
         if model is None and online is None:
             raise DdpcError("DDPC needs a G model or the online update")
         if com_tube is not None and not com_tube > 0:
@@ -100,6 +107,7 @@ class DdpcHook:
             np.arange(6) % 3 == 2, np.inf, float(com_tube))
         self.gait, self.hyper, self.online = gait, hyper, online
         self.active_from_step = active_from_step
+        self._window_from = min(active_from_step, WINDOW_FROM_STEP)
         self.start_from = "previous"
         self._last_seg: PlanSegment | None = None
         self.planner = DDPCPlanner(model, hyper) if model is not None else None
@@ -108,9 +116,10 @@ class DdpcHook:
         self._y = np.zeros((cap, 6))
         self.n_samples = 0
         self.active_samples = 0
-        """Samples taken from ``active_from_step`` on: the past window must hold only these
-        (G never saw the initial double support and half step; a window reaching into them
-        gave one-step prediction errors of 5-15 cm and a 5 cm plan jump at the first plan)."""
+        """Samples taken from step ``min(active_from_step, 1)`` on: the past window must hold
+        only these (G never saw the initial double support and half step; a window reaching
+        into them gave one-step prediction errors of 5-15 cm and a 5 cm plan jump at the first
+        plan)."""
         self._mu_sum = np.zeros(4)
         self._mu_n = 0
         self._last_sample_t = -np.inf
@@ -137,7 +146,7 @@ class DdpcHook:
         self._mu_n = 0
         self._last_sample_t = s.t
         self.n_samples += 1
-        if s.step_index >= self.active_from_step:
+        if s.step_index >= self._window_from:
             self.active_samples += 1
         self._since_solve += 1
         return True

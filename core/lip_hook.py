@@ -16,7 +16,7 @@ from core.lip_frame import frame_from_swing
 from core.lip_mpc import LIPMPC, AnchorFrame, LIPConfig, lip_state_from
 from core.planner_stats import PlannerStats
 from core.polygon import SoleGeometry
-from core.reference import GaitReference, ddpc_reference
+from core.reference import PERIODIC_FROM_STEP, GaitReference, ddpc_reference
 from core.segments import with_start
 from core.types import ExoState, PlanSegment
 
@@ -34,7 +34,8 @@ class LipHook:
     source = "lip"
 
     def __init__(self, gait: GaitReference, config: LIPConfig | None = None,
-                 sole: SoleGeometry | None = None, active_from_step: int = 1):
+                 sole: SoleGeometry | None = None,
+                 active_from_step: int = PERIODIC_FROM_STEP):
         self.gait, self.cfg = gait, config or LIPConfig()
         self.active_from_step = active_from_step
         self.mpc = LIPMPC(self.cfg)

@@ -97,6 +97,18 @@ class GaitReference:
             raise DataError(f"gait reference is missing field {exc}") from None
 
 
+PERIODIC_FROM_STEP = 2
+"""Touchdowns after which a walk follows the periodic gait that the references describe [-].
+
+The walk starts with 1.5 s of double support and a half step (step 0) planned by the ZMP
+preview, then full steps. Measured on the nominal gait of randomized models 100 and 101 at
+0.10, 0.15 and 0.19 m steps: the measured CoM is 33-58 mm (x) from the periodic Bezier
+reference during step 1 and within 2 mm of its steady offset from step 2 on. Planners that
+track the periodic reference start at step 2; before, the low-level controller follows its own
+start plan (a planner starting at step 1 pulled the CoM 2-4 cm back to the periodic reference
+and put the CoP at the heel for 2-3 steps)."""
+
+
 @dataclass(frozen=True)
 class HorizonReference:
     """References over a planning horizon of N points (arrays indexed by point k)."""

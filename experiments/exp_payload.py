@@ -60,7 +60,8 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
                      "falls": sum(bool(r["fell"]) for r in rs), "tracking_error_mean": e,
                      "tracking_error_std": e_sd, "time_walked_mean": mean_std(
                          rs, "time_walked")[0], "cop_offset_mean": mean_std(
-                         rs, "cop_offset_mean")[0],
+                         rs, "cop_offset_mean")[0], "cop_x_mean": mean_std(rs, "cop_x_mean")[0],
+                     "cop_y_mean": mean_std(rs, "cop_y_mean")[0],
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs)})
     cols = list(rows[0]) if rows else ["case"]
     write_table(opts.out, "payload", rows, cols,

@@ -33,6 +33,8 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
         rows.append({"controller": "ddpc online" if c == "ddpc" else c, "models": len(rs),
                      "upright": upright, "success_rate": upright / len(rs),
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
+                     "cop_x_mm": 1e3 * mean_std(rs, "cop_x_mean")[0],
+                     "cop_y_mm": 1e3 * mean_std(rs, "cop_y_mean")[0],
                      "final_push_N": 5.0 + 3.0 * int(opts.duration // 3),
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
                      "g_rebuilds_mean": mean_std(rs, "g_rebuilds")[0],

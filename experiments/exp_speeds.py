@@ -53,6 +53,8 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
                      "achieved_speed_mean": sl / d if n else None,
                      "achieved_speed_std": sd / d if n else None,
                      "time_walked_mean": mean_std(rs, "time_walked")[0],
+                     "cop_x_mm": 1e3 * mean_std(rs, "cop_x_mean")[0],
+                     "cop_y_mm": 1e3 * mean_std(rs, "cop_y_mean")[0],
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs)})
     rows.sort(key=lambda r: (r["step_duration"], r["speed"]))
     cols = list(rows[0]) if rows else ["step_duration"]

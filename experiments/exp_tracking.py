@@ -50,7 +50,8 @@ def _step_errors(runs: list[dict]) -> dict[tuple[str, float, int], float]:
 
 def _closer(mine: dict[int, float], err: dict, v: float) -> str:
     """'k/n': of the n models where this controller and the nominal gait both walked at step
-    ``v``, on how many this controller's step length was at least as close to the desired."""
+    ``v``, on how many this controller's error (``err``: step length from the desired one, or
+    |cop_x_mean| from the sole centre) was at most the nominal gait's."""
     pairs = [(e, err[("nominal", v, seed)]) for seed, e in mine.items()
              if ("nominal", v, seed) in err]
     return f"{sum(e <= n for e, n in pairs)}/{len(pairs)}"
@@ -60,6 +61,8 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
     """Tables and figures from the raw results."""
     runs = ok_runs(raw["runs"])
     err = _step_errors(runs)
+    cop_x = {(r["controller"], r["step_length"], r["tags"]["seed"]): abs(r["cop_x_mean"])
+             for r in runs if not r["fell"] and r.get("cop_x_mean") is not None}
     rows = []
     for (c, v), rs in group(runs, "controller", "step_length").items():
         walked = [r for r in rs if not r["fell"]]
@@ -76,6 +79,11 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
                      "tracking_error_mean": mean_std(walked, "tracking_error")[0],
                      "cop_offset_mm": 1e3 * mean_std(walked, "cop_offset_mean")[0],
+                     "cop_x_mm": 1e3 * mean_std(walked, "cop_x_mean")[0],
+                     "cop_y_mm": 1e3 * mean_std(walked, "cop_y_mean")[0],
+                     "cop_x_closer_than_nominal": _closer(
+                         {k[2]: e for k, e in cop_x.items() if k[:2] == (c, v)}, cop_x, v)
+                     if c != "nominal" else "-",
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
                      "qp_solve_ms_median": mean_std(rs, "qp_solve_ms_median")[0],
                      "plan_clipped_mean": mean_std(rs, "plan_clipped_fraction")[0]})

@@ -12,6 +12,7 @@ import argparse
 from typing import Any
 
 from core.errors import ConfigError
+from core.reference import PERIODIC_FROM_STEP
 
 
 def add_walk_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,7 +29,7 @@ def add_walk_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--t-ini", type=int, default=10, help="DDPC with --collect: T_ini")
     g.add_argument("--horizon", type=int, default=20, help="DDPC with --collect: N")
     g.add_argument("--dt", type=float, default=0.02, help="DDPC with --collect: dt [s]")
-    g.add_argument("--plan-from-step", type=int, default=1,
+    g.add_argument("--plan-from-step", type=int, default=PERIODIC_FROM_STEP,
                    help="plan from this many touchdowns on (before: the nominal gait)")
 
 

@@ -7,6 +7,10 @@
   (the first, half step and the closing step excluded) [m].
 * ``cop_offset_mean``: mean distance of the total CoP from the stance sole centre over the
   single-support ticks [m].
+* ``cop_x_mean``, ``cop_y_mean``: the same CoP's mean fore-aft offset (positive forward) and
+  mean lateral offset (positive *outward*, away from the other foot, so that left and right
+  stance add up instead of cancelling) from the stance sole centre, single support only [m].
+  ``cop_offset_mean`` mixes both; the x part is what a planner moves toward the centre.
 * ``tracking_error``: the paper's V-B error, the integral of ``||y_act - y_des||^2`` over the
   non-CoM, non-yaw task outputs (pelvis roll/pitch, swing sole xyz, swing roll/pitch) [m^2 s].
 * ``real_time_factor``: simulated time over wall-clock time.
@@ -36,6 +40,10 @@ class WalkMetrics:
     """Mean achieved step length of the full steps (NaN if none) [m]."""
     cop_offset_mean: float
     """Mean CoP distance from the stance sole centre in single support [m]."""
+    cop_x_mean: float
+    """Mean fore-aft CoP offset from the stance sole centre in single support, + forward [m]."""
+    cop_y_mean: float
+    """Mean lateral CoP offset from the stance sole centre in single support, + outward [m]."""
     tracking_error: float
     """Integral of the squared non-CoM, non-yaw output error [m^2 s, rad^2 s mixed]."""
     real_time_factor: float
@@ -67,6 +75,8 @@ class MetricsRecorder:
         self.steps = 0
         self._lengths: list[float] = []
         self._cop_sum = 0.0
+        self._cop_x = 0.0
+        self._cop_y = 0.0
         self._cop_n = 0
         self._err = 0.0
         self._max_tau = 0.0
@@ -82,6 +92,7 @@ class MetricsRecorder:
         y_act: np.ndarray,
         y_des: np.ndarray,
         tau: np.ndarray,
+        stance: int = 0,
     ) -> None:
         """Adds one tick.
 
@@ -92,6 +103,7 @@ class MetricsRecorder:
             y_act: (12,) measured task outputs.
             y_des: (12,) desired task outputs.
             tau: (12,) commanded torques [N m].
+            stance: Stance foot, LEFT (0, the +y side) or RIGHT (1): the outward sign of y.
         """
         self.duration += self.dt
         t = tau.tolist()
@@ -102,6 +114,8 @@ class MetricsRecorder:
         if single_support:
             x, y = cop_rel_stance.tolist()
             self._cop_sum += math.sqrt(x * x + y * y)
+            self._cop_x += x
+            self._cop_y += -y if stance else y
             self._cop_n += 1
             e = np.subtract(y_act, y_des, out=self._e)
             np.multiply(e, e, out=e)
@@ -126,12 +140,15 @@ class MetricsRecorder:
     def result(self, wall_time: float) -> WalkMetrics:
         """The metrics so far, with the run's wall-clock time [s]."""
         lengths = np.asarray(self._lengths)
+        n = self._cop_n
         return WalkMetrics(
             fell=self.fell,
             time_walked=round(self.time_walked, 6),
             steps=self.steps,
             step_length_mean=float(lengths.mean()) if lengths.size else float("nan"),
-            cop_offset_mean=self._cop_sum / self._cop_n if self._cop_n else float("nan"),
+            cop_offset_mean=self._cop_sum / n if n else float("nan"),
+            cop_x_mean=self._cop_x / n if n else float("nan"),
+            cop_y_mean=self._cop_y / n if n else float("nan"),
             tracking_error=self._err,
             real_time_factor=self.duration / wall_time if wall_time > 0 else float("inf"),
             duration=round(self.duration, 6),

@@ -83,6 +83,7 @@ def walk_session(
             ctl.y_act,
             ctl.targets.y,
             state.tau,
+            state.stance,
         )
         while n_touch < len(exo.touchdowns):
             rec.touchdown(*exo.touchdowns[n_touch])

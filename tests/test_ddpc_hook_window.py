@@ -50,6 +50,29 @@ def test_first_plan_waits_for_a_full_window_of_trained_steps():
     assert hook.active_samples == 50
 
 
+def test_default_plans_from_the_periodic_gait_with_a_window_from_step_1():
+    """By default planning starts at step 2 (core.reference.PERIODIC_FROM_STEP): the walk's
+    start steps are not the periodic gait of the reference; the window may hold step-1
+    samples, which G's collection data holds too, but never step 0."""
+    from core.reference import PERIODIC_FROM_STEP
+
+    assert PERIODIC_FROM_STEP == 2
+    hook = DdpcHook(_gait(), Hyperparameters(), online=OnlineSpec(collect_until=1e9))
+    hook.planner = RecordingPlanner()
+    planned = []
+    for k in range(300):  # step 0 until 1 s, step 1 until 2 s, then step 2
+        t = 0.01 * k
+        step = int(t + 1e-9)
+        s = ExoState(t=t, stance=step % 2, phase=(t % 1.0), step_index=step,
+                     eta=np.full(6, float(step)), mu=np.zeros(4))
+        hook.observe(s)
+        if hook(s) is not None:
+            planned.append(t)
+    assert planned and abs(planned[0] - 2.0) < 1e-9  # at once: the window is full
+    first = hook.planner.windows[0]
+    assert (first[:-1] == 1.0).all() and (first[-1] == 2.0).all()  # steps 1 and 2, never 0
+
+
 class BoundsPlanner(RecordingPlanner):
     """Records the CoM bounds the hook passes."""
 
@@ -66,7 +89,7 @@ class BoundsPlanner(RecordingPlanner):
 def _walk_hook(hook: DdpcHook, steps: int = 150) -> None:
     for k in range(steps):
         t = 0.01 * k
-        hook(ExoState(t=t, stance=LEFT, phase=t % 1.0, step_index=1, eta=np.zeros(6),
+        hook(ExoState(t=t, stance=LEFT, phase=t % 1.0, step_index=2, eta=np.zeros(6),
                       mu=np.zeros(4)))
 
 

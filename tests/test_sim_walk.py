@@ -52,7 +52,7 @@ def test_ddpc_walk_prints_json_metrics(capsys):
     line = capsys.readouterr().out.strip().splitlines()[-1]
     out = json.loads(line)
     for key in ("fell", "time_walked", "steps", "step_length_mean", "cop_offset_mean",
-                "tracking_error", "real_time_factor"):
+                "cop_x_mean", "cop_y_mean", "tracking_error", "real_time_factor"):
         assert key in out
     assert out["fell"] is False and out["time_walked"] == pytest.approx(2.0)
 
@@ -162,17 +162,20 @@ def test_metrics_recorder_exact_values():
     y_act[5] = 1.0  # pelvis yaw: not either
     y_act[6] = 0.02  # swing x: counted
     tau = np.array([-450.0] + [0.0] * 11)
-    for _ in range(1000):
-        rec.tick(True, True, np.array([0.03, 0.04]), y_act, y_des, tau)
+    for k in range(1000):  # left stance: outward is +y; right stance: -y
+        cop = np.array([0.03, 0.04]) if k < 500 else np.array([0.03, -0.04])
+        rec.tick(True, True, cop, y_act, y_des, tau, stance=0 if k < 500 else 1)
+    rec.tick(True, False, np.array([0.5, 0.5]), y_act, y_des, tau, 0)  # double support
     rec.tick(False, False, np.zeros(2), y_act, y_des, tau)
     rec.touchdown(0.06, False)
     rec.touchdown(0.118, True)
     rec.touchdown(0.122, True)
     m = rec.result(wall_time=0.5)
-    assert m.time_walked == pytest.approx(1.0) and m.duration == pytest.approx(1.001)
+    assert m.time_walked == pytest.approx(1.001) and m.duration == pytest.approx(1.002)
     assert m.cop_offset_mean == pytest.approx(0.05)
+    assert m.cop_x_mean == pytest.approx(0.03) and m.cop_y_mean == pytest.approx(0.04)
     assert m.tracking_error == pytest.approx(0.02**2 * 1.0)
     assert m.steps == 3 and m.step_length_mean == pytest.approx(0.12)
-    assert m.max_torque == 450.0 and m.real_time_factor == pytest.approx(2.002)
+    assert m.max_torque == 450.0 and m.real_time_factor == pytest.approx(2.004)
     rec.fall()
     assert rec.result(1.0).fell
