@@ -101,6 +101,10 @@ class ModelReport:
     """Whether the planner uses this G now."""
     dt: float = 0.02
     """Sample spacing of the fit [s]."""
+    predictor: str = "pinv"
+    """How G was estimated (:data:`core.predictors.PREDICTORS`) [-]."""
+    noncausality: float = float("nan")
+    """Non-causality ratio of G: share of its CoP weights after the CoM predicted [-]."""
 
     @property
     def exciting(self) -> bool:
@@ -196,8 +200,9 @@ class Backend(Protocol):
     def datasets(self) -> list[DatasetInfo]:
         """Datasets in the data folder, oldest first."""
 
-    def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
-        """Builds a candidate G from datasets with the current T, T_ini, N (not yet used)."""
+    def fit_model(self, dataset_ids: Sequence[str], predictor: str = "pinv") -> ModelReport:
+        """Builds a candidate G from datasets with the current T, T_ini, N and the named
+        predictor (not yet used)."""
 
     def accept_model(self, model_id: str) -> ModelReport:
         """Swaps the planner to G snapshot ``model_id`` between planning cycles."""

@@ -236,7 +236,9 @@ class FakeBackend:
         with self._lock:
             return [d[0] for d in self._datasets]
 
-    def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
+    def fit_model(self, dataset_ids: Sequence[str], predictor: str = "pinv") -> ModelReport:
+        if predictor != "pinv":
+            raise ConfigError(f"the fake backend fits the pinv predictor only, not {predictor!r}")
         with self._lock:
             h = self._hyper
         return self._fit(dataset_ids, h)

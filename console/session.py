@@ -200,11 +200,11 @@ class ConsoleSession:
             lambda _: f"collection started: {len(lengths)} walks at {lengths} m",
         )
 
-    def fit_model(self, dataset_ids: Sequence[str]) -> ActionResult:
-        """Builds a candidate G from datasets (shown before it is accepted)."""
+    def fit_model(self, dataset_ids: Sequence[str], predictor: str = "pinv") -> ActionResult:
+        """Builds a candidate G from datasets with a predictor (shown before it is accepted)."""
         return self._do(
             "G rebuild",
-            lambda: self.backend.fit_model(list(dataset_ids)),
+            lambda: self.backend.fit_model(list(dataset_ids), predictor),
             lambda m: f"G rebuilt: {describe_model(m)}",
         )
 
@@ -284,6 +284,7 @@ def describe_model(m: ModelReport) -> str:
     pe = "persistently exciting" if m.exciting else "NOT persistently exciting"
     return (
         f"{m.id} from {len(m.datasets)} dataset(s), rank {m.rank}/{m.rank_required} ({pe}), "
-        f"cond {m.cond:.3g}, held-out RMSE {m.heldout_rmse * 1000:.2f} mm "
+        f"cond {m.cond:.3g}, held-out RMSE {m.heldout_rmse * 1000:.2f} mm, "
+        f"{m.predictor} non-causality {m.noncausality:.3f} "
         f"(T={m.T}, T_ini={m.T_ini}, N={m.N}, dt={m.dt:g} s, payload {m.payload_kg:.0f} kg)"
     )

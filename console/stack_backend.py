@@ -238,10 +238,10 @@ class StackBackend:
     def datasets(self) -> list[DatasetInfo]:
         return self.store.datasets()
 
-    def fit_model(self, dataset_ids: Sequence[str]) -> ModelReport:
+    def fit_model(self, dataset_ids: Sequence[str], predictor: str = "pinv") -> ModelReport:
         with self._lock:
             hyper = self._hyper
-            rep = self.store.fit(list(dataset_ids), hyper)
+            rep = self.store.fit(list(dataset_ids), hyper, predictor)
             self._candidate = rep.id
             return rep
 

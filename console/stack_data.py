@@ -53,12 +53,14 @@ def report_of(
         N=fit.spec.N,
         payload_kg=payload,
         dt=fit.spec.dt,
+        predictor=fit.spec.predictor,
+        noncausality=float(fit.noncausality),
     )
 
 
-def fit_spec(h: Hyperparameters) -> FitSpec:
-    """The fit hyperparameters inside a planner hyperparameter set."""
-    return FitSpec.of(h)
+def fit_spec(h: Hyperparameters, predictor: str = "pinv") -> FitSpec:
+    """The fit hyperparameters inside a planner hyperparameter set, with a predictor."""
+    return FitSpec.of(h, predictor)
 
 
 class DataStore:
@@ -112,7 +114,8 @@ class DataStore:
             out.append(self._info[ds_id])
         return out
 
-    def fit(self, ids: Sequence[str], hyper: Hyperparameters) -> ModelReport:
+    def fit(self, ids: Sequence[str], hyper: Hyperparameters, predictor: str = "pinv"
+            ) -> ModelReport:
         """Fits G from the chosen episodes and saves it as a new snapshot.
 
         Raises:
@@ -128,7 +131,7 @@ class DataStore:
                 else "pick at least one dataset to build G from (collect first)"
             )  # fmt: skip
         loaded = self.folder.load_episodes([self.dataset_path(i) for i in ids])
-        fit = fit_loaded(loaded, fit_spec(hyper))
+        fit = fit_loaded(loaded, fit_spec(hyper, predictor))
         model_id = self.new_model_id()
         report = report_of(model_id, fit, ids, known[ids[-1]].payload_kg)
         self.folder.save_snapshot(self.folder.model_path(model_id), fit, loaded)
@@ -161,6 +164,9 @@ class DataStore:
                     heldout_rmse=float(hold.get("rms", np.nan) or np.nan),
                     T=spec.T, T_ini=spec.t_ini, N=spec.N, payload_kg=snap.meta.payload_mass,
                     dt=spec.dt,
+                    predictor=spec.predictor,
+                    noncausality=float(np.nan if d.get("noncausality") is None
+                                       else d["noncausality"]),
                 )  # fmt: skip
             out.append(self._reports[path.stem])
         return out

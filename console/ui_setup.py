@@ -10,6 +10,7 @@ import viser
 from console.backend import DatasetInfo
 from console.session import ActionResult, ConsoleSession, describe_model
 from console.ui_common import MessageBox, on_click, set_md
+from core.predictors import PREDICTORS
 
 
 def _profile_md(info: Any) -> str:
@@ -141,6 +142,7 @@ class ModelPanel:
         self._gui = gui
         self.choose = gui.add_folder("Datasets to build G from")
         self.picks: dict[str, viser.GuiCheckboxHandle] = {}
+        self.predictor = gui.add_dropdown("Predictor", PREDICTORS, initial_value="pinv")
         self.rebuild = gui.add_button("Rebuild G", icon=viser.Icon.REFRESH)
         self.report = gui.add_markdown("_No candidate G yet._")
         self.accept = gui.add_button("Accept G", icon=viser.Icon.CHECK, disabled=True)
@@ -174,7 +176,7 @@ class ModelPanel:
 
     def _rebuild(self, client: Any) -> None:
         self.msg.note("_fitting G..._")
-        result = self._s.fit_model(self._chosen())
+        result = self._s.fit_model(self._chosen(), self.predictor.value)
         self.msg.show(result, client, self._s.fault_edges)
         self.refresh()
 

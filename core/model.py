@@ -71,7 +71,8 @@ class DataDrivenModel:
     p: int
     """Output dimension (6 for the CoM representation) [-]."""
     method: str = "given"
-    """Route that produced G: "cholesky", "svd", "online" or "given"."""
+    """Route that produced G: "cholesky", "svd" (pinv), another predictor's name
+    (:data:`core.predictors.PREDICTORS`), "online" or "given"."""
     ridge: float = 0.0
     """Relative ridge used in the fit [-]."""
     samples: int = 0
@@ -108,8 +109,10 @@ class DataDrivenModel:
         chol_rcond: float = 1e-14,
         rcond: float | None = None,
         lam: float | None = None,
+        predictor: str = "pinv",
+        w: object | None = None,
     ) -> DataDrivenModel:
-        """Fits G = Y_f [U_p; Y_p; U_f]^+ from one input/output record.
+        """Fits G from one input/output record, by default G = Y_f [U_p; Y_p; U_f]^+.
 
         Args:
             u: Inputs, shape (T, m) (the CoP representation mu, m = 4) [m].
@@ -123,6 +126,9 @@ class DataDrivenModel:
             rcond: Relative singular-value cut-off of the SVD route (default rows*eps) [-].
             lam: Absolute ridge lambda overriding ``ridge`` (as kept by
                 :class:`core.online.OnlineModel`) [m^2].
+            predictor: One of :data:`core.predictors.PREDICTORS` ("pinv": the paper's, with
+                ``method``; the others through :func:`core.predictors.fit_predictor`).
+            w: Instrument signal, shape (T, q), for the "iv" predictor [-].
 
         Returns:
             The fitted model.
@@ -142,6 +148,9 @@ class DataDrivenModel:
             lam = ridge * float(np.trace(gram)) / blocks.rows
         elif not (np.isfinite(lam) and lam >= 0.0):
             raise ConfigError(f"lam must be finite and >= 0, got {lam}", field="lam")
+        if predictor != "pinv":
+            return cls._fit_other(blocks, gram, lam, ua, ya, t_ini, horizon, ridge, rcond,
+                                  predictor, w)
         G = None
         if method in ("auto", "cholesky"):
             cross_t = (blocks.yf @ blocks.phi.T).T  # Phi Y_f^T, F-contiguous
@@ -169,6 +178,24 @@ class DataDrivenModel:
             gram_upper=gram,
             _diag=diag,
         )
+
+    @classmethod
+    def _fit_other(cls, blocks, gram, lam, ua, ya, t_ini, horizon, ridge, rcond, predictor, w
+                   ) -> DataDrivenModel:
+        from core.predictors import HankelData, PredictorSpec, fit_predictor, future_hankel
+
+        z = None
+        if w is not None:
+            wa = as_signal(w, "w")
+            if wa.shape[0] != ua.shape[0]:
+                raise DataError(f"w must have the {ua.shape[0]} samples of u, got {wa.shape[0]}")
+            z = future_hankel(wa, t_ini, horizon)
+        m, p = ua.shape[1], ya.shape[1]
+        data = HankelData(blocks.phi, blocks.yf, m, p, t_ini, horizon, z)
+        rel = lam * blocks.rows / float(np.trace(gram)) if np.trace(gram) > 0 else 0.0
+        fit = fit_predictor(data, PredictorSpec(predictor, ridge=rel, rcond=rcond))
+        return cls(G=fit.G, t_ini=t_ini, horizon=horizon, m=m, p=p, method=fit.method,
+                   ridge=ridge, samples=ua.shape[0], gram_upper=gram)
 
     # ----------------------------------------------------------------- use
     @property

@@ -4,6 +4,10 @@
 * :func:`periodic_lip_gait`: the closed-form periodic LIP walk (CoM, velocity, footholds).
 * :func:`lip_walk_data`: a CoP/CoM record in the eta/mu representation of a LIP walking with
   excitation, as the data-driven model is fitted on.
+* :func:`closed_loop_benchmark`: a noisy *closed-loop* record of an unstable LTI plant (two
+  LIP axes under DCM feedback plus an exogenous excitation), and :func:`open_loop_windows`,
+  noise-free windows of the same plant under inputs chosen freely, as a planner chooses them:
+  the benchmark of the predictor family (:mod:`core.predictors`).
 """
 
 from __future__ import annotations
@@ -17,7 +21,16 @@ from core.bezier import bezier_fit
 from core.lip_mpc import G, lip_matrices
 from core.reference import GaitReference
 
-__all__ = ["LTISystem", "PeriodicLipGait", "lip_walk_data", "random_lti", "simulate_lti"]
+__all__ = [
+    "ClosedLoopRecord",
+    "LTISystem",
+    "PeriodicLipGait",
+    "closed_loop_benchmark",
+    "lip_walk_data",
+    "open_loop_windows",
+    "random_lti",
+    "simulate_lti",
+]
 
 
 @dataclass(frozen=True)
@@ -141,3 +154,84 @@ def lip_walk_data(
         for a in range(2):
             x[a] = A2 @ x[a] + B2 * p[a]
     return mu + noise * rng.standard_normal(mu.shape), eta + noise * rng.standard_normal(eta.shape)
+
+
+@dataclass(frozen=True)
+class ClosedLoopRecord:
+    """A closed-loop record: plant, its inputs and outputs, and the exogenous excitation."""
+
+    sys: LTISystem
+    """The plant (two LIP axes: x = [c_x, v_x, c_y, v_y], u = CoP xy, y = CoM xy)."""
+    u: np.ndarray
+    """(T, 2) inputs (the CoP the feedback chose) [m]."""
+    y: np.ndarray
+    """(T, 2) measured outputs (CoM) [m]."""
+    r: np.ndarray
+    """(T, 2) exogenous excitation added to the feedback's CoP [m]."""
+
+
+def lip_pair(dt: float = 0.02, z: float = 0.8) -> LTISystem:
+    """Two decoupled LIP axes, CoP held over each dt (exact discretization)."""
+    A2, B2 = lip_matrices(z, dt)
+    A = np.zeros((4, 4))
+    B = np.zeros((4, 2))
+    C = np.zeros((2, 4))
+    for a in range(2):
+        A[2 * a : 2 * a + 2, 2 * a : 2 * a + 2] = A2
+        B[2 * a : 2 * a + 2, a] = B2
+        C[a, 2 * a] = 1.0
+    return LTISystem(A=A, B=B, C=C)
+
+
+def closed_loop_benchmark(
+    T: int = 2000,
+    seed: int = 0,
+    process_noise: float = 5e-4,
+    meas_noise: float = 1e-4,
+    excitation: float = 5e-3,
+    dt: float = 0.02,
+    z: float = 0.8,
+) -> ClosedLoopRecord:
+    """The unstable LIP pair under DCM feedback p = xi + 1.5 (xi - 0) + r, with noise.
+
+    The feedback reads the true state; ``process_noise`` [m/s per sample] kicks the CoM
+    velocity, ``meas_noise`` [m] is added to the recorded CoM, ``excitation`` [m] is the
+    std of the white excitation r added to the CoP. Every future CoP in the record depends
+    on earlier process noise through the feedback: least squares on it is biased.
+    """
+    rng = np.random.default_rng(seed)
+    sys = lip_pair(dt, z)
+    w = math.sqrt(G / z)
+    x = np.zeros(4)
+    u, y, r = np.empty((T, 2)), np.empty((T, 2)), np.empty((T, 2))
+    for k in range(T):
+        c, v = x[[0, 2]], x[[1, 3]]
+        dcm = c + v / w
+        r[k] = excitation * rng.standard_normal(2)
+        u[k] = dcm + 1.5 * dcm + r[k]
+        y[k] = c + meas_noise * rng.standard_normal(2)
+        x = sys.A @ x + sys.B @ u[k]
+        x[[1, 3]] += process_noise * rng.standard_normal(2)
+    return ClosedLoopRecord(sys=sys, u=u, y=y, r=r)
+
+
+def open_loop_windows(
+    sys: LTISystem, t_ini: int, N: int, windows: int = 400, seed: int = 1,
+    input_std: float = 5e-3, state_std: float = 0.02,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free windows of length T_ini + N with freely chosen (white) inputs.
+
+    Returns:
+        (phi (rows, windows), y_f (p N, windows)) stacked as the Hankel data of
+        :mod:`core.predictors`: phi = [u_p; y_p; u_f], time-major.
+    """
+    rng = np.random.default_rng(seed)
+    m, p, L = sys.B.shape[1], sys.C.shape[0], t_ini + N
+    phi = np.empty(((m + p) * t_ini + m * N, windows))
+    yf = np.empty((p * N, windows))
+    for j in range(windows):
+        u = input_std * rng.standard_normal((L, m))
+        yy = simulate_lti(sys, u, state_std * rng.standard_normal(sys.A.shape[0]))
+        phi[:, j] = np.r_[u[:t_ini].ravel(), yy[:t_ini].ravel(), u[t_ini:].ravel()]
+        yf[:, j] = yy[t_ini:].ravel()
+    return phi, yf

@@ -10,6 +10,10 @@ from ddpc import argtypes as at
 
 HELP = "build the data-driven model G from collection episodes and save it with its provenance"
 
+PREDICTORS = ("pinv", "causal", "gamma", "iv", "spc", "arx")
+"""The choices of ``--predictor`` (:data:`core.predictors.PREDICTORS`, kept here so that
+``--help`` stays cheap; a test checks they agree)."""
+
 
 def add_fit_arguments(p: argparse.ArgumentParser) -> None:
     """The hyperparameter options shared with ``walk`` and ``eval``."""
@@ -19,8 +23,14 @@ def add_fit_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=at.positive(), default=0.02, help="sample spacing [s]")
     p.add_argument("--ridge", type=at.nonnegative, default=1e-8,
                    help="relative ridge of the fit [-]")
-    p.add_argument("--causal", action="store_true",
-                   help="fit G block lower-triangular (eta_k on mu before k only)")
+    p.add_argument("--predictor", choices=PREDICTORS, default="pinv",
+                   help="how G is estimated: pinv (the paper), causal (block lower-"
+                        "triangular), gamma (gamma-DDPC, LQ), iv (instrumental variables, "
+                        "needs excitation records), spc (subspace, --order), arx (chained "
+                        "one-step predictors, closed-loop consistent)")
+    p.add_argument("--order", type=at.count(1), default=None,
+                   help="spc: rank kept in the past part (default: its numerical rank)")
+    p.add_argument("--causal", action="store_true", help="same as --predictor causal")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,8 +46,10 @@ def spec_of(args: argparse.Namespace):
     """The FitSpec named by the options of :func:`add_fit_arguments`."""
     from experiments.fitting import FitSpec
 
+    predictor = "causal" if getattr(args, "causal", False) else getattr(args, "predictor",
+                                                                         "pinv")
     return FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt, ridge=args.ridge,
-                   causal=args.causal)
+                   predictor=predictor, order=getattr(args, "order", None))
 
 
 def describe(summary: dict) -> str:
@@ -50,6 +62,9 @@ def describe(summary: dict) -> str:
         f"{'OK' if summary['input_rank'] == summary['input_rows'] else 'SHORT'}",
         f"regressor Phi: rank {summary['phi_rank']} / {summary['phi_rows']} rows, "
         f"cond {summary['cond']:.3g}",
+        f"predictor {summary.get('predictor', 'pinv')}: non-causality ratio "
+        f"{summary.get('noncausality', float('nan')):.3f} (share of G's CoP weights on CoP "
+        "after the CoM predicted; 0 = causal)",
     ]
     a = summary.get("cop_authority")
     if a:

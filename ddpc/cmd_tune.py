@@ -19,6 +19,18 @@ dt_list = at.number_list(at.positive())
 """Parses "0.01,0.02" (argparse type; finite numbers > 0)."""
 
 
+def name_list(text: str) -> tuple[str, ...]:
+    """Parses "pinv,causal" into known predictor names (argparse type)."""
+    from ddpc.cmd_fit import PREDICTORS
+
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    bad = [n for n in names if n not in PREDICTORS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"unknown predictor(s) {bad or text!r}; use "
+                                         f"{','.join(PREDICTORS)}")
+    return names
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("datasets", nargs="+", help="episode files, folders or collection names")
     p.add_argument("--dt", type=dt_list, default=(0.01, 0.02, 0.03), help="dt values [s]")
@@ -26,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-ini", type=int_list, default=(5, 10), help="T_ini values [samples]")
     p.add_argument("--horizon", type=int_list, default=(10, 20), help="N values [samples]")
     p.add_argument("--ridge", type=at.nonnegative, default=1e-8, help="relative ridge [-]")
+    p.add_argument("--predictor", type=name_list, default=("pinv",),
+                   help="predictors to compare, e.g. pinv,causal,iv (default pinv; see "
+                        "`ddpc fit --help`)")
     p.add_argument("--score", choices=("rms_xy", "rms", "final_rms"), default="rms_xy",
                    help="held-out error to rank by (default rms_xy: z is not tracked)")
     p.add_argument("--top", type=at.count(1), default=20, help="rows of the printed table")
@@ -47,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     loaded = DataStore(args.data).load_episodes(args.datasets)
     grid = TuneGrid(tuple(args.dt), tuple(args.T), tuple(args.t_ini), tuple(args.horizon),
-                    args.ridge)
+                    args.ridge, tuple(args.predictor))
     workers = args.workers or (1 if args.executor == "local" else None)
     spec = ExecutorSpec(args.executor, workers, args.scheduler, args.connect_timeout)
     with open_executor(spec, lambda line: print(line, file=sys.stderr, flush=True)) as ex:

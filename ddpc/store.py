@@ -191,7 +191,7 @@ class DataStore:
             raise DataError(f"{p} is a {meta.kind!r} file, not a G snapshot; make one with "
                             "`ddpc fit`", path=str(p))
         try:
-            spec = FitSpec(**meta.extra["spec"])
+            spec = FitSpec.from_dict(meta.extra["spec"])
             model = DataDrivenModel(G=data.arrays["G"], t_ini=spec.t_ini, horizon=spec.N,
                                     m=int(meta.extra["m"]), p=int(meta.extra["p"]),
                                     method=str(meta.extra["diagnostics"]["method"]),

@@ -3,7 +3,8 @@
 Episodes are separate walks, so one Hankel matrix must not run across their seams: the
 Hankel columns of each episode are built apart and placed side by side (a *mosaic* Hankel
 matrix, as in the fundamental lemma for multiple trajectories), then
-``G = Y_f Phi^T (Phi Phi^T + lambda I)^-1`` as in :mod:`core.model` (Cholesky route, or the
+G is estimated from it by the predictor of :attr:`FitSpec.predictor` (:mod:`core.predictors`;
+the paper's ``G = Y_f Phi^T (Phi Phi^T + lambda I)^-1`` by default, Cholesky route or the
 truncated SVD pseudo-inverse when the Gram matrix is too ill-conditioned).
 
 The T samples of a fit are shared evenly by the episodes (each contributes the first
@@ -22,11 +23,15 @@ import numpy as np
 from core.errors import DataError, NotPersistentlyExciting
 from core.hankel import numerical_rank
 from core.hyper import Hyperparameters, check_fit_fields
-from core.model import DataDrivenModel, gram_upper, solve_gram, split_hankel
+from core.model import DataDrivenModel, split_hankel
+from core.predictors import (
+    HankelData,
+    PredictorSpec,
+    fit_predictor,
+    future_hankel,
+    noncausality,
+)
 from sim.collect import Samples
-
-CHOL_RCOND = 1e-14
-"""Smallest reciprocal condition estimate accepted by the Cholesky route [-]."""
 
 
 @dataclass(frozen=True)
@@ -44,17 +49,34 @@ class FitSpec:
     """Sample spacing [s]."""
     ridge: float = 1e-8
     """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]."""
-    causal: bool = False
-    """Fit G block lower-triangular (eta_k on mu up to k-1 only, :mod:`core.causal`) instead
-    of the plain pseudo-inverse [-]."""
+    predictor: str = "pinv"
+    """How G is estimated from the data, one of :data:`core.predictors.PREDICTORS` (the
+    paper's pseudo-inverse by default) [-]."""
+    order: int | None = None
+    """SPC only: rank kept in the past part (None: its numerical rank) [-]."""
 
     def __post_init__(self) -> None:
         check_fit_fields(self.T, self.t_ini, self.N, self.dt, self.ridge)  # Hyperparameters' rules
+        self.predictor_spec()  # unknown names and bad orders fail here
 
     @classmethod
-    def of(cls, h: Hyperparameters, causal: bool = False) -> FitSpec:
-        """The fit quantities of a planner's hyperparameter set (same names, same values)."""
-        return cls(T=h.T, t_ini=h.t_ini, N=h.N, dt=h.dt, ridge=h.ridge, causal=causal)
+    def of(cls, h: Hyperparameters, predictor: str = "pinv") -> FitSpec:
+        """The fit quantities of a planner's hyperparameter set (same names, same values),
+        with a predictor."""
+        return cls(T=h.T, t_ini=h.t_ini, N=h.N, dt=h.dt, ridge=h.ridge, predictor=predictor)
+
+    def predictor_spec(self) -> PredictorSpec:
+        """The :class:`core.predictors.PredictorSpec` of this fit."""
+        return PredictorSpec(self.predictor, ridge=self.ridge, order=self.order)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FitSpec:
+        """Inverse of :meth:`as_dict`; reads snapshots written before the predictor family
+        (``causal: true`` is the causal predictor)."""
+        d = dict(d)
+        if d.pop("causal", False) and "predictor" not in d:
+            d["predictor"] = "causal"
+        return cls(**d)
 
     @property
     def depth(self) -> int:
@@ -64,7 +86,7 @@ class FitSpec:
     def as_dict(self) -> dict:
         """JSON-ready dict."""
         return {"T": self.T, "t_ini": self.t_ini, "N": self.N, "dt": self.dt,
-                "ridge": self.ridge, "causal": self.causal}
+                "ridge": self.ridge, "predictor": self.predictor, "order": self.order}
 
 
 @dataclass(frozen=True)
@@ -107,6 +129,9 @@ class FitReport:
     """Samples each episode gave to the fit [-]."""
     holdout: PredictionError | None
     """Held-out prediction error (None when no held-out window is left)."""
+    noncausality: float = 0.0
+    """Non-causality ratio of G (:func:`core.predictors.noncausality`): the share of its
+    CoP-to-CoM weights on CoP samples *after* the CoM they predict [-]."""
 
     @property
     def authority(self) -> CopAuthority:
@@ -120,6 +145,7 @@ class FitReport:
             "method": self.model.method, "input_rank": self.input_rank,
             "input_rows": self.input_rows, "phi_rank": self.phi_rank,
             "phi_rows": self.phi_rows, "cond": self.cond, "columns": self.columns,
+            "predictor": self.spec.predictor, "noncausality": self.noncausality,
             "samples_per_episode": list(self.samples_per_episode),
             "cop_authority": self.authority.as_dict(),
             "holdout": None if h is None else {
@@ -224,27 +250,29 @@ def fit_episodes(records: list[Samples], spec: FitSpec,
     input_rank = _require_excitation(phi, m, spec.t_ini, spec.N)
     s = np.linalg.svd(phi, compute_uv=False)
     rank = numerical_rank(s, phi.shape)
-    gram = gram_upper(phi)
-    lam = spec.ridge * float(np.trace(gram)) / rows
-    cross_t = np.asfortranarray(phi @ yf.T)
-    if spec.causal:
-        from core.causal import causal_from_gram
-
-        G, method = causal_from_gram(gram, cross_t, lam, m, p, spec.t_ini, spec.N), "causal"
-    else:
-        G, method = solve_gram(gram, cross_t, lam, CHOL_RCOND), "cholesky"
-    if G is None:
-        U, sv, Vt = np.linalg.svd(phi, full_matrices=False)
-        inv = sv[:rank] / (sv[:rank] ** 2 + lam)
-        G, method = (yf @ Vt[:rank].T) * inv @ U[:, :rank].T, "svd"
-    model = DataDrivenModel(G=G, t_ini=spec.t_ini, horizon=spec.N, m=m, p=p, method=method,
-                            ridge=spec.ridge, samples=spec.T)
+    data = HankelData(phi, yf, m, p, spec.t_ini, spec.N, _instruments(train, spec))
+    fit = fit_predictor(data, spec.predictor_spec())
+    model = DataDrivenModel(G=fit.G, t_ini=spec.t_ini, horizon=spec.N, m=m, p=p,
+                            method=fit.method, ridge=spec.ridge, samples=spec.T)
     return FitReport(
         model=model, spec=spec, input_rank=input_rank, input_rows=m * spec.depth,
         phi_rank=rank, phi_rows=rows, cond=float(s[0] / s[rank - 1]), columns=phi.shape[1],
         samples_per_episode=tuple(r.n for r in train),
         holdout=prediction_error(model, held) if held else None,
+        noncausality=noncausality(fit.G, m, p, spec.t_ini, spec.N),
     )
+
+
+def _instruments(records: list[Samples], spec: FitSpec) -> np.ndarray | None:
+    """The future instrument rows of the mosaic (iv only; None when not needed)."""
+    if spec.predictor != "iv":
+        return None
+    missing = [r.source or str(i) for i, r in enumerate(records) if r.w is None]
+    if missing:
+        raise DataError(f"the iv predictor needs the excitation record of every episode; "
+                        f"{missing} have none (collect with excitation, or use another "
+                        "predictor)", episodes=missing)
+    return np.hstack([future_hankel(r.w, spec.t_ini, spec.N) for r in records])
 
 
 def prediction_error(model: DataDrivenModel, records: list[Samples]) -> PredictionError:

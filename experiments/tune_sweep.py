@@ -1,10 +1,11 @@
 """``ddpc tune`` on an executor: the grid of :mod:`experiments.tuning` split into tasks.
 
-One task per (dt, T_ini, N) with every T: each task runs :func:`~experiments.tuning.grid_search`
-on its sub-grid, so every combination is fitted exactly as in one serial search (the held-out
-part depends on dt, the episode count and the largest T only, the same in every task). The
-workers read the episode files themselves (the task carries their paths); the rows are put
-back in the serial order before ranking, so the table is the serial one.
+One task per (dt, T_ini, N) with every T and every predictor: each task runs
+:func:`~experiments.tuning.grid_search` on its sub-grid, so every combination is fitted
+exactly as in one serial search (the held-out part depends on dt, the episode count and the
+largest T only, the same in every task). The workers read the episode files themselves (the
+task carries their paths); the rows are put back in the serial order before ranking, so the
+table is the serial one.
 """
 
 from __future__ import annotations
@@ -82,8 +83,9 @@ def run_grid(paths: list[str | Path], grid: TuneGrid, score: str, executor: Exec
                         progress=progress, executor=executor)
     rows = [_row(d) for r in res.values() if "error" not in r for d in r["rows"]]
     order = {k: {v: i for i, v in enumerate(getattr(grid, k))}
-             for k in ("dt", "T", "t_ini", "N")}
-    rows.sort(key=lambda r: (order["dt"][r.dt], order["T"][r.T], order["t_ini"][r.t_ini],
+             for k in ("dt", "predictors", "T", "t_ini", "N")}
+    rows.sort(key=lambda r: (order["dt"][r.dt], order["predictors"][r.predictor],
+                             order["T"][r.T], order["t_ini"][r.t_ini],
                              order["N"][r.N]))  # the serial order, then the same stable sort
     failed = {k: r["error"] for k, r in res.items() if "error" in r}
     return SweepResult(sorted(rows, key=lambda r: (r.score, r.dt, r.T)), failed)

@@ -97,6 +97,10 @@ class Samples:
     """Spacing of the samples [s]."""
     source: str = ""
     """Where the data came from (a file name) [-]."""
+    w: np.ndarray | None = None
+    """(n, 4) instrument signal of the iv predictor, or None: the collection's CoM-target
+    excitation (stance frame xy) and the foot offset p_R - p_L (= mu_L - mu_R), the
+    exogenous signals that move the CoP [m]."""
 
     @property
     def n(self) -> int:
@@ -106,7 +110,8 @@ class Samples:
     def slice(self, start: int, stop: int) -> Samples:
         """The samples [start, stop) (views)."""
         s = slice(start, stop)
-        return replace(self, u=self.u[s], y=self.y[s], t=self.t[s], stance=self.stance[s])
+        w = None if self.w is None else self.w[s]
+        return replace(self, u=self.u[s], y=self.y[s], t=self.t[s], stance=self.stance[s], w=w)
 
 
 def parse_payload(text: str) -> Payload:
@@ -277,5 +282,8 @@ def resample(data: Dataset, spec: ResampleSpec | None = None, source: str = "") 
         u = (csum[idx + 1] - csum[idx + 1 - k]) / k
     else:
         u = a["mu"][idx]
+    w = None
+    if "excitation" in a:  # collected with excitation: the instruments of the iv predictor
+        w = np.hstack([a["excitation"][idx], u[:, 0:2] - u[:, 2:4]])
     return Samples(u=u, y=a["eta"][idx], t=a["t"][idx],
-                   stance=a["stance"][idx].astype(int), dt=spec.dt, source=source)
+                   stance=a["stance"][idx].astype(int), dt=spec.dt, source=source, w=w)

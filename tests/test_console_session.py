@@ -153,10 +153,10 @@ class _SlowFit(FakeBackend):
         self.release = threading.Event()
         self.entered = threading.Event()
 
-    def fit_model(self, dataset_ids):
+    def fit_model(self, dataset_ids, predictor="pinv"):
         self.entered.set()
         self.release.wait(60.0)
-        return super().fit_model(dataset_ids)
+        return super().fit_model(dataset_ids, predictor)
 
 
 @pytest.mark.parametrize("action", ["estop", "stop_walk"])

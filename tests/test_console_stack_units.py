@@ -102,6 +102,10 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     assert fresh.models() == [r] and fresh.new_model_id() == "G002"
     G = fresh.load_model("G001").G
     assert G.shape == (6 * 20, 10 * 10 + 4 * 20)
+    # The Model tab's predictor reaches the fit and comes back in the report and snapshot.
+    rc = store.fit([ds], Hyperparameters(), "causal")
+    assert rc.predictor == "causal" and rc.noncausality == 0.0 and r.noncausality > 0.0
+    assert DataStore(tmp_path).models()[-1] == rc
     with pytest.raises(ConfigError, match="unknown dataset"):
         store.fit(["nope"], Hyperparameters())
     with pytest.raises(ConfigError, match="unknown G snapshot"):

@@ -325,8 +325,9 @@ def test_a_killed_dask_command_resumes_where_it_stopped(tmp_path):
     assert [c["models"] for c in cells] == ["2", "2"]
 
 
+@pytest.mark.parametrize("preds", [("pinv",), ("pinv", "causal")])
 def test_tune_cli_on_the_local_executor_ranks_as_the_serial_search_and_resumes(tmp_path,
-                                                                                capsys):
+                                                                                capsys, preds):
     from ddpc.cli import main
     from experiments.tuning import TuneGrid, format_table, grid_search
     from sim.dataset import write_dataset
@@ -338,12 +339,14 @@ def test_tune_cli_on_the_local_executor_ranks_as_the_serial_search_and_resumes(t
         d = _as_dataset(_episode(sys_, 900, s))
         paths.append(write_dataset(tmp_path / f"ep{s}.npz", d.arrays, d.meta))
     argv = ["tune", *map(str, paths), "--dt", "0.01", "--T", "400,600", "--t-ini", "1,4",
-            "--horizon", "5", "--ridge", "0", "--raw", str(tmp_path / "raw")]
+            "--horizon", "5", "--ridge", "0", "--raw", str(tmp_path / "raw"),
+            "--predictor", ",".join(preds)]
     assert main(argv) == 0
     first = capsys.readouterr()
     serial = grid_search([(p, _as_dataset(_episode(sys_, 900, s)))
                           for p, s in zip(paths, (1, 2), strict=True)],
-                         TuneGrid((0.01,), (400, 600), (1, 4), (5,), 0.0))
+                         TuneGrid((0.01,), (400, 600), (1, 4), (5,), 0.0, preds))
+    assert {r.predictor for r in serial} == set(preds)
     assert format_table(serial, "rms_xy") in first.out
     assert "[tune 2/2, 0 failed" in first.err
     assert main(argv) == 0  # again: both tasks reused, the same table

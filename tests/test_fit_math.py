@@ -162,7 +162,8 @@ def test_causal_fit_has_no_weight_on_later_cop_and_still_predicts_a_causal_syste
     D[:] = 0.0  # strictly causal system: eta_k does not depend on mu_k
     eps = [_episode((A, B, C, D), 300, s) for s in (1, 2)]
     plain = fit_episodes(eps, FitSpec(T=400, t_ini=6, N=8, ridge=0.0))
-    causal = fit_episodes(eps, FitSpec(T=400, t_ini=6, N=8, ridge=1e-10, causal=True))
+    causal = fit_episodes(eps, FitSpec(T=400, t_ini=6, N=8, ridge=1e-10, predictor="causal"))
     assert causal.model.method == "causal"
-    assert causality_violation(causal.model.G, 4, 6, 6, 8) == 0.0
+    assert causality_violation(causal.model.G, 4, 6, 6, 8, feedthrough=True) == 0.0
+    assert causal.noncausality == 0.0 and plain.noncausality > 0.0
     assert causal.holdout.rms < 1e-7 and plain.holdout.rms < 1e-9
