@@ -26,12 +26,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="step duration [s]")
     p.add_argument("--duration", type=at.positive(), default=14.0,
                    help="length of each walk [s]")
+    p.add_argument("--excitation", type=Path, default=None, metavar="TOML",
+                   help="excitation settings ([excitation] table, see sim/excitation.py)")
+    p.add_argument("--com-excitation", type=at.nonnegative, default=None, metavar="M",
+                   help="RMS of the band-limited CoM-target perturbation per axis [m]")
+    p.add_argument("--step-spread", type=at.nonnegative, default=None, metavar="M",
+                   help="vary the step length within each walk by up to +-M [m]")
     p.add_argument("--model-seed", type=at.count(0), default=None,
                    help="walk on the randomized model with this seed (default: nominal)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default <data>/collections/<profile>)")
     p.add_argument("--data", type=Path, default=None, help="data folder (default $EXO_DDPC_DATA"
                    " or ./data)")
+
+
+def excitation_of(args: argparse.Namespace):
+    """The excitation of the options: the TOML file's, then the flags on top of it."""
+    from dataclasses import replace
+
+    from sim.excitation import Excitation
+
+    exc = Excitation.from_toml(args.excitation) if args.excitation else Excitation()
+    if args.com_excitation is not None:
+        exc = replace(exc, com_amplitude=args.com_excitation)
+    if args.step_spread is not None:
+        exc = replace(exc, step_spread=args.step_spread)
+    return exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
 
     profile = with_payloads(load_profile(args.profile),
                             tuple(parse_payload(s) for s in args.payload))
-    cfg = CollectConfig(tuple(args.step_lengths), args.step_duration, args.duration)
+    cfg = CollectConfig(tuple(args.step_lengths), args.step_duration, args.duration,
+                        excitation_of(args))
     rand = None if args.model_seed is None else ModelRandomization(args.model_seed)
     # The controller believes in the nominal model (no randomization, no extra payload), as
     # in every `ddpc walk`/`eval` run that will use a G fitted on these walks.

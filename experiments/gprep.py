@@ -12,6 +12,7 @@ from pathlib import Path
 
 from experiments.fitting import FitSpec
 from experiments.parallel import Task
+from sim.excitation import Excitation
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,8 @@ class GJob:
     """Length of each collection walk [s] (about 375 samples at 0.02 s after the start)."""
     fit: FitSpec = field(default_factory=FitSpec)
     """Hyperparameters of the fit."""
+    excitation: Excitation = field(default_factory=Excitation)
+    """Excitation of the collection walks (:mod:`sim.excitation`; default none) [-]."""
     controller_knows_payload: bool = False
     """The collection's controller model has the extra payloads, as the runs' that use this
     G (:attr:`experiments.runs.RunSpec.controller_knows_payload`) [-]."""
@@ -69,7 +72,8 @@ def prepare_g(job: GJob) -> dict:
     spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed,
                    controller_knows_payload=job.controller_knows_payload)
     store = DataStore(job.data_root)
-    cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration)
+    cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration,
+                        job.excitation)
     profile, randomization = plant_profile(spec), randomization_of(spec)
     nominal = controller_model_of(spec)
     episodes, fell = [], []

@@ -14,12 +14,13 @@ step, ``skip_steps``) is dropped because it is not part of the periodic gait.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from core.errors import CollectionFell, ConfigError, DataError
 from sim.dataset import Dataset, DatasetMeta, TickRecorder
+from sim.excitation import Excitation
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.model import ExoModel, build_model
 from sim.plant import PlantOptions
@@ -40,6 +41,9 @@ FIELDS: dict[str, tuple[int, ...]] = {
     "eta": (6,),
 }
 """Per-tick arrays of a collection episode and their shapes."""
+EXCITATION_FIELD = {"excitation": (2,)}
+"""The extra array of an episode walked with a CoM-target excitation: the offset applied
+at each tick, stance frame xy [m] (the iv predictor's instrument)."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +56,9 @@ class CollectConfig:
     """Step duration [s]."""
     episode_duration: float = 14.0
     """Device time of each episode from the start command [s]."""
+    excitation: Excitation = field(default_factory=Excitation)
+    """CoM-target perturbation and step-length variation added to the walks (default
+    none: the plain nominal gait) [-]."""
 
     def __post_init__(self) -> None:
         lengths = tuple(float(x) for x in self.step_lengths)
@@ -151,8 +158,12 @@ def collect_episode(
     randomization: ModelRandomization | None = None,
     plant_options: PlantOptions | None = None,
     controller_model: ExoModel | None = None,
+    episode: int | None = None,
 ) -> Episode:
     """Walks the nominal gait at one step length and records mu/eta at 1 kHz.
+
+    With ``config.excitation`` the CoM target carries its perturbation and the step length
+    varies within the walk (:mod:`sim.excitation`), on the same controller.
 
     Args:
         profile: Who walks (payloads included).
@@ -160,6 +171,8 @@ def collect_episode(
         config: Step duration and episode length.
         randomization: Plant randomization (None: the nominal model).
         plant_options: Plant options (noise, delay...).
+        episode: Index of the episode (seeds its excitation; default: the index of
+            ``step_length`` in ``config.step_lengths``, else 0).
         controller_model: The model the low-level controller believes in. Default: the
             nominal model of ``profile`` (no randomization), the model every DDPC run's
             controller uses: G describes the closed loop *with* that controller, so a
@@ -167,7 +180,7 @@ def collect_episode(
 
     Returns:
         The episode (its metadata names the controller's model under
-        ``extra["controller_model"]``).
+        ``extra["controller_model"]``; the excitation under ``extra["excitation"]``).
 
     Raises:
         CollectionFell: The walk fell (its data would not describe the gait).
@@ -179,11 +192,24 @@ def collect_episode(
         model, nominal, ExoConfig(step_length=step_length, duration=cfg.step_duration),
         plant_options,
     )
-    rec = TickRecorder(FIELDS, capacity=round(cfg.episode_duration / exo.dt) + 2)
+    exc = cfg.excitation
+    if episode is None:
+        episode = cfg.step_lengths.index(step_length) if step_length in cfg.step_lengths else 0
+    exo.ctl.com_excitation = pert = exc.perturbation(episode)
+    steps = exc.steps(step_length, episode)
+    fields_ = FIELDS if pert is None else {**FIELDS, **EXCITATION_FIELD}
+    rec = TickRecorder(fields_, capacity=round(cfg.episode_duration / exo.dt) + 2)
+    extra_arrays = {} if pert is None else {"excitation": exo.ctl.excitation_offset}
+    last_step = [0]
 
     def on_tick(s) -> None:
         rec.append(t=s.t, stance=s.stance, phase=s.phase, step_index=s.step_index,
-                   walking=s.mode == "walking", mu=s.mu, eta=s.eta)
+                   walking=s.mode == "walking", mu=s.mu, eta=s.eta, **extra_arrays)
+        if steps is not None and s.step_index != last_step[0] and s.mode == "walking":
+            last_step[0] = s.step_index
+            new = steps.at(s.step_index)
+            if new is not None:
+                exo.command("set_step_length", value=new)
 
     metrics = walk_session(exo, SessionConfig(duration=cfg.episode_duration), on_tick=on_tick)
     if metrics.fell:
@@ -195,7 +221,8 @@ def collect_episode(
             "episode_duration": cfg.episode_duration}
     meta = DatasetMeta.for_profile(
         profile, randomization, gait=gait, kind=COLLECTION_KIND, dt=exo.dt,
-        extra={"metrics": metrics.as_dict(), "controller_model": model_summary(nominal)},
+        extra={"metrics": metrics.as_dict(), "controller_model": model_summary(nominal),
+               "excitation": {**exc.as_dict(), "episode": episode}},
     )
     return Episode(arrays={k: v.copy() for k, v in rec.arrays().items()}, meta=meta)
 

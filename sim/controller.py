@@ -70,6 +70,11 @@ class LowLevelController:
                                          config.dt)
         """The planner's filtered, bounded CoM deviation from the nominal (stance frame)."""
         self._deviating = False  # the deviation may be non-zero (else its update is a no-op)
+        self.com_excitation = None
+        """Optional t -> (offset (2,), rate (2,)) added to the CoM xy target while a walk
+        plan runs: the collection walks' excitation (:mod:`sim.excitation`) [m, m/s]."""
+        self.excitation_offset = np.zeros(2)
+        """The excitation offset applied at the last tick (zero when none) [m]."""
         self.com_offset = np.zeros(2)
         """(2,) measured minus model CoM xy relative to the stance sole (stance frame) at the
         last :meth:`outputs` [m]: what turns a plan in measured coordinates into a target."""
@@ -252,6 +257,13 @@ class LowLevelController:
             self._deviating = com_xy is not None or bool(dev.d.any() or dev.d_dot.any())
         else:
             dev.clipped = False  # what an update from rest without a plan would report
+        if self.com_excitation is not None and self.plan is not None:
+            off, rate = self.com_excitation(t)
+            tgt.y[0:2] += off
+            tgt.yd[0:2] += rate
+            self.excitation_offset[:] = off
+        else:
+            self.excitation_offset[:] = 0.0
         kin = self._kin
         kin.targets(self.anchor, tgt.y, tgt.yd, self.v_tasks)
         n_iter = REANCHOR_ITERATIONS if self._reanchored else None
