@@ -62,8 +62,14 @@ class StackConfig:
     """Initial step length [m] (the simulator's default)."""
     start_timeout: float = 240.0
     """Wall time allowed for the device node to come up [s]."""
-    planner_timeout: float = 0.5
-    """Planner heartbeat age after which the device stands and latches PLANNER_LOST [s]."""
+    planner_timeout: float = 1.0
+    """Planner heartbeat age after which the device stands and latches PLANNER_LOST [s].
+
+    50 heartbeat periods: a loaded 2-core machine starves a process for 0.5 s (ages of
+    0.500-0.503 s latched PLANNER_LOST at the former 0.5 s, issue 16; 470 ms seen at a load
+    average of 8, tests/test_bridge_procs.py). Meanwhile the device's staleness ladder already
+    drops a plan that runs out (last plan, then its own nominal gait), so a silent planner never
+    drives the joints; the timeout only decides when the device stops to a stand."""
     build_timeout: float = 60.0
     """Wall time allowed for the planner to build and report a configuration [s]."""
 

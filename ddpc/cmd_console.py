@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rerun-port", type=at.port, default=None, help="also serve Rerun gRPC here")
     p.add_argument("--episode", type=at.positive(), default=12.0,
                    help="walking time of each collection episode [s]")  # fmt: skip
-    p.add_argument("--planner-timeout", type=at.positive(), default=0.5,
+    p.add_argument("--planner-timeout", type=at.positive(), default=1.0,
                    help="planner heartbeat age after which the device stands [s]")  # fmt: skip
     p.add_argument("--fake", action="store_true", help="toy backend (no MuJoCo/planner)")
     p.add_argument("--duration", type=at.positive(), default=None,
