@@ -30,7 +30,7 @@ def _stack(data: Path):
     from console.session import ConsoleSession
     from console.stack_backend import StackBackend, StackConfig
 
-    be = StackBackend(StackConfig(data_dir=data, episode_s=10.0, planner_timeout=2.0))
+    be = StackBackend(StackConfig(data_dir=data, episode_s=10.0))  # the console's timeout
     s = ConsoleSession(be)
     app = ConsoleApp(s, ConsoleConfig(port=18760, view_hz=20.0, panel_hz=2.0))
     freeze_heap()
@@ -141,13 +141,18 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                             ms = np.array([g[0] for g in got])
                             size = f"{sum(g[1] for g in got)}/{len(got)} in the action"
                             rows.append(summarize(f"{button} during {case}", impl, size, ms))
+            dev = be.client.status("device")
+            info = dev.info if dev is not None else {}
+            out["planner heartbeat max gap [ms]"] = info.get("planner_hb_max_gap_ms", "?")
+            lost = dev.counters.get("planner_lost", 0) if dev is not None else "?"
+            out["PLANNER_LOST latched by itself"] = str(lost)
         finally:
             app.close()
             be.close()
     out["load average at end"] = load_average()
     if not quiet:
         print_table("Click to the device's report (chromium, real stack)", rows,
-                    {k: v for k, v in out.items() if k.startswith("load")})  # fmt: skip
+                    {k: str(v) for k, v in out.items() if not isinstance(v, dict)})  # fmt: skip
     for r in rows:
         out[f"{r.case} [{r.impl}]"] = r.as_dict()
     return out
