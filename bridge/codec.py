@@ -18,6 +18,7 @@ import msgspec
 import numpy as np
 
 from bridge import schema as s
+from core import planners
 from core.errors import BridgeError, DataError
 from core.types import ETA_DIM, MU_DIM, ExoState, PlanSegment
 
@@ -188,7 +189,8 @@ class MsgpackCodec:
         if not 1 <= w.n <= s.MAX_PLAN_POINTS or w.dt <= 0 or w.seq < 0:
             raise _bad("invalid", f"plan n={w.n}, dt={w.dt}, seq={w.seq} out of range")
         _enum("stance", w.stance, (0, 1))
-        _enum("source", w.source, s.PLAN_SOURCES)
+        if not planners.known(w.source):
+            _enum("source", w.source, s.plan_sources())
         eta = _arr(w.eta, w.n * ETA_DIM, "eta").reshape(w.n, ETA_DIM)
         mu = _arr(w.mu, w.n * MU_DIM, "mu").reshape(w.n, MU_DIM)
         try:

@@ -1,45 +1,27 @@
-"""Planners for the planner node: nominal, LIP-MPC and DDPC.
+"""The planner node's backends: any planner of the registry (:mod:`core.planners`).
 
 ``nominal`` plans nothing: every cycle the node sends a nominal segment and the device's
 low-level controller tracks its own nominal gait (the paper's first baseline). ``lip`` and
-``ddpc`` wrap the planner hooks of :mod:`core.ddpc_hook` and :mod:`core.lip_hook` (state
-sampling on the dt grid, the paper's references, the QPs of ``core``), the same objects
-``ddpc walk``/``ddpc eval`` run in-process, so one planner serves both paths. This module
-only builds them; it holds no control math.
+``ddpc`` are the planner hooks of :mod:`core.ddpc_hook` and :mod:`core.lip_hook` (state
+sampling on the dt grid, the paper's references, the QPs of ``core``), built by
+:func:`core.planners.build` as ``ddpc walk``/``ddpc eval`` build them in-process, so one
+planner serves both paths. This module only adapts them to the node; it holds no control math.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from core import planners
 from core.errors import ConfigError
 from core.types import ExoState, PlanSegment
 
-CONTROLLERS = ("nominal", "lip", "ddpc")
-
-
-class NominalPlanner:
-    """No planning: the device tracks its nominal gait (the node sends nominal segments)."""
-
-    source = "nominal"
-    model_id = ""
-
-    def observe(self, state: ExoState) -> None:
-        """Keeps nothing."""
-
-    def plan(self, state: ExoState) -> PlanSegment | None:
-        """Always None (see :meth:`bridge.planner_node.PlannerBackend.plan`)."""
-        return None
-
-    def close(self) -> None:
-        """Nothing to release."""
-
 
 class HookPlanner:
-    """A ``walk_session`` planner hook (state -> segment or None) as a node backend.
+    """A :class:`core.planners.Planner` (state -> segment or None) as a node backend.
 
     Args:
-        hook: ``core.ddpc_hook.DdpcHook`` or ``LipHook``.
+        hook: The planner (``core.planners.build``).
         model_id: Name of the G snapshot in use ("" for none).
     """
 
@@ -91,11 +73,11 @@ def build_planner(
     online: bool = False,
     model_id: str = "",
     gait: Any = None,
-) -> Any:
-    """A planner backend for ``controller``.
+) -> HookPlanner:
+    """A planner backend for ``controller`` (a name of :func:`core.planners.names`).
 
     Args:
-        controller: "nominal", "lip" or "ddpc".
+        controller: The planner's registry name ("nominal", "lip", "ddpc", ...).
         hyper: ``core.hyper.Hyperparameters`` for DDPC (None: sized from ``model``).
         model: ``core.model.DataDrivenModel`` (DDPC without ``online``).
         profile: ``sim.profile.UserProfile`` or profile name of the nominal gait.
@@ -106,26 +88,20 @@ def build_planner(
         gait: The nominal gait's ``core.reference.GaitReference`` if already made (None:
             made here from ``profile``, ``step_length`` and ``duration``).
     """
-    if controller not in CONTROLLERS:
-        raise ConfigError(f"unknown controller {controller!r}; use one of {CONTROLLERS}")
-    if controller == "nominal":
-        return NominalPlanner()
-    from core.ddpc_hook import DdpcHook, OnlineSpec
-    from core.lip_hook import LipHook
-    from experiments.controllers import LIP_CONFIG, hyper_for
+    kind = planners.kind(controller)
+    if not kind.plans:
+        return HookPlanner(kind.make(planners.PlannerSpec()))
+    from core.ddpc_hook import OnlineSpec
 
+    if kind.needs_model and model is None and not online:
+        raise ConfigError(f"{controller} needs a data-driven model G: pass --model G_FILE or "
+                          "--online")  # fmt: skip
     if gait is None:
         gait = _gait(profile, step_length, duration)
-    if controller == "lip":
-        return HookPlanner(LipHook(gait, LIP_CONFIG))
-    if online:
-        on = OnlineSpec()
-        hp = hyper or hyper_for(10, 20, 0.02, on.T)
-        return HookPlanner(DdpcHook(gait, hp, None, on), "online")
-    if model is None:
-        raise ConfigError("ddpc needs a data-driven model G: pass --model G_FILE or --online")
-    hp = hyper or hyper_for(model.t_ini, model.horizon, 0.02, max(model.samples, 1))
-    return HookPlanner(DdpcHook(gait, hp, model), model_id)
+    spec = planners.PlannerSpec(gait=gait, hyper=hyper, model=None if online else model,
+                                online=OnlineSpec() if online else None)  # fmt: skip
+    mid = ("online" if online else model_id) if kind.needs_model else ""
+    return HookPlanner(planners.build(controller, spec), mid)
 
 
 def make_planner(
@@ -139,11 +115,10 @@ def make_planner(
     g = hyper = None
     if model is not None:
         from ddpc.store import DataStore
-        from experiments.controllers import hyper_for
 
         snap = DataStore().load_snapshot(model)
         g = snap.model
-        hyper = hyper_for(g.t_ini, g.horizon, snap.spec.dt, max(g.samples, 1))
+        hyper = planners.hyper_for(g.t_ini, g.horizon, snap.spec.dt, max(g.samples, 1))
     return build_planner(
         controller,
         hyper=hyper,

@@ -42,7 +42,7 @@ class PlannerBackend(Protocol):
     """What the planner node drives (see ``core``'s planners)."""
 
     source: str
-    """"nominal", "lip" or "ddpc"."""
+    """The planner's registry name (:func:`core.planners.names`)."""
 
     def observe(self, state: ExoState) -> None:
         """Takes every received state (keeps what the planner needs, e.g. the T_ini window)."""

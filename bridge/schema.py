@@ -24,8 +24,14 @@ N_JOINTS = 12
 MODES = frozenset({"idle", "standing", "walking", "stopping", "estop", "fallen"})
 """Device modes a state or heartbeat may report."""
 
-PLAN_SOURCES = frozenset({"nominal", "lip", "ddpc"})
-"""Planners a plan segment may come from."""
+
+def plan_sources() -> tuple[str, ...]:
+    """Planners a plan segment may come from: the names of the planner registry
+    (:func:`core.planners.names`; every process of the stack registers the same ones)."""
+    from core import planners
+
+    return planners.names()
+
 
 COMMAND_KINDS = frozenset(
     {"start", "stop", "estop", "reset", "set_speed", "set_step_length", "push", "profile", "ping"}

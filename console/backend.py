@@ -18,8 +18,20 @@ from typing import Protocol, runtime_checkable
 
 from core.types import ExoState, PlanSegment
 
-CONTROLLERS = ("nominal", "lip", "ddpc")
-"""Controller names the planner accepts."""
+
+def controllers() -> tuple[str, ...]:
+    """Controller names the planner accepts: the planner registry's (:mod:`core.planners`)."""
+    from core import planners
+
+    return planners.names()
+
+
+def needs_g(controller: str) -> bool:
+    """Whether planner ``controller`` plans on an accepted G (ConfigError: unknown name)."""
+    from core import planners
+
+    return planners.kind(controller).needs_model
+
 
 HyperValue = float | int | str | tuple[float, ...]
 """One hyperparameter value: a scalar, a diagonal (tuple) or a name."""
@@ -135,7 +147,7 @@ class PlannerStatus:
     """The planner's health as last reported."""
 
     controller: str
-    """Active controller: nominal, lip or ddpc."""
+    """Active controller (a name of :func:`controllers`)."""
     solve_ms: float
     """Last QP solve time [ms] (0 for the nominal controller)."""
     solve_ms_max: float
@@ -231,7 +243,8 @@ class Backend(Protocol):
         G for them and returns its report; accepting that G applies the change."""
 
     def set_controller(self, name: str) -> None:
-        """Selects nominal, lip or ddpc (ConfigError for ddpc without an accepted G)."""
+        """Selects a planner of :func:`controllers` (ConfigError for one needing a G without an
+        accepted G)."""
 
     # --- walking -------------------------------------------------------------------------
     def start_walk(self, step_length: float, step_duration: float) -> None:

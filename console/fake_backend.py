@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from console.backend import (
-    CONTROLLERS,
     CollectProgress,
     DatasetInfo,
     HyperValue,
@@ -30,6 +29,8 @@ from console.backend import (
     PlannerInForce,
     PlannerStatus,
     ProfileInfo,
+    controllers,
+    needs_g,
 )
 from console.fake_model import fit_report
 from console.fake_walker import ToyWalker, toy_mjcf
@@ -117,7 +118,7 @@ class FakeBackend:
         self._plan = PlanSegment(st.t, dt, eta, mu, source=src, seq=seq, stamp=st.t)
         self._plans.append(self._plan)
         ms = (time.perf_counter() - t0) * 1e3 if src != "nominal" else 0.0
-        model = self._active_model if src == "ddpc" else ""
+        model = self._active_model if needs_g(src) else ""
         self._status = replace(
             self._status,
             controller=src,
@@ -344,11 +345,11 @@ class FakeBackend:
         return rep
 
     def set_controller(self, name: str) -> None:
-        if name not in CONTROLLERS:
-            raise ConfigError(f"unknown controller {name!r}; pick one of {CONTROLLERS}")
+        if name not in controllers():
+            raise ConfigError(f"unknown controller {name!r}; pick one of {controllers()}")
         with self._lock:
-            if name == "ddpc" and not self._active_model:
-                raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
+            if needs_g(name) and not self._active_model:
+                raise ConfigError(f"{name} needs an accepted G: collect data and rebuild G first")
             self._controller = name
             self._confirm()
 

@@ -25,6 +25,7 @@ from bridge import schema as wire
 from console.hyper_map import apply_changes, flat_hyper, hyper_digest
 from console.planner_switch import SwitchingPlanner
 from console.planners import default_factory
+from core import planners
 from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
@@ -62,7 +63,7 @@ class PlannerSpec:
     """Everything a planner is built from."""
 
     controller: str
-    """nominal, lip or ddpc."""
+    """A planner registry name (:func:`core.planners.names`)."""
     hyper: Hyperparameters
     """DDPC hyperparameters."""
     model: DataDrivenModel | None
@@ -88,16 +89,16 @@ def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     if unknown:
         raise ConfigError(f"unknown planner setting(s) {unknown}")
     controller = str(args.get("controller", "nominal"))
-    if controller not in ("nominal", "lip", "ddpc"):
-        raise ConfigError(f"unknown controller {controller!r}; use nominal, lip or ddpc")
+    kind = planners.kind(controller)  # ConfigError naming the registered ones
     seq = args.get("seq", 0)
     if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
         raise ConfigError(f"seq must be an integer >= 0, got {seq!r}", field="seq")
     hyper = decode_hyper({k: v for k, v in args.items() if k in HYPER_KEYS})
     model, path = None, str(args.get("model", ""))
-    if controller == "ddpc":
+    if kind.needs_model:
         if not path:
-            raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
+            raise ConfigError(f"{controller} needs an accepted G: collect data and rebuild G "
+                              "first")
         from ddpc.store import DataStore  # imported at start-up by main()
 
         model = DataStore().load_snapshot(path).model

@@ -20,7 +20,7 @@ class Planner(Protocol):
     """What the planner node drives (see :class:`bridge.planner_node.PlannerBackend`)."""
 
     source: str
-    """"nominal", "lip" or "ddpc"."""
+    """The planner's registry name (:func:`core.planners.names`)."""
 
     def observe(self, state: ExoState) -> None:
         """Takes every received state."""

@@ -90,17 +90,14 @@ def default_factory(
     profile: UserProfile,
     step_length: float,
 ) -> Planner:
-    """The project's planner adapters (``bridge.planner_adapter``), the gait made apart."""
-    try:
-        from bridge import planner_adapter
-    except ModuleNotFoundError as exc:
-        raise ConfigError(
-            "bridge.planner_adapter is not available in this checkout: the console cannot "
-            "build the nominal/LIP/DDPC planners; use `ddpc console --fake`"
-        ) from exc
-    if controller == "ddpc" and model is None:
-        raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
-    gait = None if controller == "nominal" else GAITS.reference(profile, step_length)
+    """A registered planner (:mod:`core.planners`) as a node backend, the gait made apart."""
+    from bridge import planner_adapter
+    from core import planners
+
+    kind = planners.kind(controller)
+    if kind.needs_model and model is None:
+        raise ConfigError(f"{controller} needs an accepted G: collect data and rebuild G first")
+    gait = GAITS.reference(profile, step_length) if kind.plans else None
     return planner_adapter.build_planner(
         controller, hyper=hyper, model=model, profile=profile, step_length=step_length,
         duration=STEP_DURATION, gait=gait,

@@ -21,13 +21,14 @@ from bridge.client import BridgeClient
 from bridge.session import free_port, open_session
 from bridge.staleness import BLOCKING_FAULTS
 from console.backend import (
-    CONTROLLERS,
     CollectProgress,
     DatasetInfo,
     HyperValue,
     ModelReport,
     PlannerStatus,
     ProfileInfo,
+    controllers,
+    needs_g,
 )
 from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from console.nodes import console_session, planner_node, sim_node, stop_all
@@ -199,7 +200,7 @@ class StackBackend:
             if self.link.mode() not in STANDING or self._collect_running():
                 raise FaultError("the profile can only change while the device stands; stop first")
             info = self.profiles_book.info(name, payload_kg)
-            controller = "nominal" if self._controller == "ddpc" else self._controller
+            controller = "nominal" if needs_g(self._controller) else self._controller
             # The device loads profiles by name only and adds the payload itself; it
             # rebuilds its model before it answers: seconds, more when loaded.
             self.link.command("profile", timeout=self.config.build_timeout, profile=info.name,
@@ -265,7 +266,7 @@ class StackBackend:
             hyper = self._pending.get(model_id) or self._hyper.replace(
                 t_ini=rep.T_ini, N=rep.N, T=rep.T, dt=rep.dt
             )
-            self._apply(self._controller, hyper, model_id if self._controller == "ddpc" else "")
+            self._apply(self._controller, hyper, model_id if needs_g(self._controller) else "")
             self._hyper, self._model_id = hyper, model_id
             self._candidate, self._pending = "", {}
             return replace(rep, active=True)
@@ -297,18 +298,18 @@ class StackBackend:
                 rep = self.store.fit(list(datasets), hyper)
                 self._candidate, self._pending = rep.id, {rep.id: hyper}
                 return rep
-            model_id = self._model_id if self._controller == "ddpc" else ""
+            model_id = self._model_id if needs_g(self._controller) else ""
             self._apply(self._controller, hyper, model_id)
             self._hyper = hyper
             return flat_hyper(hyper)
 
     def set_controller(self, name: str) -> None:
-        if name not in CONTROLLERS:
-            raise ConfigError(f"unknown controller {name!r}; pick one of {CONTROLLERS}")
+        if name not in controllers():
+            raise ConfigError(f"unknown controller {name!r}; pick one of {controllers()}")
         with self._lock:
-            if name == "ddpc" and not self._model_id:
-                raise ConfigError("DDPC needs an accepted G: collect data and rebuild G first")
-            self._apply(name, self._hyper, self._model_id if name == "ddpc" else "")
+            if needs_g(name) and not self._model_id:
+                raise ConfigError(f"{name} needs an accepted G: collect data and rebuild G first")
+            self._apply(name, self._hyper, self._model_id if needs_g(name) else "")
             self._controller = name
 
     # --- walking -------------------------------------------------------------------------
@@ -323,7 +324,7 @@ class StackBackend:
             raise FaultError("a collection is running; wait for it to finish")
         with self._lock:
             if abs(step_length - self._step_length) > 1e-9:  # the planner's nominal gait too
-                model_id = self._model_id if self._controller == "ddpc" else ""
+                model_id = self._model_id if needs_g(self._controller) else ""
                 self._apply(self._controller, self._hyper, model_id, step_length=step_length)
                 self._step_length = float(step_length)
             self.link.check_epoch(epoch, "the start")

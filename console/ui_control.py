@@ -7,7 +7,7 @@ from typing import Any
 
 import viser
 
-from console.backend import CONTROLLERS, HyperValue, PlannerStatus
+from console.backend import HyperValue, PlannerStatus, controllers
 from console.hyper_map import FIELDS, Field
 from console.metrics import SessionMetrics
 from console.session import ActionResult, ConsoleSession, fault_names
@@ -46,7 +46,7 @@ class HyperPanel:
                 self.fields[f.key] = self._number(gui, f, None, h[f.key])
         self.apply = gui.add_button("Apply hyperparameters", icon=viser.Icon.ADJUSTMENTS)
         self.controller = gui.add_dropdown(
-            "Controller", CONTROLLERS, initial_value=session.backend.planner_status().controller
+            "Controller", controllers(), initial_value=session.backend.planner_status().controller
         )
         self.current = gui.add_markdown("")
         self.msg = MessageBox(gui)
@@ -117,7 +117,7 @@ class HyperPanel:
                 for hd, v in zip(handles, values, strict=True):
                     if isinstance(hd, viser.GuiNumberHandle) and hd.value != v:
                         hd.value = v
-        if ps.controller in CONTROLLERS and self.controller.value != ps.controller:
+        if ps.controller in controllers() and self.controller.value != ps.controller:
             self._syncing = True
             try:
                 self.controller.value = ps.controller

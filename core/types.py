@@ -42,7 +42,7 @@ class PlanSegment:
     mu: np.ndarray
     """(N, 4) planned CoP relative to left and right foot [m]."""
     source: str = "nominal"
-    """Which planner produced it: "nominal", "lip" or "ddpc"."""
+    """Which planner produced it: a registry name of :mod:`core.planners` ("nominal", ...)."""
     status: str = "solved"
     """Solver status of the accepted solve."""
     seq: int = 0

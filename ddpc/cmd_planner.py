@@ -6,17 +6,18 @@ import argparse
 import sys
 import time
 
-HELP = "run the planner (nominal, lip, ddpc) as a Zenoh node driving one device"
+HELP = "run a planner (nominal, lip, ddpc, ...) as a Zenoh node driving one device"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from bridge.cli_support import add_session_arguments
+    from core import planners
     from ddpc import argtypes as at
 
     p.add_argument("--device-id", default="exo1", help="device id to plan for")
     p.add_argument(
         "--controller",
-        choices=("nominal", "lip", "ddpc"),
+        choices=planners.names(),
         default="ddpc",
         help="which planner to run",
     )

@@ -1,15 +1,14 @@
 """``ddpc walk``: one closed-loop walking run of the simulated exoskeleton, JSON metrics.
 
-Controllers are pluggable: :data:`CONTROLLERS` maps a name to a module exposing
-``add_walk_arguments(parser)`` (optional) and ``make_planner(args, exo) -> Planner | None``
-(see :mod:`sim.walk_session`). ``nominal`` (no planner: the nominal gait tracked by the
-low-level controller) lives here; ``lip`` and ``ddpc`` add themselves by adding a line.
+Controllers come from the planner registry (:mod:`core.planners`): ``--controller`` offers
+every registered name; :mod:`experiments.walk_planners` builds the planner (its options, G
+sources for the planners that need a G). A planner that does not plan (``nominal``: the
+nominal gait tracked by the low-level controller) runs without a planner hook.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 from pathlib import Path
@@ -18,13 +17,6 @@ from typing import Any
 from ddpc import argtypes as at
 
 HELP = "run one closed-loop walk of the simulated exoskeleton and print JSON metrics"
-
-CONTROLLERS: dict[str, str] = {
-    "nominal": "ddpc.cmd_walk",
-    "lip": "experiments.walk_planners",
-    "ddpc": "experiments.walk_planners",
-}
-"""Controller name -> module with ``make_planner(args, exo)``."""
 
 _RECORD_FIELDS = {
     "t": (), "stance": (), "phase": (), "step_index": (), "mode_walking": (),
@@ -35,16 +27,21 @@ _RECORD_FIELDS = {
 
 
 def make_planner(args: argparse.Namespace, exo: Any):
-    """The nominal controller has no planner: the low-level controller tracks the gait."""
-    return None
+    """The planner hook of ``args.controller`` (None for one that does not plan)."""
+    from core import planners
 
+    if not planners.kind(args.controller).plans:
+        return None
+    from experiments import walk_planners
 
-def _controller_module(name: str):
-    return importlib.import_module(CONTROLLERS[name])
+    return walk_planners.make_planner(args, exo)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="nominal",
+    from core import planners
+    from experiments.walk_planners import add_walk_arguments
+
+    p.add_argument("--controller", choices=planners.names(), default="nominal",
                    help="who plans the CoM (default: nominal, no planner)")
     p.add_argument("--profile", default="default", help="profile name or TOML path")
     p.add_argument("--step-length", type=at.nonnegative, default=0.12, help="step length [m]")
@@ -62,12 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delay", type=at.nonnegative, default=0.0, help="measurement delay [s]")
     p.add_argument("--record", type=Path, default=None, help="save every tick to this .npz")
     p.add_argument("--json", action="store_true", help="print only the JSON metrics line")
-    for name in CONTROLLERS:
-        if name == "nominal":
-            continue
-        hook = getattr(_controller_module(name), "add_walk_arguments", None)
-        if hook is not None:
-            hook(p)
+    add_walk_arguments(p)
 
 
 def _build(args: argparse.Namespace):
@@ -103,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from sim.walk_session import SessionConfig, walk_session
 
     exo, profile = _build(args)
-    planner = _controller_module(args.controller).make_planner(args, exo)
+    planner = make_planner(args, exo)
     recorder, on_tick = None, None
     if args.record is not None:
         from sim.dataset import TickRecorder

@@ -9,19 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from core.ddpc_hook import DdpcHook, OnlineSpec
-from core.errors import ConfigError
-from core.hyper import Hyperparameters
-from core.lip_hook import LipHook
-from core.lip_mpc import LIPConfig
+from core import planners
+from core.ddpc_hook import OnlineSpec
+from core.planners import LIP_CONFIG, PlannerSpec, hyper_for
 from sim.exoskeleton import SimulatedExoskeleton
 from sim.gait_library import nominal_gait
 from sim.walk_session import Planner
 
-LIP_CONFIG = LIPConfig(eps_abs=1e-4, eps_rel=1e-4, max_iter=1000)
-"""LIP-MPC of the experiments: the paper's z, dt, N; OSQP tolerances 1e-4 (0.1 mm) instead of
-the default 1e-5 and at most 1000 iterations (a solve past that counts as a failure), so a
-run's solver time stays bounded (1e-5 gave 30-900 ms solves on this machine)."""
+__all__ = ["LIP_CONFIG", "Controller", "hyper_for", "make_controller"]
 
 
 @dataclass
@@ -29,7 +24,7 @@ class Controller:
     """A run's planner hook (None for the nominal gait) and its statistics."""
 
     name: str
-    """"nominal", "lip" or "ddpc" [-]."""
+    """The planner's registry name (:func:`core.planners.names`) [-]."""
     planner: Planner | None
     """The hook handed to walk_session [-]."""
     g_info: dict[str, Any]
@@ -44,11 +39,6 @@ class Controller:
         return {**hook.stats.as_dict(), **({"g": self.g_info} if self.g_info else {})}
 
 
-def hyper_for(t_ini: int, N: int, dt: float, T: int) -> Hyperparameters:
-    """The planner's hyperparameters for a G of these sizes (weights: the defaults)."""
-    return Hyperparameters(T=T, t_ini=t_ini, N=N, dt=dt)
-
-
 def make_controller(spec, exo: SimulatedExoskeleton) -> Controller:
     """Builds the controller named by a :class:`experiments.runs.RunSpec`.
 
@@ -56,20 +46,21 @@ def make_controller(spec, exo: SimulatedExoskeleton) -> Controller:
         ConfigError: Unknown controller.
         DataError: The G file is missing or malformed.
     """
-    if spec.controller == "nominal":
-        return Controller("nominal", None, {})
+    name = spec.controller
+    kind = planners.kind(name)
+    if not kind.plans:
+        return Controller(name, None, {})
     gait = nominal_gait(exo.controller_model, exo.gait.step_length, exo.gait.duration).reference
-    if spec.controller == "lip":
-        return Controller("lip", LipHook(gait, LIP_CONFIG), {})
-    if spec.controller != "ddpc":
-        raise ConfigError(f"unknown controller {spec.controller!r}")
+    if not kind.needs_model:
+        return Controller(name, planners.build(name, PlannerSpec(gait=gait)), {})
     if spec.online:
         on = OnlineSpec()
-        return Controller("ddpc", DdpcHook(gait, hyper_for(10, 20, 0.02, on.T), None, on),
+        return Controller(name, planners.build(name, PlannerSpec(gait=gait, online=on)),
                           {"source": "online", "T": on.T, "rebuild_every": on.rebuild_every})
     model, info = _g_of(spec, exo)
     hp = hyper_for(model.t_ini, model.horizon, info["dt"], max(model.samples, 1))
-    return Controller("ddpc", DdpcHook(gait, hp, model), info)
+    return Controller(name, planners.build(name, PlannerSpec(gait=gait, hyper=hp, model=model)),
+                      info)
 
 
 def _g_of(spec, exo: SimulatedExoskeleton):

@@ -9,9 +9,18 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # after use("Agg")
 
-COLORS = {"nominal": "tab:blue", "lip": "tab:green", "ddpc": "tab:orange",
-          "ddpc G": "tab:orange", "ddpc G^w": "tab:red", "ddpc online": "tab:orange"}
-"""One colour per controller, as in the paper (nominal blue, DDPC orange)."""
+from core import planners
+
+VARIANT_COLORS = {"ddpc G": "tab:orange", "ddpc G^w": "tab:red", "ddpc online": "tab:orange"}
+"""Colours of the DDPC variants of the payload and push experiments."""
+
+
+def colour_of(name: str) -> str | None:
+    """A series' colour: a controller's from the planner registry (as in the paper, nominal
+    blue, DDPC orange), a variant's from :data:`VARIANT_COLORS` (None: matplotlib's)."""
+    if name in VARIANT_COLORS:
+        return VARIANT_COLORS[name]
+    return planners.kind(name).colour if planners.known(name) else None
 
 
 def _save(fig, path: Path) -> Path:
@@ -30,7 +39,7 @@ def errorbar_lines(path: Path, series: dict[str, tuple[list, list, list]], xlabe
     for i, (name, (x, m, s)) in enumerate(series.items()):
         dx = 0.0006 * (i - (len(series) - 1) / 2) * (max(x) - min(x) if len(x) > 1 else 1)
         ax.errorbar([v + dx for v in x], m, yerr=s, marker="o", ms=4, capsize=3, label=name,
-                    color=COLORS.get(name))
+                    color=colour_of(name))
     if diagonal:
         lo = min(min(v[0]) for v in series.values())
         hi = max(max(v[0]) for v in series.values())
@@ -51,7 +60,7 @@ def grouped_bars(path: Path, groups: list[str], series: dict[str, tuple[list, li
     width = 0.8 / max(n, 1)
     for i, (name, (m, s)) in enumerate(series.items()):
         xs = [g + (i - (n - 1) / 2) * width for g in range(len(groups))]
-        ax.bar(xs, m, width, yerr=s, capsize=3, label=name, color=COLORS.get(name))
+        ax.bar(xs, m, width, yerr=s, capsize=3, label=name, color=colour_of(name))
     ax.set_xticks(range(len(groups)), groups)
     if ylim is not None:
         ax.set_ylim(*ylim)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from core import planners
 from core.errors import ConfigError
 from sim.collect import parse_payload, with_payloads
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
@@ -24,9 +25,6 @@ from sim.profile import UserProfile, load_profile
 from sim.push import Push, PushSchedule
 from sim.randomize import ModelRandomization
 from sim.walk_session import SessionConfig, walk_session
-
-CONTROLLERS = ("nominal", "lip", "ddpc")
-"""Controllers a run can use."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +50,7 @@ class RunSpec:
     run_id: str
     """Unique name of the run in its experiment (file stem of its raw JSON) [-]."""
     controller: str = "nominal"
-    """"nominal", "lip" or "ddpc" [-]."""
+    """A planner registry name (:func:`core.planners.names`: "nominal", "lip", "ddpc") [-]."""
     profile: str = "default"
     """Profile name or TOML path [-]."""
     payloads: tuple[str, ...] = ()
@@ -87,9 +85,9 @@ class RunSpec:
     """Experiment-specific labels for the tables (speed, axis, value...) [-]."""
 
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ConfigError(f"controller {self.controller!r} is not one of {CONTROLLERS}",
-                              field="controller")
+        if not planners.known(self.controller):  # a run can use any registered planner
+            raise ConfigError(f"controller {self.controller!r} is not one of "
+                              f"{planners.names()}", field="controller")  # fmt: skip
         if self.push_impulse is not None:
             object.__setattr__(self, "push_impulse", tuple(float(v) for v in self.push_impulse))
         object.__setattr__(self, "payloads", tuple(self.payloads))

@@ -1,4 +1,4 @@
-"""``ddpc walk --controller {lip,ddpc}``: the planner options and hooks for :mod:`ddpc.cmd_walk`.
+"""``ddpc walk --controller NAME``: the planner options and planners for :mod:`ddpc.cmd_walk`.
 
 DDPC takes its G from ``--g-file`` (a ``ddpc fit`` snapshot), or collects on the fly on the
 run's plant (``--collect``: 0.10/0.12/0.15 m walks, then the fit of ``--T --t-ini
@@ -9,6 +9,7 @@ the walk's JSON (``qp_solve_ms_median``, ``qp_solve_ms_p99``, ``qp_failures``...
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from typing import Any
 
 from core.errors import ConfigError
@@ -34,30 +35,26 @@ def add_walk_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def make_planner(args: argparse.Namespace, exo: Any):
-    """The lip or ddpc hook for ``exo`` (its ``stats`` go into the JSON).
+    """The planner ``args.controller`` for ``exo`` (its ``stats`` go into the JSON).
 
     Raises:
         ConfigError: A negative ``--plan-from-step``, or a missing or doubled G source.
     """
     if args.plan_from_step < 0:
         raise ConfigError(f"--plan-from-step must be >= 0 touchdowns, got {args.plan_from_step}")
-    from core.ddpc_hook import DdpcHook, OnlineSpec
-    from core.lip_hook import LipHook
+    from core import planners
+    from core.ddpc_hook import OnlineSpec
     from sim.gait_library import nominal_gait
 
     gait = nominal_gait(exo.controller_model, exo.gait.step_length, exo.gait.duration).reference
-    if args.controller == "lip":
-        from experiments.controllers import LIP_CONFIG
-
-        return LipHook(gait, LIP_CONFIG, active_from_step=args.plan_from_step)
-    from experiments.controllers import hyper_for
-
+    spec = planners.PlannerSpec(gait=gait, active_from_step=args.plan_from_step)
+    if not planners.kind(args.controller).needs_model:
+        return planners.build(args.controller, spec)
     if args.online:
-        on = OnlineSpec()
-        return DdpcHook(gait, hyper_for(10, 20, 0.02, on.T), None, on, args.plan_from_step)
+        return planners.build(args.controller, replace(spec, online=OnlineSpec()))
     model, dt = _model(args, exo)
-    return DdpcHook(gait, hyper_for(model.t_ini, model.horizon, dt, model.samples), model,
-                    active_from_step=args.plan_from_step)
+    hp = planners.hyper_for(model.t_ini, model.horizon, dt, model.samples)
+    return planners.build(args.controller, replace(spec, hyper=hp, model=model))
 
 
 def _model(args: argparse.Namespace, exo: Any):
