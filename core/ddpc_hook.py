@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -108,7 +108,6 @@ class DdpcHook:
         self.gait, self.hyper, self.online = gait, hyper, online
         self.active_from_step = active_from_step
         self._window_from = min(active_from_step, WINDOW_FROM_STEP)
-        self.start_from = "previous"
         self._last_seg: PlanSegment | None = None
         self.planner = DDPCPlanner(model, hyper) if model is not None else None
         cap = max(hyper.t_ini, online.T if online else 0) + 1
@@ -195,18 +194,14 @@ class DdpcHook:
             return None
         self._since_solve = 0
         self.seq += 1
-        seg = res.to_segment(t0, self.seq, s.stance)
-        if self.start_from == "shift":
-            seg = replace(seg, t0=t0 - hp.dt)
-        else:
-            seg = with_start(seg, *self._start_point(s, t0 - hp.dt))
+        seg = with_start(res.to_segment(t0, self.seq, s.stance),
+                         *self._start_point(s, t0 - hp.dt))
         self._last_seg = seg
         return seg
 
     def _start_point(self, s: ExoState, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Where a new plan starts at time ``t`` (its last measured sample's time)."""
-        if self.start_from == "measured":
-            return self._y[-1], self._u[-1]
+        """Where a new plan starts at time ``t`` (its last measured sample's time): on the
+        previous plan where it covers ``t``, else on the reference."""
         last = self._last_seg
         if last is not None and last.covers(t):
             return last.sample(t)

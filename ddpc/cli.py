@@ -33,23 +33,12 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def _load(name: str):
-    try:
-        return importlib.import_module(COMMANDS[name])
-    except ModuleNotFoundError as exc:
-        if exc.name == COMMANDS[name]:
-            return None
-        raise
-
-
 def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every available subcommand."""
+    """The top-level parser with every subcommand (a module that fails to import raises)."""
     parser = argparse.ArgumentParser(prog="ddpc", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
-        module = _load(name)
-        if module is None:
-            continue
+    for name, path in COMMANDS.items():
+        module = importlib.import_module(path)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_module=module)

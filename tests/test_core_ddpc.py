@@ -11,8 +11,8 @@ from core import (
     DDPCPlanner,
     SolverError,
 )
-from core.ddpc_naive import solve_uncondensed
 from core.synthetic import lip_walk_data
+from tests.bench.ddpc_naive import solve_uncondensed
 
 INF = float("inf")
 try:

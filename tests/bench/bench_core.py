@@ -13,13 +13,13 @@ import time
 import numpy as np
 
 from core.ddpc import DDPCPlanner
-from core.ddpc_naive import solve_uncondensed
 from core.hyper import HARDWARE_SET, PAPER_DEFAULTS, Hyperparameters
 from core.lip_mpc import LIPMPC
 from core.model import DataDrivenModel, split_hankel
 from core.online import OnlineModel
 from core.synthetic import PeriodicLipGait, lip_walk_data
 from tests.bench.common import Timing, print_table, summarize, time_calls
+from tests.bench.ddpc_naive import solve_uncondensed
 
 try:
     import daqp  # noqa: F401
