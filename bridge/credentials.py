@@ -284,7 +284,7 @@ class _FileLock:
 
 
 DATA_ENV = "EXO_DDPC_DATA"
-"""Environment variable naming the data folder (the same as :data:`ddpc.store.ENV_VAR`)."""
+"""Environment variable naming the data folder (the same as :data:`store.folder.ENV_VAR`)."""
 
 
 def default_tls_dir() -> Path:

@@ -114,7 +114,7 @@ def make_planner(
     """:func:`build_planner` from command-line values (``ddpc planner``)."""
     g = hyper = None
     if model is not None:
-        from ddpc.store import DataStore
+        from store.folder import DataStore
 
         snap = DataStore().load_snapshot(model)
         g = snap.model

@@ -4,7 +4,7 @@ The page edits a few named fields (T, T_ini, N, dt, Q and R diagonals, CoP margi
 limits); :func:`apply_changes` maps them onto a new Hyperparameters, whose own validation
 decides (ConfigError names the field as the page spells it and says what to do). Nothing is
 changed on failure. :class:`Hyperparameters` is the only validator: the fake backend, the
-planner process and the fit (``experiments.fitting.FitSpec.of``) all go through it.
+planner process and the fit (``store.fitting.FitSpec.of``) all go through it.
 """
 
 from __future__ import annotations

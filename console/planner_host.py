@@ -99,7 +99,7 @@ def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
         if not path:
             raise ConfigError(f"{controller} needs an accepted G: collect data and rebuild G "
                               "first")
-        from ddpc.store import DataStore  # imported at start-up by main()
+        from store.folder import DataStore  # imported at start-up by main()
 
         model = DataStore().load_snapshot(path).model
         if (model.t_ini, model.horizon) != (hyper.t_ini, hyper.N):
@@ -215,8 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     ident = CertificateFolder(args.tls_dir).identity("planner", create=False)
     # Imported now, not in the first swap: imports hold the GIL the heartbeat needs.
     import bridge.planner_adapter  # noqa: F401
-    import ddpc.store  # noqa: F401
     import experiments.controllers  # noqa: F401
+    import store.folder  # noqa: F401
     from console.planners import GAITS
 
     default = load_profile("default")

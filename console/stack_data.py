@@ -1,4 +1,4 @@
-"""The console's view of the data folder (``ddpc.store``): episodes, G snapshots, profiles.
+"""The console's view of the data folder (``store.folder``): episodes, G snapshots, profiles.
 
 The layout is the one ``ddpc collect`` / ``ddpc fit`` use, so files made from the page and
 from the command line mix::
@@ -8,7 +8,7 @@ from the command line mix::
     profiles/<name>.toml                    profiles with a payload added from the console
     sessions/<id>.rrd                       session recordings (console.recorder)
 
-G is fitted by ``experiments.fitting`` (mosaic Hankel over the episodes, held-out error).
+G is fitted by ``store.fitting`` (mosaic Hankel over the episodes, held-out error).
 Every file is written atomically.
 """
 
@@ -24,12 +24,12 @@ from console.backend import DatasetInfo, ModelReport
 from core.errors import ConfigError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
-from ddpc.store import DataStore as FolderStore
-from experiments.fitting import FitReport, FitSpec
-from experiments.pipeline import fit_loaded
 from sim.atomic import write_bytes_atomic
 from sim.collect import COLLECTION_KIND
 from sim.dataset import read_dataset
+from store.fitting import FitReport, FitSpec
+from store.folder import DataStore as FolderStore
+from store.pipeline import fit_loaded
 
 
 def write_atomic(path: Path, data: bytes) -> None:

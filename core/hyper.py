@@ -67,7 +67,7 @@ def check_ridge(v: object) -> None:
 
 def check_fit_fields(T: object, t_ini: object, N: object, dt: object, ridge: object) -> None:
     """The rules of the fit's quantities (T, T_ini, N, dt, ridge), the same ones
-    :class:`Hyperparameters` applies (``experiments.fitting.FitSpec`` uses them)."""
+    :class:`Hyperparameters` applies (``store.fitting.FitSpec`` uses them)."""
     for name, v in (("T", T), ("t_ini", t_ini), ("N", N)):
         check_positive_int(name, v)
     check_positive("dt", dt)

@@ -55,11 +55,11 @@ def excitation_of(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ddpc.store import DataStore
     from sim.collect import CollectConfig, collect_episode, parse_payload, with_payloads
     from sim.model import build_model
     from sim.profile import load_profile
     from sim.randomize import ModelRandomization
+    from store.folder import DataStore
 
     profile = with_payloads(load_profile(args.profile),
                             tuple(parse_payload(s) for s in args.payload))

@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"warning: the console is exposed on {args.host}; anyone there can drive it",
               file=sys.stderr)  # fmt: skip
-    from ddpc.store import default_root
+    from store.folder import default_root
 
     args.data = Path(args.data) if args.data is not None else default_root()
     session_id = time.strftime("session-%Y%m%d-%H%M%S")

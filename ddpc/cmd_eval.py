@@ -56,8 +56,8 @@ DEFAULT_DURATION = {"push": 20.0, "payload": 10.0}
 def run(args: argparse.Namespace) -> int:
     import importlib
 
-    from ddpc.store import default_root
     from experiments.common import EvalOptions
+    from store.folder import default_root
 
     out = args.out or default_root() / "eval" / args.experiment
     duration = args.duration or DEFAULT_DURATION.get(args.experiment, 11.0)

@@ -44,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def spec_of(args: argparse.Namespace):
     """The FitSpec named by the options of :func:`add_fit_arguments`."""
-    from experiments.fitting import FitSpec
+    from store.fitting import FitSpec
 
     predictor = "causal" if getattr(args, "causal", False) else getattr(args, "predictor",
                                                                          "pinv")
@@ -102,8 +102,8 @@ def check_out(out: Path, inputs: list[Path]) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from core.errors import DataError
-    from ddpc.store import DataStore
-    from experiments.pipeline import fit_loaded
+    from store.folder import DataStore
+    from store.pipeline import fit_loaded
 
     store = DataStore(args.data)
     check_out(args.out, store.episode_paths(args.datasets))

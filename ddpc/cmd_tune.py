@@ -54,11 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ddpc.store import DataStore
     from experiments.common import progress_printer
     from experiments.executor import ExecutorSpec, open_executor
     from experiments.tune_sweep import run_grid
     from experiments.tuning import TuneGrid, format_table
+    from store.folder import DataStore
 
     loaded = DataStore(args.data).load_episodes(args.datasets)
     grid = TuneGrid(tuple(args.dt), tuple(args.T), tuple(args.t_ini), tuple(args.horizon),

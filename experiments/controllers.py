@@ -64,17 +64,17 @@ def make_controller(spec, exo: SimulatedExoskeleton) -> Controller:
 
 
 def _g_of(spec, exo: SimulatedExoskeleton):
-    from experiments.fitting import FitSpec
+    from store.fitting import FitSpec
 
     if spec.g_file:
-        from ddpc.store import DataStore
+        from store.folder import DataStore
 
         snap = DataStore().load_snapshot(spec.g_file)
         return snap.model, {"source": spec.g_file, "dt": snap.spec.dt,
                             "holdout_rms_xy": (snap.diagnostics.get("holdout") or {}).get(
                                 "rms_xy")}
-    from experiments.pipeline import collect_and_fit
     from experiments.runs import plant_options_of, plant_profile, randomization_of
+    from store.pipeline import collect_and_fit
 
     fit = FitSpec()
     rep = collect_and_fit(plant_profile(spec), fit, randomization=randomization_of(spec),

@@ -1,7 +1,7 @@
 """Stage 1 of the experiments that use DDPC: one G per plant (collected on it, then fitted).
 
 Each job walks the collection episodes on its plant, writes them and the G snapshot into
-the experiment's data folder (``<out>/data``, a :class:`ddpc.store.DataStore`), and returns
+the experiment's data folder (``<out>/data``, a :class:`store.folder.DataStore`), and returns
 the fit summary. Runs then name their G by file.
 """
 
@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from experiments.fitting import FitSpec
 from experiments.parallel import Task
 from sim.excitation import Excitation
+from store.fitting import FitSpec
 
 
 @dataclass(frozen=True)
@@ -63,11 +63,11 @@ def prepare_g(job: GJob) -> dict:
         NotPersistentlyExciting: The walks that did not fall are too few for the fit.
     """
     from core.errors import CollectionFell
-    from ddpc.store import DataStore
-    from experiments.pipeline import fit_loaded
     from experiments.runs import RunSpec, controller_model_of, plant_profile, randomization_of
     from sim.collect import CollectConfig, collect_episode
     from sim.dataset import read_dataset
+    from store.folder import DataStore
+    from store.pipeline import fit_loaded
 
     spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed,
                    controller_knows_payload=job.controller_knows_payload)

@@ -18,9 +18,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from core.errors import DdpcError
-from experiments.fitting import FitSpec, fit_episodes
-from experiments.pipeline import samples_of
 from sim.dataset import Dataset
+from store.fitting import FitSpec, fit_episodes
+from store.pipeline import samples_of
 
 
 @dataclass(frozen=True)

@@ -61,15 +61,15 @@ def _model(args: argparse.Namespace, exo: Any):
     if args.g_file and args.collect:
         raise ConfigError("give either --g-file or --collect, not both")
     if args.g_file:
-        from ddpc.store import DataStore
+        from store.folder import DataStore
 
         snap = DataStore().load_snapshot(args.g_file)
         return snap.model, snap.spec.dt
     if not args.collect:
         raise ConfigError("DDPC needs a G: pass --g-file FILE (from `ddpc fit`), --collect "
                           "or --online")
-    from experiments.fitting import FitSpec
-    from experiments.pipeline import collect_and_fit
+    from store.fitting import FitSpec
+    from store.pipeline import collect_and_fit
 
     spec = FitSpec(T=args.T, t_ini=args.t_ini, N=args.horizon, dt=args.dt)
     rep = collect_and_fit(exo.model.profile, spec, randomization=exo.model.randomization,

@@ -116,6 +116,6 @@ def test_the_console_makes_every_identity_in_a_fresh_data_folder(tmp_path):
 
 def test_the_data_folder_variable_matches_the_store():
     from bridge.credentials import DATA_ENV
-    from ddpc.store import ENV_VAR
+    from store.folder import ENV_VAR
 
     assert DATA_ENV == ENV_VAR

@@ -6,9 +6,6 @@ import numpy as np
 import pytest
 
 from core.errors import ConfigError, DataError
-from ddpc.store import DataStore, check_compatible
-from experiments.fitting import FitSpec
-from experiments.pipeline import fit_loaded
 from sim.collect import (
     CollectConfig,
     ResampleSpec,
@@ -19,6 +16,9 @@ from sim.collect import (
 )
 from sim.dataset import Dataset, read_dataset, write_dataset
 from sim.profile import load_profile
+from store.fitting import FitSpec
+from store.folder import DataStore, check_compatible
+from store.pipeline import fit_loaded
 
 
 @pytest.fixture(scope="module")
@@ -123,8 +123,8 @@ def test_collection_on_a_randomized_plant_runs_the_nominal_controller(monkeypatc
     """The collection's controller believes in the nominal model (as every DDPC run's), not
     the randomized plant's; ``ddpc walk --collect`` and the on-the-fly G go through here."""
     import sim.collect
-    from experiments.pipeline import collect_and_fit
     from sim.randomize import ModelRandomization
+    from store.pipeline import collect_and_fit
 
     exos = []
 

@@ -4,8 +4,8 @@ import pytest
 
 import sim.collect
 from core.errors import CollectionFell
-from experiments.fitting import FitSpec
 from experiments.gprep import GJob, prepare_g
+from store.fitting import FitSpec
 
 real_collect = sim.collect.collect_episode
 

@@ -166,7 +166,7 @@ def test_run_specs_round_trip_and_build_the_mismatch():
 def test_ddpc_hook_plans_near_the_reference_in_nominal_walking(g_file):
     """Open loop (plans computed, not used): on the nominal walk they stay near the reference."""
     from core.reference import ddpc_reference
-    from ddpc.store import DataStore
+    from store.folder import DataStore
 
     snap = DataStore().load_snapshot(g_file)
     exo, gait = _exo_and_gait(0.12)
@@ -189,7 +189,7 @@ def test_ddpc_hook_plans_near_the_reference_in_nominal_walking(g_file):
 @pytest.mark.slow
 @pytest.mark.parametrize("length", [0.10, 0.12, 0.15])
 def test_ddpc_closed_loop_walks_11s(g_file, length):
-    from ddpc.store import DataStore
+    from store.folder import DataStore
 
     snap = DataStore().load_snapshot(g_file)
     exo, gait = _exo_and_gait(length)

@@ -7,10 +7,10 @@ import pytest
 
 from core.errors import DataError, NotPersistentlyExciting
 from core.model import DataDrivenModel
-from experiments.fitting import FitSpec, fit_episodes, prediction_error, split_samples
 from experiments.tuning import TuneGrid, grid_search
 from sim.collect import Samples
 from sim.dataset import Dataset, DatasetMeta
+from store.fitting import FitSpec, fit_episodes, prediction_error, split_samples
 
 
 def _lti(seed: int = 0, n: int = 4, m: int = 4, p: int = 6):
@@ -124,7 +124,7 @@ def test_grid_search_ranks_the_true_order_first_and_reports_failures():
 
 def test_cop_authority_of_a_g_fitted_on_lip_data_is_the_lips():
     from core.lip_mpc import lip_matrices
-    from experiments.fitting import cop_authority
+    from store.fitting import cop_authority
 
     dt, z, T = 0.02, 0.82, 900
     A, B = lip_matrices(z, dt)

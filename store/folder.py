@@ -24,9 +24,9 @@ import numpy as np
 
 from core.errors import DataError
 from core.model import DataDrivenModel
-from experiments.fitting import FitReport, FitSpec
 from sim.collect import COLLECTION_KIND, Episode
 from sim.dataset import Dataset, DatasetMeta, read_dataset, write_dataset
+from store.fitting import FitReport, FitSpec
 
 SNAPSHOT_KIND = "g_snapshot"
 """``DatasetMeta.kind`` of a G snapshot."""

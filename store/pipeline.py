@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.fitting import FitReport, FitSpec, fit_episodes
 from sim.collect import CollectConfig, Episode, ResampleSpec, Samples, collect, resample
 from sim.dataset import Dataset
 from sim.model import ExoModel
 from sim.plant import PlantOptions
 from sim.profile import UserProfile
 from sim.randomize import ModelRandomization
+from store.fitting import FitReport, FitSpec, fit_episodes
 
 
 def samples_of(loaded: list[tuple[Path | str, Dataset]], dt: float,
