@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
+from core.hyper_fields import HyperValue as HyperValue  # the backends' value type
 from core.types import ExoState, PlanSegment
 
 
@@ -33,8 +34,6 @@ def needs_g(controller: str) -> bool:
     return planners.kind(controller).needs_model
 
 
-HyperValue = float | int | str | tuple[float, ...]
-"""One hyperparameter value: a scalar, a diagonal (tuple) or a name."""
 
 
 @dataclass(frozen=True)
@@ -137,7 +136,7 @@ class PlannerInForce:
     model_id: str
     """G snapshot in force ("" for none)."""
     digest: str
-    """Digest of the hyperparameters in force (console.hyper_map.hyper_digest)."""
+    """Digest of the hyperparameters in force (core.hyper_fields.hyper_digest)."""
     error: str = ""
     """Why the last request failed ("" when it did not); the previous planner runs on."""
 

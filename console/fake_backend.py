@@ -5,7 +5,7 @@ keeps the real backend's rules (profile changes only while standing, e-stop latc
 reset, DDPC only with an accepted G, hyperparameters validated before anything changes) and
 fits G from its toy data with the same Hankel construction the planner uses. Its
 hyperparameters are a :class:`core.hyper.Hyperparameters` (the one validator), edited through
-the same page fields as the real stack (:mod:`console.hyper_map`).
+the same page fields as the real stack (:mod:`core.hyper_fields`).
 """
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ from console.backend import (
 )
 from console.fake_model import fit_report
 from console.fake_walker import ToyWalker, toy_mjcf
-from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from core.errors import ConfigError, DataError, FaultError
 from core.hyper import Hyperparameters
+from core.hyper_fields import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from core.types import ExoState, Fault, PlanSegment
 from sim.atomic import write_text_atomic
 

@@ -137,8 +137,8 @@ def sim_node(config: Any, port: int, profile: str) -> NodeProcess:
 
 
 def planner_node(config: Any, port: int, sim_port: int) -> NodeProcess:
-    """``python -m console.planner_host`` listening on ``port``, connected to the sim."""
-    cmd = [sys.executable, "-m", "console.planner_host", "--port", str(port),
+    """``python -m bridge.planner_host`` listening on ``port``, connected to the sim."""
+    cmd = [sys.executable, "-m", "bridge.planner_host", "--port", str(port),
            "--sim-port", str(sim_port), "--device-id", config.device_id,
            "--tls-dir", str(credentials(config.data_dir).folder)]  # fmt: skip
     return NodeProcess("planner", cmd, config.data_dir)

@@ -4,7 +4,7 @@
 The console reaches both only through :class:`console.stack_link.DeviceLink` over
 :class:`bridge.client.BridgeClient`: device commands confirmed by the device's own reports,
 the state and plan streams, and planner settings confirmed by the planner's own status
-(:class:`console.planner_host.ConfigurablePlanner` swaps an accepted G, a new hyperparameter
+(:class:`bridge.planner_host.ConfigurablePlanner` swaps an accepted G, a new hyperparameter
 set or another controller in between two planning cycles). E-STOP and stop never take the
 action lock: they cancel what runs and go straight to the device.
 """
@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bridge.client import BridgeClient
+from bridge.planner_host import encode_hyper
 from bridge.session import free_port, open_session
 from bridge.staleness import BLOCKING_FAULTS
 from console.backend import (
@@ -30,9 +31,7 @@ from console.backend import (
     controllers,
     needs_g,
 )
-from console.hyper_map import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from console.nodes import console_session, planner_node, sim_node, stop_all
-from console.planner_host import encode_hyper
 from console.session import fault_names
 from console.stack_collect import CollectionRun, episode_meta
 from console.stack_data import DataStore
@@ -40,6 +39,7 @@ from console.stack_link import STANDING, DeviceLink
 from console.stack_profiles import ProfileBook
 from core.errors import ConfigError, FaultError
 from core.hyper import Hyperparameters
+from core.hyper_fields import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from core.types import ExoState, PlanSegment
 
 

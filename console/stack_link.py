@@ -245,7 +245,7 @@ class DeviceLink:
         Args:
             expect: (controller, model id, hyperparameters digest) it must then report.
             timeout: Wait for the planner's report [s] (a DDPC build takes seconds).
-            **args: The setting (see console.planner_host.parse_apply).
+            **args: The setting (see bridge.planner_host.parse_apply).
 
         Raises:
             ConfigError: The planner refused it or its build failed (the previous planner

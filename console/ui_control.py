@@ -8,10 +8,10 @@ from typing import Any
 import viser
 
 from console.backend import HyperValue, PlannerStatus, controllers
-from console.hyper_map import FIELDS, Field
 from console.metrics import SessionMetrics
 from console.session import ActionResult, ConsoleSession, fault_names
 from console.ui_common import MessageBox, on_click, set_md
+from core.hyper_fields import FIELDS, Field
 from core.types import ExoState
 
 STEPS = {"samples": 1.0, "s": 0.001, "m": 0.001, "1/m²": 1.0}
@@ -130,8 +130,8 @@ _DIGESTS: dict = {}
 
 def in_force_md(ps: PlannerStatus, hyper: dict[str, HyperValue]) -> str:
     """What the planner itself reports running, and the last failure if any."""
-    from console.hyper_map import BY_KEY, apply_changes, hyper_digest
     from core.hyper import Hyperparameters
+    from core.hyper_fields import BY_KEY, apply_changes, hyper_digest
 
     f = ps.in_force
     if f is None:

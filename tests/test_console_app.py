@@ -57,7 +57,7 @@ def test_typed_invalid_hyperparameter_is_refused_and_shown(app):
 
 
 def test_every_field_has_a_unit():
-    from console.hyper_map import FIELDS
+    from core.hyper_fields import FIELDS
 
     for f in FIELDS:
         assert f.label.endswith("]") and "[" in f.label

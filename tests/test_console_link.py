@@ -11,14 +11,14 @@ import pytest
 
 from bridge.client import BridgeClient
 from bridge.exo_node import ExoNode, ExoNodeConfig
+from bridge.planner_host import ConfigurablePlanner, encode_hyper
 from bridge.planner_node import PlannerNode, PlannerNodeConfig
 from bridge.session import free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
-from console.hyper_map import hyper_digest
-from console.planner_host import ConfigurablePlanner, encode_hyper
 from console.stack_link import DeviceLink
 from core.errors import ConfigError, FaultError, SolverError
 from core.hyper import Hyperparameters
+from core.hyper_fields import hyper_digest
 from core.types import ExoState, Fault
 
 

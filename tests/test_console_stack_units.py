@@ -4,14 +4,14 @@ the data folder and G fit, the swappable planner and the bridge-driven collectio
 import numpy as np
 import pytest
 
+from bridge.planner_switch import SwitchingPlanner
 from console.backend import DatasetInfo
-from console.hyper_map import apply_changes, flat_hyper
-from console.planner_switch import SwitchingPlanner
 from console.stack_collect import CollectionRun, episode_meta
 from console.stack_data import DataStore
 from console.stack_profiles import ProfileBook, to_toml
 from core.errors import ConfigError
 from core.hyper import Hyperparameters
+from core.hyper_fields import apply_changes, flat_hyper
 from core.synthetic import random_lti, simulate_lti
 from core.types import ExoState, PlanSegment
 from sim.collect import FIELDS

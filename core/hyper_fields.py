@@ -1,4 +1,5 @@
-"""The console's flat view of :class:`core.hyper.Hyperparameters` and the way back.
+"""The flat, named view of :class:`core.hyper.Hyperparameters` and the way back: the fields
+as the console's page shows them and as planner settings travel over the bridge.
 
 The page edits a few named fields (T, T_ini, N, dt, Q and R diagonals, CoP margin, CoM
 limits); :func:`apply_changes` maps them onto a new Hyperparameters, whose own validation
@@ -17,9 +18,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from console.backend import HyperValue
 from core.errors import ConfigError
 from core.hyper import Hyperparameters
+
+HyperValue = float | int | str | tuple[float, ...]
+"""One hyperparameter value: a scalar, a diagonal (tuple) or a name."""
 
 ETA_NAMES = ("x rel. L", "y rel. L", "z rel. L", "x rel. R", "y rel. R", "z rel. R")
 """The CoM coordinates eta, in order [-]."""

@@ -2,7 +2,7 @@
 
 The planners themselves live in ``core`` and their node adapters in ``bridge``; this module
 only picks one, so the console never holds control math. A factory is
-``(controller, hyper, model, profile, step_length) -> Planner`` (see :mod:`console.planner_switch`).
+``(controller, hyper, model, profile, step_length) -> Planner`` (see :mod:`bridge.planner_switch`).
 
 The nominal gait a LIP or DDPC planner follows is generated (the user model built in MuJoCo
 and Pinocchio, the ZMP preview, the whole-body IK) in a worker *process*: in the planner's
@@ -19,7 +19,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from console.planner_switch import Planner
+from bridge.planner_switch import Planner
 from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel

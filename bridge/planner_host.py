@@ -1,6 +1,6 @@
 """The console's planner node: a planner process configured over the bridge.
 
-``python -m console.planner_host --port P`` runs :class:`bridge.planner_node.PlannerNode` on a
+``python -m bridge.planner_host --port P`` runs :class:`bridge.planner_node.PlannerNode` on a
 :class:`ConfigurablePlanner`. The console sends one setting kind, ``apply``, through
 :meth:`bridge.client.BridgeClient.configure_planner` with the whole planner description
 (controller, hyperparameters, G snapshot file, profile, step length): it is validated at once
@@ -22,16 +22,16 @@ from typing import Any
 import msgspec
 
 from bridge import schema as wire
-from console.hyper_map import apply_changes, flat_hyper, hyper_digest
-from console.planner_switch import SwitchingPlanner
-from console.planners import default_factory
+from bridge.planner_factory import default_factory
+from bridge.planner_switch import SwitchingPlanner
 from core import planners
 from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
+from core.hyper_fields import apply_changes, flat_hyper, hyper_digest
 from core.model import DataDrivenModel
 from sim.profile import UserProfile, load_profile
 
-log = logging.getLogger("console.planner_host")
+log = logging.getLogger("bridge.planner_host")
 
 
 def encode_hyper(h: Hyperparameters) -> dict[str, Any]:
@@ -198,13 +198,12 @@ def _close(planner: Any) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the planner node until SIGTERM/SIGINT."""
-    from bridge.cli_support import stop_on_signals
+    from bridge.cli_support import freeze_heap, stop_on_signals
     from bridge.credentials import CertificateFolder
     from bridge.planner_node import PlannerNode, PlannerNodeConfig
     from bridge.session import SessionConfig, loopback, open_session
-    from console.latency import freeze_heap
 
-    p = argparse.ArgumentParser(prog="python -m console.planner_host")
+    p = argparse.ArgumentParser(prog="python -m bridge.planner_host")
     p.add_argument("--port", type=int, required=True, help="loopback port to listen on")
     p.add_argument("--sim-port", type=int, required=True, help="the device node's port")
     p.add_argument("--device-id", default="exo1")
@@ -217,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     import bridge.planner_adapter  # noqa: F401
     import experiments.controllers  # noqa: F401
     import store.folder  # noqa: F401
-    from console.planners import GAITS
+    from bridge.planner_factory import GAITS
 
     default = load_profile("default")
     threading.Thread(target=GAITS.reference, args=(default, 0.12), daemon=True).start()
@@ -230,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     with open_session(cfg, wait=10.0) as session:
         node = PlannerNode(session, planner, PlannerNodeConfig(args.device_id))
-        freeze_heap()  # full collections held the GIL for seconds when loaded: lost beats
+        sys.setswitchinterval(0.0005)  # Zenoh callbacks get the GIL within 0.5 ms
+        freeze_heap(50_000)  # full collections held the GIL for seconds when loaded: lost beats
         node.start()
         print(f"planner host for {args.device_id} up (boot {node.boot})", file=sys.stderr)
         try:
