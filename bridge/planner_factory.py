@@ -76,7 +76,7 @@ class GaitWorker:
             procs = list(getattr(pool, "_processes", {}).values())  # 3.11 has no terminate
             pool.shutdown(wait=False, cancel_futures=True)
             for proc in procs:
-                proc.terminate()
+                proc.kill()  # SIGKILL: gone without waiting to be scheduled on a busy machine
 
 
 GAITS = GaitWorker()

@@ -237,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
             while not stop.wait(0.05):
                 pass
         finally:
+            GAITS.close()  # first: the worker holds nothing, and the console waits for it
             node.stop()
-            GAITS.close()
     from bridge.cli_support import exit_now
 
     exit_now(0)  # closed; the interpreter's teardown of the planners would take seconds
