@@ -52,6 +52,7 @@ class Bench:
     def __init__(self, page, be, s):
         self.page, self.be, self.s = page, be, s
         self.places: dict[str, tuple[float, float]] = {}
+        self.falls = 0
         self._worker: threading.Thread | None = None
 
     def wait(self, cond, what, timeout=300.0):
@@ -63,7 +64,10 @@ class Bench:
         be, s = self.be, self.s
         if self._worker is not None:
             self._worker.join(600.0)
-        self.wait(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand")
+        self.wait(lambda: be.latest_state().mode in ("standing", "estop", "idle", "fallen"),
+                  "a stand")  # fmt: skip
+        if be.latest_state().mode == "fallen":
+            self.falls += 1  # a starved sim can fall in the controlled stop: counted, reset
         self.wait(lambda: not s.busy and not be.collect_progress().running, "the action's end")
         assert s.reset_faults().ok
         self.wait(lambda: not be.latest_state().faults, "faults reset")
@@ -105,6 +109,8 @@ class Bench:
                             timeout)  # fmt: skip
         held = self.s.busy == during if case in ("G rebuild", "profile switch") else True
         self.reset()
+        print(f"  {button} during {case}: {latch.latency_s * 1e3:.1f} ms (in the action: "
+              f"{held}; load {load_average()})", flush=True)  # fmt: skip
         return latch.latency_s * 1e3, held
 
 
@@ -141,6 +147,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                             ms = np.array([g[0] for g in got])
                             size = f"{sum(g[1] for g in got)}/{len(got)} in the action"
                             rows.append(summarize(f"{button} during {case}", impl, size, ms))
+            out["falls in a controlled stop (reset)"] = str(b.falls)
             dev = be.client.status("device")
             info = dev.info if dev is not None else {}
             out["planner heartbeat max gap [ms]"] = info.get("planner_hb_max_gap_ms", "?")
