@@ -9,8 +9,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 LAYERS = ("core", "sim", "store", "experiments", "bridge", "console", "ddpc")
-"""Bottom to top; ``layouts`` sits beside ``console``."""
-RANK = {**{p: i for i, p in enumerate(LAYERS)}, "layouts": LAYERS.index("console")}
+"""Bottom to top; ``layouts`` sits beside ``console``, ``records`` (presets, session history)
+beside ``store`` in the data layer."""
+RANK = {**{p: i for i, p in enumerate(LAYERS)}, "layouts": LAYERS.index("console"),
+        "records": LAYERS.index("store")}  # fmt: skip
 
 UPWARD_ALLOWED: dict[str, frozenset[str]] = {}
 """Known upward imports (importer module -> imported modules) still to be removed: none."""
