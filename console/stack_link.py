@@ -131,9 +131,11 @@ class DeviceLink:
             self._epoch += 1
 
     def estop(self) -> str:
-        """Sends the E-STOP; returns the device's answer (FaultError when none)."""
+        """Sends the E-STOP on the device's lane (:meth:`bridge.client.BridgeClient.estop`:
+        its own key at REAL_TIME priority, behind no queue and no lock of another command);
+        returns the device's answer (FaultError when none)."""
         self._bump()
-        res = self.client.send("estop", timeout=self.estop_timeout)
+        res = self.client.estop(timeout=self.estop_timeout)
         if not res.acked:
             raise FaultError(
                 f"the device did not acknowledge the E-STOP within {self.estop_timeout:g} s "
@@ -144,7 +146,8 @@ class DeviceLink:
         return res.message
 
     def stop(self) -> str:
-        """Sends stop (to a stand at the end of the step; disarms a pending start)."""
+        """Sends stop on the device's lane (to a stand at the end of the step; disarms a
+        pending start)."""
         self._bump()
         return self.command("stop")
 
