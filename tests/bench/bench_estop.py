@@ -130,7 +130,12 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 install_stamp(page)
                 b = Bench(page, be, s)
                 b.places = {name: locate(page, name) for name in ("E-STOP", "Stop walking")}
-                assert s.start_collect([0.12]).ok  # data for the rebuilds
+                b.wait(lambda: be.latest_state() is not None, "the first state")
+                if be.latest_state().faults:  # latched while booting (counted below)
+                    out["faults latched at boot"] = str(be.latest_state().faults)
+                    b.reset()
+                res = s.start_collect([0.12])  # data for the rebuilds
+                assert res.ok, res.message
                 b.wait(lambda: not be.collect_progress().running, "the collection", 900.0)
                 for impl in ("ours", "naive (one lock)"):
                     if impl != "ours":
