@@ -32,6 +32,7 @@ from console.backend import PlannerStatus
 from console.recorder import Recorder, RecorderConfig
 from core.types import ExoState, PlanSegment
 from tests.bench import synthetic
+from tests.bench.bench_replay import load
 from tests.bench.common import Timing, print_table, summarize, time_calls
 
 BATCH = 40
@@ -142,7 +143,8 @@ def bench_recording(tmp: Path, minutes: float) -> tuple[list[Timing], dict[str, 
         rows.append(Timing(f"summary from .rrd, {minutes:g} min", name, f"{n} rows, {mb:.1f} MB",
                            wall * 1e3, wall * 1e3, 1))  # fmt: skip
         extra[f"{name}: MB per hour of walking"] = f"{mb * per_h:.1f}"
-        extra[f"{name}: replay s per hour / peak RSS MB"] = f"{wall * per_h:.2f} / {rss:.0f}"
+        extra[f"{name}: replay s per hour / peak RSS MB"] = (
+            f"{wall * per_h:.2f} / {rss:.0f} ({load()})")
     return rows, extra
 
 
@@ -165,7 +167,7 @@ def bench_stack(window_s: float) -> dict[str, str]:
                 time.sleep(10.0)
             w = measure(run, page, name, window_s)
             cores = ", ".join(f"{k} {v:.3f}" for k, v in w.cores.items())
-            out[f"{name}: cores over {w.wall_s:.0f} s"] = cores
+            out[f"{name}: cores over {w.wall_s:.0f} s"] = f"{cores} ({load()} at its end)"
             rtf = "?" if w.rtf is None else f"{w.rtf:.2f}"
             out[f"{name}: sim real-time factor / RSS MB"] = (
                 f"{rtf} / " + ", ".join(f"{k} {v:.0f}" for k, v in w.rss_mb.items()))

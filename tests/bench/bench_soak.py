@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.bench.bench_replay import load
 from tests.bench.stack_load import ConsoleRun, device_time, lighten, sample_tree
 from tests.browser.harness import browser_page
 
@@ -42,10 +43,11 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
         lighten(page)
         _walk(page)
         time.sleep(WARMUP_S)
-        samples, restarts = [], 0
+        samples, restarts, loads = [], 0, []
         d0, t_end = device_time(page), time.monotonic() + minutes * 60.0
         while True:
             samples.append(sample_tree(run.proc.pid))
+            loads.append(os.getloadavg()[0])
             if time.monotonic() >= t_end:
                 break
             time.sleep(SAMPLE_S)
@@ -71,6 +73,8 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
             f"{y[0]:.0f} -> {y[-1]:.0f}, {slope:+.1f} MB per wall hour{per_walk}")
     out["sim real-time factor"] = "?" if rtf is None else f"{rtf:.2f}"
     out["wall hours sampled"] = f"{wall_h:.2f}"
+    out["machine"] = (f"1-min load avg over the samples: median {np.median(loads):.2f}, max "
+                      f"{max(loads):.2f}; {load()} at the end")  # fmt: skip
     return out
 
 
