@@ -180,7 +180,7 @@ class DdpcHook:
                 or s.step_index < self.active_from_step):
             return None
         t0 = self._last_sample_t + hp.dt
-        tau0 = max(0.0, s.phase + (t0 - s.t) / self.gait.duration)
+        tau0 = self._phase_at(s, t0)
         ref = ddpc_reference(self.gait, s.stance, tau0, hp.dt, hp.N)
         hx, hy = self._hb
         box = np.array([hx, hy, hx, hy])
@@ -199,13 +199,22 @@ class DdpcHook:
         self._last_seg = seg
         return seg
 
+    def _phase_at(self, s: ExoState, t: float) -> float:
+        """The time-based phase at ``t``; while the step waits for its touchdown (phase
+        frozen at 1), the plan starts at the end of the *current* step: a reference already
+        in the next step would put the CoP box on the foot still in the air (measured: a
+        200 ms late touchdown then pulled the CoM 5 cm sideways and the walk fell)."""
+        if s.phase >= 1.0:
+            return 1.0
+        return max(0.0, s.phase + (t - s.t) / self.gait.duration)
+
     def _start_point(self, s: ExoState, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Where a new plan starts at time ``t`` (its last measured sample's time): on the
         previous plan where it covers ``t``, else on the reference."""
         last = self._last_seg
         if last is not None and last.covers(t):
             return last.sample(t)
-        tau = max(0.0, s.phase + (t - s.t) / self.gait.duration)
+        tau = self._phase_at(s, t)
         ref = ddpc_reference(self.gait, s.stance, tau, self.hyper.dt, 1)
         return ref.r_eta[0], ref.r_mu[0]
 

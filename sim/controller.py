@@ -7,11 +7,15 @@ Per tick:
    ``switch_min_phase``; then the stance switches instantly and the new stance frame is
    re-anchored at the landed sole (flattened, yaw kept). Double-support segments end on time.
 2. Task outputs (:mod:`sim.tasks`) from the walk plan segment. A planner's
-   :class:`core.types.PlanSegment` (picked at the controller's own clock) moves the CoM xy
-   only through its deviation from the nominal CoM, low-passed (critically damped, 2nd
-   order) and bounded (``plan_deviation_limit``) by :class:`sim.tasks.DeviationFilter`.
+   :class:`core.types.PlanSegment` (picked at the controller's own clock) gives the CoM xy
+   target (paper IV-C, :mod:`sim.plan_coupling`): its linearly interpolated positions and
+   velocities, the step between consecutive plans blended out over ``plan_blend``; the
+   deviation from the nominal CoM is clipped to ``plan_deviation_limit`` as a safety bound
+   only. (``plan_filter`` > 0 restores the former coupling: the deviation low-passed by
+   :class:`sim.tasks.DeviationFilter`.)
 3. Newton-Raphson IK (:mod:`sim.ik`) to ``q_d``; ``qd_d = J^-1 y_dot``; ``qdd_d`` a filtered
-   difference reset at each switch.
+   difference reset at each switch, in which a plan's CoM acceleration replaces the
+   differenced CoM velocity target.
 4. The passivity-based law projected through the stance contact (:mod:`sim.passivity`),
    limits applied last, non-finite torques rejected.
 
@@ -24,12 +28,15 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
+from core.errors import SolverError
 from core.types import LEFT, PlanSegment
 from sim.controller_config import REANCHOR_ITERATIONS, ControllerConfig, standing_segment
 from sim.gait import DOUBLE, SINGLE, GaitConfig, Segment, WalkPlan
 from sim.ik import WholeBodyIK
 from sim.passivity import PassivityLaw, RobotDescription
+from sim.plan_coupling import PlanFollower, interpolate
 from sim.rate_filter import DifferencedRate
 from sim.tasks import (
     DeviationFilter,
@@ -65,10 +72,20 @@ class LowLevelController:
         self.v_tasks = np.zeros(18)
         self.qd_d = np.zeros(18)
         self._qdd = DifferencedRate(18, config.dt, config.qdd_filter)
-        self.qd_d_prev, self.qdd_d = self._qdd.prev, self._qdd.rate
-        self.deviation = DeviationFilter(config.plan_filter, config.plan_deviation_limit,
-                                         config.dt)
-        """The planner's filtered, bounded CoM deviation from the nominal (stance frame)."""
+        self.qdd_d = self._qdd.rate
+        self.deviation = DeviationFilter(config.plan_filter or config.plan_release,
+                                         config.plan_deviation_limit, config.dt)
+        """The planner's bounded CoM deviation from the nominal (stance frame): the plan's
+        own with ``plan_filter`` 0 (its return to the nominal, when plans stop, low-passed
+        with ``plan_release``), else low-passed with ``plan_filter``."""
+        self.follower = PlanFollower(config.plan_blend, config.dt)
+        """The plan-to-target coupling of ``plan_filter`` 0 (replans blended)."""
+        self._com_acc = np.zeros(2)
+        self._rhs_jump = np.zeros(18)
+        self._v_com = np.zeros(3)  # world CoM target velocity of the last tick
+        self._v_com_prev = np.zeros(3)
+        self._qd_corr = np.zeros(18)  # running J^-1 (differenced - planned) CoM velocity
+        self._qd_fed = np.zeros(18)
         self._deviating = False  # the deviation may be non-zero (else its update is a no-op)
         self.com_excitation = None
         """Optional t -> (offset (2,), rate (2,)) added to the CoM xy target while a walk
@@ -132,6 +149,7 @@ class LowLevelController:
         self.t_seg, self.phase = t, 0.0
         self.ik.reset(q)
         self.deviation.reset()
+        self.follower.stop()
         self._deviating = False
         self._reset_filter()
 
@@ -158,6 +176,7 @@ class LowLevelController:
         return self.plan is None
 
     def _reset_filter(self) -> None:
+        self._qd_corr[:] = 0.0
         self._qdd.restart(self.qd_d)
 
     def _advance(self, t: float, q: np.ndarray, forces: np.ndarray) -> None:
@@ -202,13 +221,66 @@ class LowLevelController:
 
     # ----------------------------------------------------------------- control law
     def _planner_com(self, plan: PlanSegment | None, t: float):
+        """The plan's CoM xy position, velocity and acceleration at ``t`` in the stance
+        frame (:func:`sim.plan_coupling.interpolate`), or None where no plan covers ``t``."""
         if plan is None or not plan.covers(t):
-            return None, None
-        eta, _ = plan.sample(t)
-        eta2, _ = plan.sample(t + plan.dt)
+            return None
+        p, v, a = interpolate(plan, t, 0 if self.stance == LEFT else 3)
+        Rt = self.anchor.rotation.T[:2, :2]
+        return Rt @ p, Rt @ v, Rt @ a
+
+    def _couple(self, tgt: TaskTargets, plan: PlanSegment, t: float) -> bool:
+        """The paper's coupling: the plan's interpolated CoM xy and velocity become the IK
+        targets (replans blended, :class:`sim.plan_coupling.PlanFollower`), the deviation
+        from the nominal bounded per axis (safety clip). Returns whether the plan's
+        acceleration feeds qdd_d (not on a tick held at the bound)."""
+        dev, f = self.deviation, self.follower
         j = 0 if self.stance == LEFT else 3
         Rt = self.anchor.rotation.T[:2, :2]
-        return Rt @ eta[j : j + 2], Rt @ (eta2[j : j + 2] - eta[j : j + 2]) / plan.dt
+        off = self.com_offset
+
+        def sample(pl: PlanSegment):
+            p, v, a = interpolate(pl, t, j)
+            return Rt @ p - off, Rt @ v, Rt @ a
+
+        f.follow(plan, sample, (tgt.y[0:2] + dev.d, tgt.yd[0:2] + dev.d_dot))
+        np.subtract(f.pos, tgt.y[0:2], out=dev.d)
+        np.subtract(f.vel, tgt.yd[0:2], out=dev.d_dot)
+        over = np.abs(dev.d) > dev.limit
+        dev.clipped = clipped = bool(over.any())
+        dev.planned_ticks += 1
+        dev.clipped_ticks += clipped
+        if clipped:  # at the bound: no motion further out, no plan acceleration
+            np.clip(dev.d, -dev.limit, dev.limit, out=dev.d)
+            dev.d_dot[over & (dev.d * dev.d_dot > 0.0)] = 0.0
+        tgt.y[0:2] += dev.d
+        tgt.yd[0:2] += dev.d_dot
+        self._com_acc[:] = f.acc
+        return not clipped
+
+    def _feed_rate(self, planned: bool) -> np.ndarray:
+        """qdd_d: the low-passed difference of qd_d, where a plan drives the CoM with the
+        plan's own acceleration in place of the differenced CoM target velocity.
+
+        The CoM velocity target jumps a little at each 100 Hz replan; its difference would
+        put a spike into the feedforward. On planned ticks the difference is corrected by
+        ``J^-1 [.., (v_k - v_k-1) - a_k dt, ..]`` (the CoM rows of this tick's IK Jacobian),
+        accumulated into the signal that is differenced: the CoM part of qdd_d is then
+        ``J^-1 a_plan`` plus the (smooth) change of J^-1, the other tasks' part unchanged.
+        """
+        R = self.anchor.rotation[:, 0:2]
+        np.dot(R, self.targets.yd[0:2], out=self._v_com)
+        if planned:
+            rhs = self._rhs_jump
+            np.subtract(self._v_com, self._v_com_prev, out=rhs[12:15])
+            rhs[12:15] -= self.cfg.dt * (R @ self._com_acc)
+            _, _, x, info = _dgesv(self.ik.J, rhs)
+            if info != 0:
+                raise SolverError("IK Jacobian is singular", info=info)
+            self._qd_corr += x
+        self._v_com_prev[:] = self._v_com
+        np.subtract(self.qd_d, self._qd_corr, out=self._qd_fed)
+        return self._qdd.update(self._qd_fed)
 
     def update(
         self,
@@ -242,19 +314,38 @@ class LowLevelController:
         if eta_measured is not None:
             self._eta_meas[:] = eta_measured
         self._have_eta = eta_measured is not None
-        com_xy, _ = self._planner_com(plan, t)
-        if com_xy is not None:
-            com_xy -= self.com_offset
+        covered = plan is not None and plan.covers(t)
         tgt = desired_outputs(
             self.targets, self.segment, self.phase, self.gait, self.swing_start
         )
         dev = self.deviation
-        if com_xy is not None or self._deviating:
-            dev.update(None if com_xy is None else com_xy - tgt.y[0:2])
+        plan_acc = False  # this tick's CoM acceleration is the plan's
+        direct = self.cfg.plan_filter == 0.0
+        if direct and not covered:
+            self.follower.stop()
+        if covered and direct and self._awaiting_touchdown:
+            # The plan is timed for a switch at the nominal step end; past it (phase frozen at
+            # 1) it would carry the CoM on into the next step. Hold the target where it is, as
+            # the nominal's frozen phase does (paper: the plan point of the current phase);
+            # after the touchdown the follower blends from here into the plans again.
+            self.follower.stop()
+            dev.d_dot[:] = 0.0
+            dev.planned_ticks += 1
+            dev.clipped = False
+            tgt.y[0:2] += dev.d
+            self._deviating = True
+        elif covered and direct:  # the paper's coupling
+            plan_acc = self._couple(tgt, plan, t)
+            self._deviating = True
+        elif covered or self._deviating:
+            com = self._planner_com(plan, t) if covered else None
+            # Low-passed deviation (plan_filter > 0), or the return to the nominal after
+            # the last plan (critically damped, from where the plan left the target).
+            dev.update(None if com is None else com[0] - self.com_offset - tgt.y[0:2])
             tgt.y[0:2] += dev.d
             tgt.yd[0:2] += dev.d_dot
             # Back at exactly zero and at rest, an update without a plan changes nothing.
-            self._deviating = com_xy is not None or bool(dev.d.any() or dev.d_dot.any())
+            self._deviating = com is not None or bool(dev.d.any() or dev.d_dot.any())
         else:
             dev.clipped = False  # what an update from rest without a plan would report
         if self.com_excitation is not None and self.plan is not None:
@@ -273,10 +364,15 @@ class LowLevelController:
         )
         self.ik_residual = res.residual
         self.qd_d[:] = self.ik.vel
-        self._qdd.update(self.qd_d)  # qdd_d: the low-passed difference of qd_d
+        qdd = self._feed_rate(plan_acc)
         return self.law.torques(
-            q, v, res.q, self.qd_d, self.qdd_d, self.stance, self.segment.kind == DOUBLE
+            q, v, res.q, self.qd_d, qdd, self.stance, self.segment.kind == DOUBLE
         )
+
+    @property
+    def _awaiting_touchdown(self) -> bool:
+        """A single-support step past its nominal end, its phase frozen at 1 [-]."""
+        return self.segment.kind == SINGLE and self.phase >= 1.0
 
     @property
     def nonfinite(self) -> bool:

@@ -40,7 +40,20 @@ class ControllerConfig:
     """Time constant of the low-pass on the differenced qd_d [s]."""
     plan_filter: float = 0.08
     """Time constant of the critically damped low-pass on a planner's CoM deviation from the
-    nominal CoM (:class:`sim.tasks.DeviationFilter`) [s]."""
+    nominal CoM (:class:`sim.tasks.DeviationFilter`) [s]; 0: the paper's coupling, the plan's
+    interpolated position and velocity to the IK and its acceleration to the feedforward
+    (:mod:`sim.plan_coupling`). The filter stays the default because it walked better with
+    the DDPC planner as it is (docs/coupling.md, nominal model, 0.15 m steps, 25 s): direct
+    coupling fell at 4.7-6.6 s with plans chained from the previous plan (the hook's
+    default), and walked 25 s only with plans starting at the measured CoM
+    (``DdpcHook.start_from = "measured"``), then with a CoP 4.7 mm further back (cop_x_mean
+    -20.5 vs -15.8 mm) and lateral plan deviations up to 21.5 mm per step (16.0 filtered)."""
+    plan_blend: float = 0.03
+    """With ``plan_filter`` 0: time constant of the blend from one plan into the next (and
+    from the nominal into the first plan), :class:`sim.plan_coupling.PlanFollower` [s]."""
+    plan_release: float = 0.08
+    """With ``plan_filter`` 0: time constant of the critically damped return to the nominal
+    CoM when no plan covers the device time any more (stale plans) [s]."""
     plan_deviation_limit: float = 0.05
     """Safety bound on each axis of the planner's CoM xy deviation from the nominal CoM that
     reaches the IK [m]: a plan never reaches the joints unchecked. 5 cm holds DDPC on the
@@ -52,12 +65,15 @@ class ControllerConfig:
     """Inverse-kinematics settings."""
 
     def __post_init__(self) -> None:
-        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "plan_filter",
+        for name in ("Lambda", "K_D", "torque_limit", "switch_force", "plan_release", "plan_blend",
                      "plan_deviation_limit", "dt"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"ControllerConfig.{name} must be finite and > 0", field=name)
         if not 0.0 <= self.switch_min_phase < 1.0:
             raise ConfigError("ControllerConfig.switch_min_phase must lie in [0, 1)")
+        if not (np.isfinite(self.plan_filter) and self.plan_filter >= 0):
+            raise ConfigError("ControllerConfig.plan_filter must be >= 0 s (0: no filter)",
+                              field="plan_filter")
         if self.qdd_filter < 0:
             raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
 

@@ -123,45 +123,99 @@ def test_stands_5_s(model):
     assert max(np.abs(s.tau).max() for s in states) <= model.torque_limits.max()
 
 
-def test_planner_segment_moves_the_com_and_late_plans_still_serve(model):
-    exo = SimulatedExoskeleton(model, config=ExoConfig(step_length=0.12))
+def _walking(model, config=None):
+    exo = SimulatedExoskeleton(model, config=ExoConfig(step_length=0.12),
+                               controller_config=config)
     exo.command("start")
     s = exo.tick()
     for _ in range(199):
         prev, s = s, exo.tick()  # s's tick controlled on prev's measurement
-    ctl, cfg = exo.ctl, exo.controller_config
-    # A plan stamped in the past still covers now: the CoM target moves towards it, through
-    # the critically damped deviation filter (first step: d = (w dt)^2 (plan - nominal)).
+    return exo, prev, s
+
+
+def _constant_plan(s, dx=0.01):
     row = s.eta.copy()
-    row[0] += 0.01
+    row[0] += dx
     eta = np.tile(row, (50, 1))
-    plan = PlanSegment(t0=s.t - 0.05, dt=0.02, eta=eta, mu=np.zeros((50, 4)), source="ddpc")
+    return eta, PlanSegment(t0=s.t - 0.05, dt=0.02, eta=eta, mu=np.zeros((50, 4)),
+                            source="ddpc")
+
+
+def test_planner_segment_is_the_com_target_and_late_plans_still_serve(model):
+    """The paper's coupling (plan_filter 0): the plan's interpolated CoM is the IK target at
+    once (in model coordinates: shifted by the measured-minus-model offset), bounded per axis."""
+    exo, prev, s = _walking(model, ControllerConfig(plan_filter=0.0))
+    ctl, cfg = exo.ctl, exo.controller_config
+    eta, plan = _constant_plan(s)  # stamped in the past, still covers now
     exo.submit_plan(plan)
-    # Plans are in measured coordinates: the last measured-minus-model CoM offset shifts them.
     offset = ctl.com_offset.copy()
     j = 3 * ctl.stance
     np.testing.assert_allclose(offset, ctl.anchor.rotation.T[:2, :2] @ prev.eta[j:j + 2]
                                - ctl.y_act[0:2], atol=1e-12)
+    nominal = ctl.targets.y[0:2].copy()
+    exo.tick()
+    Rt = ctl.anchor.rotation.T[:2, :2]
+    goal = Rt @ eta[0, j:j + 2] - offset
+    first = ctl.targets.y[0:2].copy()  # blended in from the target in force (plan_blend)
+    assert np.abs(first - goal).max() < np.abs(nominal - goal).max()
+    for _ in range(300):  # 10 blend time constants
+        exo.tick()
+    goal = ctl.anchor.rotation.T[:2, :2] @ eta[0, j:j + 2] - ctl.com_offset
+    assert ctl.targets.y[0:2] == pytest.approx(goal, abs=2e-4)  # the plan is the target
+    assert 1e-3 < np.abs(ctl.deviation.d).max() <= cfg.plan_deviation_limit + 1e-12
+    _, plan_far = _constant_plan(exo.tick(), dx=0.30)  # 30 cm away: held at the bound
+    exo.submit_plan(plan_far)
+    for _ in range(100):  # blended towards it (plan_blend), then held at the bound
+        exo.tick()
+        if ctl.deviation.clipped:
+            break
+    assert ctl.deviation.clipped
+    assert np.abs(ctl.deviation.d).max() == pytest.approx(cfg.plan_deviation_limit)
+    # Once it has run out, the target returns smoothly to the nominal reference.
+    exo.submit_plan(PlanSegment(t0=0.0, dt=0.01, eta=eta[:2], mu=np.zeros((2, 4))))
+    d0 = np.abs(ctl.deviation.d).max()
+    exo.tick()
+    seg_com, _ = ctl.segment.com_at(ctl.phase)
+    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2] + ctl.deviation.d, abs=1e-12)
+    assert 0.9 * d0 < np.abs(ctl.deviation.d).max() < d0  # no jump back
+    for _ in range(1000):  # 12.5 time constants: (1 + 12.5) e^-12.5 of the 5 cm left
+        exo.tick()
+    seg_com, _ = ctl.segment.com_at(ctl.phase)
+    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2], abs=5e-6)
+
+
+def test_low_passed_coupling_when_plan_filter_is_set(model):
+    """plan_filter > 0 keeps the former low-passed deviation (first tick: (w dt)^2 of it)."""
+    exo, _, s = _walking(model, ControllerConfig(plan_filter=0.08))
+    ctl, cfg = exo.ctl, exo.controller_config
+    eta, plan = _constant_plan(s)
+    exo.submit_plan(plan)
+    offset = ctl.com_offset.copy()
     exo.tick()
     seg_com, _ = ctl.segment.com_at(ctl.phase)
     gain = (cfg.dt / cfg.plan_filter) ** 2
     expected = seg_com[:2] + gain * (eta[0, :2] - offset - seg_com[:2])
     assert ctl.targets.y[0:2] == pytest.approx(expected, abs=1e-12)
-    for _ in range(100):
-        exo.tick()
-    d_planned = ctl.deviation.d.copy()
-    assert np.abs(d_planned).max() > 1e-3  # the plan moved the CoM target by millimetres
-    assert np.abs(d_planned).max() <= cfg.plan_deviation_limit + 1e-12
-    # Once it has run out, the target returns smoothly to the nominal reference.
-    exo.submit_plan(PlanSegment(t0=0.0, dt=0.01, eta=eta[:2], mu=np.zeros((2, 4))))
-    exo.tick()
-    seg_com, _ = ctl.segment.com_at(ctl.phase)
-    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2] + ctl.deviation.d, abs=1e-12)
-    assert np.abs(ctl.deviation.d).max() > 0
-    for _ in range(1000):
-        exo.tick()
-    seg_com, _ = ctl.segment.com_at(ctl.phase)
-    assert ctl.targets.y[0:2] == pytest.approx(seg_com[:2], abs=1e-6)
+
+
+def test_plan_interpolation_positions_velocities_accelerations_exact_for_a_parabola():
+    from sim.plan_coupling import interpolate
+
+    dt, c = 0.02, np.array([0.5, -0.25])  # x = c t^2 (t from t0): v = 2 c t, a = 2 c
+    t = np.arange(10) * dt
+    eta = np.zeros((10, 6))
+    eta[:, 3:5] = c * t[:, None] ** 2
+    plan = PlanSegment(t0=1.0, dt=dt, eta=eta, mu=np.zeros((10, 4)))
+    tq = 1.0 + 4.3 * dt  # inside the interval of points 4 and 5
+    p, v, a = interpolate(plan, tq, 3)
+    lin = 0.7 * eta[4, 3:5] + 0.3 * eta[5, 3:5]
+    assert p == pytest.approx(lin, abs=1e-15)
+    assert v == pytest.approx(2 * c * 4.3 * dt, abs=1e-12)  # central differences: exact
+    assert a == pytest.approx(2 * c, abs=1e-9)
+    _, v0, _ = interpolate(plan, 1.0, 3)  # second-order one-sided at the first point: exact
+    assert v0 == pytest.approx([0.0, 0.0], abs=1e-12)
+    p_end, _, _ = interpolate(plan, 5.0, 3)  # clamped past the end
+    assert p_end == pytest.approx(eta[-1, 3:5], abs=1e-15)
 
 
 def test_estop_latches_and_start_is_refused_until_reset(model):
@@ -224,3 +278,49 @@ def test_push_and_profile_commands(model):
     exo.command("start")
     with pytest.raises(FaultError, match="profile"):
         exo.command("profile", name="default")
+
+
+def _nominal_plan(exo, t0, n=12, dt=0.02):
+    """A plan whose CoM is the controller's own nominal CoM (stance frame, current segment),
+    in measured coordinates (the controller subtracts its measured-minus-model offset)."""
+    from sim.tasks import segment_com
+
+    ctl = exo.ctl
+    seg, j = ctl.segment, 3 * ctl.stance
+    R2 = ctl.anchor.rotation[:2, :2]
+    eta = np.zeros((n, 6))
+    for k in range(n):
+        tau = (t0 + k * dt - ctl.t_seg) / seg.duration
+        (cx, cy, cz), _ = segment_com(seg, tau)
+        eta[k, j:j + 2] = R2 @ (np.array([cx, cy]) + ctl.com_offset)
+        eta[k, j + 2] = cz
+    return PlanSegment(t0=t0, dt=dt, eta=eta, mu=np.zeros((n, 4)), source="ddpc")
+
+
+@pytest.mark.parametrize("plan_filter", [0.0, 0.08])
+def test_a_plan_of_the_nominal_com_gives_the_nominal_torques(model, plan_filter):
+    """Replanned at 100 Hz with the nominal CoM itself, the coupling must change nothing the
+    joints see: the targets, and qdd_d with the plan's interpolated acceleration in place of
+    the differenced CoM velocity (a wrong frame or sign there moves qdd_d by ~J^-1 a_com)."""
+    cfg = ControllerConfig(plan_filter=plan_filter, qdd_filter=0.0)
+    planned, _, _ = _walking(model, cfg)
+    free, _, _ = _walking(model, cfg)
+    for _ in range(4000):  # into the first single-support step (CoM swinging sideways)
+        planned.tick()
+        free.tick()
+        if planned.ctl.segment.kind == "single" and planned.ctl.phase > 0.1:
+            break
+    assert planned.ctl.segment.kind == free.ctl.segment.kind == "single"
+    d_tau, d_qdd, d_y = [], [], []
+    for k in range(150):
+        if k % 10 == 0:
+            planned.submit_plan(_nominal_plan(planned, planned.ctl.t_seg
+                                              + planned.ctl.phase * planned.ctl.segment.duration))
+        a, b = planned.tick(), free.tick()
+        d_tau.append(np.abs(a.tau - b.tau).max())
+        d_qdd.append(np.abs(planned.ctl.qdd_d - free.ctl.qdd_d).max())
+        d_y.append(np.abs(planned.ctl.targets.y[0:2] - free.ctl.targets.y[0:2]).max())
+    assert planned.ctl.deviation.planned_ticks >= 140
+    assert max(d_y) < 2e-4  # 0.2 mm: the 20 ms interpolation of a smooth CoM
+    assert max(d_qdd) < 0.5  # rad/s^2 (J^-1 a_com alone is several rad/s^2)
+    assert max(d_tau) < 5.0  # N m

@@ -34,10 +34,17 @@ def test_bound_clips_and_stops_outward_rate_and_none_decays():
     assert not f.d.any() and not f.d_dot.any()
 
 
-@pytest.mark.parametrize("name", ["plan_filter", "plan_deviation_limit"])
+@pytest.mark.parametrize("name", ["plan_release", "plan_deviation_limit"])
 def test_config_rejects_non_positive(name):
     with pytest.raises(ConfigError, match=name):
         ControllerConfig(**{name: 0.0})
+
+
+def test_plan_filter_zero_is_the_direct_coupling_and_negative_is_refused():
+    assert ControllerConfig().plan_filter == 0.08  # the filter stays the default
+    assert ControllerConfig(plan_filter=0.0).plan_filter == 0.0
+    with pytest.raises(ConfigError, match="plan_filter"):
+        ControllerConfig(plan_filter=-0.01)
 
 
 def test_counts_the_planned_updates_held_at_the_bound():
