@@ -7,12 +7,13 @@ With ``couple_cop`` (default) both CoP coordinates describe one point: the devia
 same in both frames, so mu_R - mu_L keeps the foot offset p_L - p_R of the (consistent)
 reference, and v holds 2 values per sample (or per block with move blocking)::
 
-    min_v   sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2 + w ||s||^2
+    min_v   sum_k w_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2 + w ||s||^2
     s.t.    box(mu_lb, mu_ub) on v                   (support polygon, both foot frames)
             eta_lb <= G_u (r_mu + E v) + G_p z + s <= eta_ub   (CoM bounds, soft, k >= 1)
 
 Eliminating the coupling (instead of adding it as equality rows) halves the QP and keeps
-ADMM fast. Without coupling, v is the four CoP coordinates per block.
+ADMM fast. Without coupling, v is the four CoP coordinates per block. w_k is 1, except
+``terminal_weight`` on the last sample (a terminal cost).
 
 P and A depend only on G and the hyperparameters: OSQP is set up once per planner. A step
 updates q (one matrix-vector product) and the bounds, warm-starts from the last *accepted*
@@ -104,7 +105,7 @@ class DDPCPlanner:
         hp, N, E = self.hyper, self.N, self._E
         Gu, Gp = self.model.G_u, self.model.G_past
         GuE = Gu @ E
-        Qb = np.kron(np.eye(N), hp.Q_matrix)
+        Qb = np.kron(np.diag(hp.horizon_weights), hp.Q_matrix)
         Rb = np.kron(np.eye(N), hp.R_matrix)
         H = GuE.T @ Qb @ GuE + E.T @ Rb @ E
         F = 2.0 * GuE.T @ Qb
@@ -116,7 +117,7 @@ class DDPCPlanner:
         self._Gu = np.ascontiguousarray(Gu)
         self._zr = np.zeros(self._K.shape[1])
         self._e = np.zeros((N, self.m))
-        self._Q, self._R = hp.Q_matrix, hp.R_matrix
+        self._Q, self._R, self._w = hp.Q_matrix, hp.R_matrix, hp.horizon_weights
         return H, GuE
 
     def _eta_rows(self) -> None:
@@ -225,7 +226,7 @@ class DDPCPlanner:
             ok=True,
             mu=mu,
             eta=eta,
-            cost=plan_cost(eta, mu, r_eta, r_mu, self._Q, self._R),
+            cost=plan_cost(eta, mu, r_eta, r_mu, self._Q, self._R, self._w),
             iterations=sol.iterations,
             solve_time=sol.solve_time,
             step_time=time.perf_counter() - t_start,

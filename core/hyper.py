@@ -104,6 +104,9 @@ class Hyperparameters:
     """CoM tracking weight, (6,) diagonal or (6, 6) SPD, order of eta [1/m^2]."""
     R: tuple = (1.0, 1.0, 1.0, 1.0)
     """CoP tracking weight, (4,) diagonal or (4, 4) SPD, order of mu [1/m^2]."""
+    terminal_weight: float = 1.0
+    """Multiplier of Q on the last predicted CoM sample, a terminal cost that pulls the end
+    of each plan to the reference (1: the plain eq. 6 cost) [-]."""
     sole_length: float = 0.30
     """Sole length along the foot x axis [m]."""
     sole_width: float = 0.14
@@ -199,7 +202,7 @@ class Hyperparameters:
             raise ConfigError(f"com_lb must be below com_ub, got {lb} and {ub}", field="com_lb")
         object.__setattr__(self, "com_lb", tuple(float(x) for x in lb))
         object.__setattr__(self, "com_ub", tuple(float(x) for x in ub))
-        for name in ("com_slack_weight", "eps_abs", "eps_rel"):
+        for name in ("com_slack_weight", "eps_abs", "eps_rel", "terminal_weight"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be finite and > 0, got {v}", field=name)
@@ -232,6 +235,13 @@ class Hyperparameters:
     def Q_matrix(self) -> np.ndarray:
         """Q as a (6, 6) array [1/m^2]."""
         return np.array(self.Q)
+
+    @property
+    def horizon_weights(self) -> np.ndarray:
+        """(N,) multiplier of Q per predicted sample (``terminal_weight`` on the last) [-]."""
+        w = np.ones(self.N)
+        w[-1] = self.terminal_weight
+        return w
 
     @property
     def R_matrix(self) -> np.ndarray:

@@ -36,10 +36,14 @@ def plan_cost(
     r_mu: np.ndarray,
     Q: np.ndarray,
     R: np.ndarray,
+    weights: np.ndarray | None = None,
 ) -> float:
-    """The eq. 6 objective sum_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2."""
+    """The eq. 6 objective sum_k w_k ||eta_k - r_eta_k||_Q^2 + ||mu_k - r_mu_k||_R^2
+    (``weights`` w: (N,) multipliers of Q, default all 1)."""
     de, dm = eta - r_eta, mu - r_mu
-    return float(np.einsum("ki,ij,kj->", de, Q, de) + np.einsum("ki,ij,kj->", dm, R, dm))
+    w = np.ones(len(de)) if weights is None else weights
+    return float(np.einsum("k,ki,ij,kj->", w, de, Q, de)
+                 + np.einsum("ki,ij,kj->", dm, R, dm))
 
 
 def shift_rows(x: np.ndarray, s: int) -> np.ndarray:

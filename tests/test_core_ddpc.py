@@ -42,11 +42,13 @@ def _problem(mu, eta, k, hp, offset=0.01):
     return u_ini, y_ini, r_eta, r_mu, wide_lb, wide_ub
 
 
-def _kkt_solution(model, hp, u_ini, y_ini, r_eta, r_mu):
-    """Independent dense KKT solve of the equality-constrained eq. 6 (no inequality active)."""
+def _kkt_solution(model, hp, u_ini, y_ini, r_eta, r_mu, terminal=1.0):
+    """Independent dense KKT solve of the equality-constrained eq. 6 (no inequality active);
+    ``terminal`` multiplies Q on the last sample."""
     N = hp.N
     z = model.past_vector(u_ini, y_ini)
     Qb, Rb = np.kron(np.eye(N), hp.Q_matrix), np.kron(np.eye(N), hp.R_matrix)
+    Qb[-6:, -6:] *= terminal
     n_mu, n_eta = 4 * N, 6 * N
     H = np.zeros((n_mu + n_eta,) * 2)
     H[:n_mu, :n_mu], H[n_mu:, n_mu:] = 2 * Rb, 2 * Qb
@@ -83,6 +85,25 @@ def test_unconstrained_optimum_matches_dense_kkt(setup, solver):
         + np.sum((mu_kkt - args[3]) @ hp.R_matrix * (mu_kkt - args[3])),
         rel=1e-6,
     )
+
+
+def test_terminal_weight_matches_dense_kkt_and_pulls_the_plan_end_to_the_reference(setup):
+    model, mu, eta = setup
+    free = {"com_lb": (-INF,) * 6, "com_ub": (INF,) * 6, **TIGHT}
+    hp = PAPER_DEFAULTS.replace(terminal_weight=50.0, **free)
+    args = _problem(mu, eta, 450, hp, offset=0.03)
+    res = DDPCPlanner(model, hp).step(*args)
+    mu_kkt, eta_kkt = _kkt_solution(model, hp, *args[:4], terminal=50.0)
+    np.testing.assert_allclose(res.mu, mu_kkt, atol=1e-7)
+    np.testing.assert_allclose(res.eta, eta_kkt, atol=1e-7)
+    ref = solve_uncondensed(model, hp, *args)  # the naive QP weights its own way
+    np.testing.assert_allclose(ref.mu, mu_kkt, atol=1e-5)
+    assert res.cost == pytest.approx(ref.cost, rel=1e-5)
+    plain = DDPCPlanner(model, PAPER_DEFAULTS.replace(**free)).step(*args)
+    end = lambda r: np.abs(r.eta[-1, [0, 1, 3, 4]] - args[2][-1, [0, 1, 3, 4]]).max()  # noqa: E731
+    assert end(res) < end(plain)
+    with pytest.raises(ConfigError, match="terminal_weight"):
+        PAPER_DEFAULTS.replace(terminal_weight=0.0)
 
 
 def test_soft_com_bounds_inactive_give_the_same_optimum(setup):

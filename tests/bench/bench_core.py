@@ -1,4 +1,5 @@
-"""Benchmarks of the planner side (core): G fit, online update, DDPC step, LIP-MPC step.
+"""Benchmarks of the planner side (core): G fit, online update, DDPC step, LIP-MPC step, and
+the predictor family (:mod:`tests.bench.bench_predictors`: fit times, closed-loop accuracy).
 
 Each case runs side by side with a naive implementation in the same process: numpy pinv
 refit for G; OSQP set up from scratch every step on the uncondensed problem (mu and eta as
@@ -303,6 +304,11 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
         if not quiet:
             print_table(title, rows, extra)
         out[title] = {"rows": [r.as_dict() for r in rows], "notes": extra}
+    # The predictor family: fit time of each (the default is the G fit above) and how much
+    # the bias-correcting ones beat pinv on noisy closed-loop data (bench_predictors).
+    from tests.bench import bench_predictors
+
+    out["predictors"] = bench_predictors.main(quick, quiet)
     return out
 
 

@@ -44,7 +44,9 @@ def solve_uncondensed(
     comps = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
     idx = (steps[:, None] * p + comps[None, :]).ravel()
     nm, ne, ns = m * N, p * N, idx.size if hyper.com_soft else 0
-    Qb = np.kron(np.eye(N), hyper.Q_matrix)
+    w = np.ones(N)
+    w[N - 1] = hyper.terminal_weight  # the terminal cost, written out independently
+    Qb = np.kron(np.diag(w), hyper.Q_matrix)
     Rb = np.kron(np.eye(N), hyper.R_matrix)
     P = sp.block_diag(
         [dense_csc(2 * Rb, upper=True), dense_csc(2 * Qb, upper=True)]
@@ -93,7 +95,7 @@ def solve_uncondensed(
         ok=True,
         mu=mu,
         eta=eta,
-        cost=plan_cost(eta, mu, r_eta, r_mu, hyper.Q_matrix, hyper.R_matrix),
+        cost=plan_cost(eta, mu, r_eta, r_mu, hyper.Q_matrix, hyper.R_matrix, w),
         iterations=sol.iterations,
         solve_time=sol.solve_time,
         step_time=elapsed,
