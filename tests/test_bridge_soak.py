@@ -1,5 +1,6 @@
 """Two-process fuzz-and-flood soak (slow): the MuJoCo device walks under a planner while a
-third process floods every key with random, mutated and forged messages for 60 s.
+third process floods every key the planner and operator roles may publish with random,
+mutated and forged messages for 60 s (mutual TLS, the flooder holding those certificates).
 
 What must hold: the device keeps walking or, if the loaded machine starves the planner past its
 heartbeat timeout, stands under control (never falls); every e-stop sent through the flood is
@@ -16,8 +17,8 @@ from tests.bench.soak import BURST, report, run_soak
 pytestmark = pytest.mark.slow
 
 FLAT_MB = 20.0
-"""Largest RSS growth of a node from 20 s into the flood to its end [MB] (warm-up steps of
-5-35 MB happen in the first 15 s; main's sequence accounting grew by ~0.4 GB/s)."""
+"""Largest RSS growth of a node over the second half of the run [MB] (warm-up steps of
+5-100 MB happen once the flood starts; main's sequence accounting grew by ~0.4 GB/s)."""
 
 
 def test_fuzz_and_flood_while_walking(tmp_path):
@@ -33,11 +34,13 @@ def test_fuzz_and_flood_while_walking(tmp_path):
     if res.walk_modes - {"walking"}:  # stood under control: only after a planner loss
         assert res.faults_seen & Fault.PLANNER_LOST, (res.walk_modes, hex(res.faults_seen))
     for node in ("device", "planner"):
-        assert res.growth_mb(node, warmup=20.0) < FLAT_MB, report(res)
+        assert res.late_growth_mb(node) < FLAT_MB, report(res)
     d, p = res.device, res.planner
     assert d.get("plan_rejected_boot", 0) > 0 and d.get("planner_hb_other_boot", 0) > 0
     forged_live = sum(d.get(f"plan_rejected_{r}", 0) for r in ("source", "implausible", "dt"))
     assert forged_live > 0 and d.get("plan_accepted", 0) > 0
     assert d.get("cmd_refused_rate", 0) > 0 and d.get("cmd_drop_oversize", 0) > 0
-    assert p.get("state_drop_malformed", 0) > 0 and p.get("state_drop_oversize", 0) > 0
+    # the planner's settings key, flooded as the operator (forged states need the device's
+    # key: the state memory attack is tests/test_bridge_hardening.py's, in process)
+    assert p.get("planner_cmd_drop_malformed", 0) > 0 and p.get("planner_cmd_drop_oversize", 0) > 0
     assert d.get("callback_errors", 0) == 0 and p.get("callback_errors", 0) == 0

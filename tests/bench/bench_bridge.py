@@ -297,35 +297,38 @@ def seqwatch_rows() -> tuple[list, dict[str, str]]:
 
 def _latency_line(case: str, impl: str, ms: list[float]) -> str:
     if not ms:
-        return f"{case:<34} {impl:<24} {'-':>9} {'-':>9} {'-':>9} {0:>5}"
+        return f"{case:<34} {impl:<28} {'-':>9} {'-':>9} {'-':>9} {0:>5}"
     a = np.asarray(ms)
-    return (f"{case:<34} {impl:<24} {np.median(a):>9.1f} {np.percentile(a, 99):>9.1f} "
+    return (f"{case:<34} {impl:<28} {np.median(a):>9.1f} {np.percentile(a, 99):>9.1f} "
             f"{a.max():>9.1f} {a.size:>5}")  # fmt: skip
 
 
 def _rss_line(node: str, impl: str, res) -> str:
     mem = [m for _, m in res.rss.get(node, []) if np.isfinite(m)]
     if not mem:
-        return f"{node:<10} {impl:<24} (no samples)"
-    return (f"{node:<10} {impl:<24} {mem[0]:>9.1f} {max(mem):>9.1f} {mem[-1]:>9.1f} "
-            f"{res.growth_mb(node, 20.0):>+12.1f} {len(mem):>6}")  # fmt: skip
+        return f"{node:<10} {impl:<28} (no samples)"
+    return (f"{node:<10} {impl:<28} {mem[0]:>9.1f} {max(mem):>9.1f} {mem[-1]:>9.1f} "
+            f"{res.late_growth_mb(node):>+12.1f} {len(mem):>6}")  # fmt: skip
 
 
 def flood_figures(quick: bool, quiet: bool) -> dict:
     """The fuzz-and-flood soak (tests/bench/soak.py: MuJoCo device + planner processes, mutual
-    TLS, a flooder holding every role's certificate) with and without the flood in one run:
+    TLS, a flooder holding the planner's and operator's certificates, and once the device's
+    too) with and without the flood in one run:
     node memory (RSS start/peak/end) and e-stop latencies (target: latched within 100 ms)."""
     from tests.bench.soak import report, run_soak
 
     dur = 20.0 if quick else 60.0
     out, results = {}, []
     load = [" ".join(Path("/proc/loadavg").read_text().split()[:3])]
-    for label, flood in (("no flood", False), ("flood", True)):
+    cases = (("no flood", False, ""), ("flood", True, "planner,operator"),
+             ("flood + device key", True, "planner,operator,device"))  # fmt: skip
+    for label, flood, roles in cases:
         with tempfile.TemporaryDirectory(prefix="soak-") as d:
-            res = run_soak(dur, flood=flood, tmp=Path(d))
+            res = run_soak(dur, flood=flood, tmp=Path(d), roles=roles or "planner,operator")
         load.append(" ".join(Path("/proc/loadavg").read_text().split()[:3]))
         rate = res.flood.get("rate_per_s", 0.0)
-        impl = f"{label} ({rate:.0f} msg/s)" if flood else label
+        impl = f"{label} ({rate:.0f}/s)" if flood else label
         results.append((impl, res))
         out[label] = {"report": report(res), "ack_ms": res.ack_ms, "latch_ms": res.latch_ms,
                       "rss": res.rss, "unacked": res.unacked, "cycles": res.cycles,
@@ -334,7 +337,7 @@ def flood_figures(quick: bool, quiet: bool) -> dict:
     if quiet:
         return out
     print(f"\n## e-stop latency, fuzz-and-flood soak ({dur:g} s each, MuJoCo device walking)")
-    head = f"{'case':<34} {'impl':<24} {'median ms':>9} {'p99 ms':>9} {'max ms':>9} {'n':>5}"
+    head = f"{'case':<34} {'impl':<28} {'median ms':>9} {'p99 ms':>9} {'max ms':>9} {'n':>5}"
     print(head + "\n" + "-" * len(head))
     for impl, res in results:
         print(_latency_line("e-stop: send -> ESTOP in state", impl, res.latch_ms))
@@ -344,14 +347,17 @@ def flood_figures(quick: bool, quiet: bool) -> dict:
               f"{res.walked_steps} steps walked before the e-stops")  # fmt: skip
     print("  target: every e-stop latched within 100 ms")
     print("\n## node memory (RSS [MB], sampled every 0.5 s from the flood's start)")
-    head = (f"{'node':<10} {'impl':<24} {'start':>9} {'peak':>9} {'end':>9} "
-            f"{'20 s -> end':>12} {'n':>6}")  # fmt: skip
+    head = (f"{'node':<10} {'impl':<28} {'start':>9} {'peak':>9} {'end':>9} "
+            f"{'2nd half':>12} {'n':>6}")  # fmt: skip
     print(head + "\n" + "-" * len(head))
     for node in ("device", "planner"):
         for impl, res in results:
             print(_rss_line(node, impl, res))
-    print(f"  load average (1/5/15 min) before, after no flood, after flood: {' | '.join(load)}")
-    print("\n" + out["flood"]["report"])
+    print("  flood: as the planner and operator roles (the default); + device key: also forged")
+    print("  states (the console's view of the state stream is then the attacker's)")
+    print(f"  load average (1/5/15 min) before and after each: {' | '.join(load)}")
+    for label, *_ in cases[1:]:
+        print(f"\n### {label}\n" + out[label]["report"])
     return out
 
 

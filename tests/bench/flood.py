@@ -13,9 +13,11 @@ the planner), a command flood (pings, refused pushes of 1e6 N, profile paths, st
 Under the default mutual TLS and access policy an anonymous peer gets nothing through
 (tests/test_bridge_auth.py), so the flood that tests the nodes' bounded intake comes from
 peers that hold valid certificates (a buggy or compromised tool): with ``--tls-dir`` it opens
-one session per role and sends each message with the role that may publish its key
-(:data:`bridge.access.PUBLISHES`; states as the device, plans and planner heartbeats as the
-planner, commands and the lane as the operator). Without ``--tls-dir``: one plain TCP session
+one session per role of ``--roles`` and sends each message with the role that may publish its
+key (:data:`bridge.access.PUBLISHES`; plans and planner heartbeats as the planner, commands and
+the lane as the operator; states as the device only with ``--roles ...,device``: a stolen
+device key, after which the state stream itself is the attacker's). Messages of roles not
+flooding are left out. Without ``--tls-dir``: one plain TCP session
 (nodes started with ``--auth none``). It sends no valid start, stop, e-stop, reset or push a
 device would obey: the soak checks that the device keeps walking through everything it must
 refuse. Writes a JSON report of what it sent.
@@ -134,32 +136,39 @@ def _session(connect: str, tls: dict | None) -> zenoh.Session:
     return zenoh.open(zc)
 
 
-def _role_sessions(connect: str, tls_dir: str | None) -> dict[str, zenoh.Session]:
-    """One session per role (mutual TLS from ``tls_dir``), or one plain session as "any"."""
+def _role_sessions(
+    connect: str, tls_dir: str | None, roles: tuple[str, ...]
+) -> dict[str, zenoh.Session]:
+    """One session per role of ``roles`` (mutual TLS from ``tls_dir``), or one plain session
+    as "any"."""
     if tls_dir is None:
         return {"any": _session(connect, None)}
     from bridge.access import tls_section
     from bridge.credentials import CertificateFolder
 
     folder, out = CertificateFolder(Path(tls_dir)), {}
-    for role in ("device", "planner", "operator"):
+    for role in roles:
         out[role] = _session(connect, tls_section(folder.identity(role, create=False)))
     return out
 
 
-def owner(device: str, key: str, sessions: dict[str, zenoh.Session]) -> zenoh.Session:
-    """The session whose role may publish ``key`` (the state: the device's)."""
+def owner(device: str, key: str, sessions: dict[str, zenoh.Session]) -> zenoh.Session | None:
+    """The session whose role may publish ``key``; None if that role is not flooding."""
     if "any" in sessions:
         return sessions["any"]
     sub = key.removeprefix(f"exo/{device}/")
-    return next((sessions[r] for r, subs in PUBLISHES.items() if sub in subs), sessions["device"])
+    role = next((r for r, subs in PUBLISHES.items() if sub in subs), "device")
+    return sessions.get(role)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="flood a device's keys")
     p.add_argument("--device-id", required=True)
     p.add_argument("--connect", required=True)
-    p.add_argument("--tls-dir", default=None, help="credentials: flood with every role")
+    p.add_argument("--tls-dir", default=None, help="credentials: flood with --roles")
+    p.add_argument("--roles", default="planner,operator",
+                   help="roles that flood (with --tls-dir): planner, operator, device (device: "
+                        "forged states, what only a stolen device key allows)")  # fmt: skip
     p.add_argument("--duration", type=float, default=60.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--report", default=None)
@@ -177,12 +186,16 @@ def main(argv: list[str] | None = None) -> int:
             live["boot"], live["t"] = boot, t
 
     sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0, "other_boot_plans": 0}
-    sessions = _role_sessions(a.connect, a.tls_dir)
+    roles = tuple(r for r in a.roles.split(",") if r)
+    sessions = _role_sessions(a.connect, a.tls_dir, roles)
     try:
         watch = next(iter(sessions.values()))
         sub = watch.declare_subscriber(keys.heartbeat("planner"), on_hb)
-        msgs = [(owner(a.device_id, k, sessions), k, m) for k, m in pool(a.device_id, a.seed)]
+        msgs = [(o, k, m) for k, m in pool(a.device_id, a.seed)
+                if (o := owner(a.device_id, k, sessions)) is not None]  # fmt: skip
         plans = owner(a.device_id, keys.plan, sessions)
+        if plans is None:
+            raise SystemExit("the flood needs the planner role (forged plans)")
         end = time.monotonic() + a.duration
         i = 0
         while time.monotonic() < end:

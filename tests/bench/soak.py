@@ -3,8 +3,11 @@ them (:mod:`tests.bench.flood`), and this process as the operator's console.
 
 All of it runs as deployed: mutual TLS with a certificate per role and the access policy (the
 default of ``ddpc sim`` and ``ddpc planner``); the flooder holds valid certificates of every
-role (an anonymous peer gets nothing through, tests/test_bridge_auth.py), so what it sends
-reaches the nodes' decoders and tests their bounded intake. With ``auth="none"`` the same over
+role it floods as (an anonymous peer gets nothing through, tests/test_bridge_auth.py), so what
+it sends reaches the nodes' decoders and tests their bounded intake: by default as the planner
+and the operator (a buggy or compromised planner PC or tool); with ``roles`` including
+"device" also forged states (a stolen device key: the state stream, and with it the e-stop's
+latch as the console sees it, is then the attacker's). With ``auth="none"`` the same over
 plain TCP.
 
 Timeline: the device walks under the planner (nominal controller: the bridge is under test,
@@ -97,6 +100,15 @@ class SoakResult:
         base = [m for t, m in pts if t >= warmup]
         return base[-1] - base[0] if len(base) > 1 else float("nan")
 
+    def late_growth_mb(self, node: str) -> float:
+        """RSS at the end minus RSS at the middle of the sampled time [MB]: the growth after
+        warm-up wherever the flood's start fell (a loaded machine starts the flooder late)."""
+        pts = [(t, m) for t, m in self.rss.get(node, []) if np.isfinite(m)]
+        if len(pts) < 2:
+            return float("nan")
+        mid = pts[-1][0] / 2.0
+        return pts[-1][1] - next(m for t, m in pts if t >= mid)
+
 
 def _wait(pred, timeout: float) -> bool:
     end = time.monotonic() + timeout
@@ -184,9 +196,11 @@ def run_soak(
     tmp: Path | None = None,
     flood: bool = True,
     auth: str = "tls",
+    roles: str = "planner,operator",
 ) -> SoakResult:
     """Runs the soak (see the module docstring); ``duration`` [s] of flood; ``auth`` "tls"
-    (the default deployment, credentials made in ``tmp``) or "none" (plain TCP)."""
+    (the default deployment, credentials made in ``tmp``) or "none" (plain TCP); ``roles``
+    that flood under TLS (add "device" for forged states: a stolen device key)."""
     port = free_port()
     dev_id = f"soak{port}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -198,7 +212,7 @@ def run_soak(
         ids = {r: folder.identity(r) for r in ROLES}  # all made before the nodes start
         operator = ids["operator"]
         common += ["--tls-dir", str(folder.folder)]
-        flood_auth = ["--tls-dir", str(folder.folder)]
+        flood_auth = ["--tls-dir", str(folder.folder), "--roles", roles]
     else:
         common += ["--auth", "none"]
     py = [sys.executable, "-m"]
@@ -301,7 +315,7 @@ def report(res: SoakResult) -> str:
         if mem:
             lines.append(
                 f"{node} RSS: start {mem[0]:.1f} MB, max {max(mem):.1f} MB, end {mem[-1]:.1f} "
-                f"MB, growth after 10 s {res.growth_mb(node):+.1f} MB"
+                f"MB, growth in the second half {res.late_growth_mb(node):+.1f} MB"
             )
             series = " ".join(f"{t:.0f}s:{m:.0f}" for t, m in pts[::10] if np.isfinite(m))
             lines.append(f"  {node} RSS every 5 s [MB]: {series}")
