@@ -46,6 +46,9 @@ PLANNER_TIMEOUT = 1.0
 for hundreds of ms; see tests/test_bridge_procs.py)."""
 BURST = 10
 """Further e-stops sent after each latching one [-]."""
+START_S = 180.0
+"""Wall time allowed for the node processes to come up [s] (imports and the MuJoCo model take
+minutes on a 2-core machine with a load of 30)."""
 
 
 def rss_mb(pid: int) -> float:
@@ -225,13 +228,13 @@ def run_soak(
         sim = subprocess.Popen([*py, "ddpc", "sim", *common, "--planner-timeout",
                                 str(PLANNER_TIMEOUT), "--report", str(dev_rep)], **kw)  # fmt: skip
         procs.append(sim)
-        sess = open_session(connector(port, operator, mode="client"), wait=60.0)
+        sess = open_session(connector(port, operator, mode="client"), wait=START_S)
         client = BridgeClient(sess, dev_id)
         planner = subprocess.Popen([*py, "ddpc", "planner", *common, "--controller", "nominal",
                                     "--report", str(pl_rep)], **kw)  # fmt: skip
         procs.append(planner)
-        if not _wait(lambda: client.peer("planner").alive and client.latest_state(), 120.0):
-            raise RuntimeError("the nodes did not come up within 120 s")
+        if not _wait(lambda: client.peer("planner").alive and client.latest_state(), START_S):
+            raise RuntimeError(f"the nodes did not come up within {START_S:g} s")
         for _ in range(10):  # a planner still loading may miss its first beats: reset, retry
             time.sleep(2.0)
             client.send("reset", timeout=5.0)
