@@ -228,7 +228,7 @@ PLAN_FIELDS = st.fixed_dictionaries(
         "dt": st.floats(1e-6, 1e9),
         "n": st.integers(1, 60),
         "offset": st.floats(-5.0, 5.0),
-        "source": st.sampled_from(sorted(s.PLAN_SOURCES)),
+        "source": st.sampled_from(sorted(s.plan_sources())),
     }
 )
 
