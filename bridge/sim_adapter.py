@@ -15,6 +15,7 @@ from core.types import LEFT, ExoState, PlanSegment
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.gait import SINGLE
 from sim.metrics import MetricsRecorder, WalkMetrics
+from sim.plant_names import DEFAULT_PLANT
 from sim.profile import list_profiles, load_profile, with_operator_payload
 
 WALKING = ("walking", "stopping", "estop")
@@ -44,7 +45,8 @@ class SimBackend:
 
     def _record(self, st: ExoState) -> None:
         ctl, rec = self.exo.ctl, self.recorder
-        cop = st.mu[0:2] if st.stance == LEFT else st.mu[2:4]
+        mu = self.exo.judged.mu  # the true CoP where the controller reads estimates
+        cop = mu[0:2] if st.stance == LEFT else mu[2:4]
         rec.tick(
             st.mode in WALKING, ctl.segment.kind == SINGLE, cop, ctl.y_act, ctl.targets.y, st.tau,
             st.stance,
@@ -83,12 +85,17 @@ class SimBackend:
         return self.recorder.result(time.perf_counter() - self._wall0)
 
 
-def make_sim_backend(profile: str | None = None, step_length: float | None = None) -> SimBackend:
+def make_sim_backend(profile: str | None = None, step_length: float | None = None,
+                     plant: str = DEFAULT_PLANT) -> SimBackend:
     """A SimBackend on a fresh simulated exoskeleton.
 
     Args:
         profile: Profile name or TOML path (default profile when None).
         step_length: Step length [m] (the simulator's default when None).
+        plant: "realistic" or "ideal" (:mod:`sim.plant_presets`).
     """
+    from sim.plant_presets import plant_options
+
     cfg = ExoConfig() if step_length is None else ExoConfig(step_length=step_length)
-    return SimBackend(SimulatedExoskeleton(profile or "default", config=cfg))
+    return SimBackend(SimulatedExoskeleton(profile or "default", config=cfg,
+                                           plant_options=plant_options(plant)))

@@ -132,6 +132,7 @@ def sim_node(config: Any, port: int, profile: str) -> NodeProcess:
         "--speed", str(config.speed), "--profile", profile,
         "--listen", f"tls/127.0.0.1:{port}", "--planner-timeout", str(config.planner_timeout),
         "--tls-dir", str(credentials(config.data_dir).folder),
+        "--plant", getattr(config, "plant", "realistic"),
     ]  # fmt: skip
     return NodeProcess("sim", cmd, config.data_dir)
 

@@ -41,6 +41,7 @@ from core.errors import ConfigError, FaultError
 from core.hyper import Hyperparameters
 from core.hyper_fields import apply_changes, flat_hyper, hyper_digest, needs_new_g
 from core.types import ExoState, PlanSegment
+from sim.plant_names import DEFAULT_PLANT
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,8 @@ class StackConfig:
     drives the joints; the timeout only decides when the device stops to a stand."""
     build_timeout: float = 60.0
     """Wall time allowed for the planner to build and report a configuration [s]."""
+    plant: str = DEFAULT_PLANT
+    """The simulated plant: "realistic" or "ideal" (:mod:`sim.plant_presets`) [-]."""
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.speed <= 10.0:

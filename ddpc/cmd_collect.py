@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from ddpc import argtypes as at
+from sim.plant_names import add_plant_argument
 
 HELP = "record collection walks (CoP mu in R^4, CoM eta in R^6, both foot frames) as datasets"
 
@@ -18,6 +19,7 @@ float_list = at.number_list(at.finite)
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", default="default", help="profile name or TOML path")
+    add_plant_argument(p)
     p.add_argument("--payload", action="append", default=[], metavar="NAME:KG:BODY[:X,Y,Z]",
                    help="extra payload (repeatable), e.g. load20:20:pelvis:0.05,0,0.10")
     p.add_argument("--step-lengths", type=float_list, default=(0.10, 0.12, 0.15),
@@ -57,6 +59,7 @@ def excitation_of(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from sim.collect import CollectConfig, collect_episode, parse_payload, with_payloads
     from sim.model import build_model
+    from sim.plant_presets import plant_options
     from sim.profile import load_profile
     from sim.randomize import ModelRandomization
     from store.folder import DataStore
@@ -73,10 +76,12 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or store.collection_dir(profile.name)
     for length in cfg.step_lengths:
         t0 = time.perf_counter()
-        ep = collect_episode(profile, length, cfg, rand, controller_model=nominal)
+        ep = collect_episode(profile, length, cfg, rand, plant_options(args.plant),
+                             controller_model=nominal)
         (path,) = store.save_episodes(out, [ep])
         m = ep.meta.extra["metrics"]
-        print(json.dumps({"file": str(path), "step_length": length, "ticks": len(ep.arrays["t"]),
+        print(json.dumps({"file": str(path), "plant": args.plant, "step_length": length,
+                          "ticks": len(ep.arrays["t"]),
                           "steps": m["steps"], "step_length_mean": m["step_length_mean"],
                           "wall_s": round(time.perf_counter() - t0, 2)}), flush=True)
     return 0

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from ddpc import argtypes as at
+from sim.plant_names import add_plant_argument
 
 HELP = "start the simulated exoskeleton, the planner and the web console (127.0.0.1)"
 
@@ -22,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="data folder (default: $EXO_DDPC_DATA or ./data)")  # fmt: skip
     p.add_argument("--speed", type=at.positive(), default=1.0, help="sim speed factor x real time")
     p.add_argument("--profile", default=None, help="initial user profile")
+    add_plant_argument(p)
     p.add_argument("--rerun-port", type=at.port, default=None, help="also serve Rerun gRPC here")
     p.add_argument("--episode", type=at.positive(), default=12.0,
                    help="walking time of each collection episode [s]")  # fmt: skip
@@ -48,7 +50,7 @@ def _backend(args: argparse.Namespace):
     return StackBackend(
         StackConfig(
             data_dir=args.data, speed=args.speed, profile=args.profile,
-            episode_s=args.episode, planner_timeout=args.planner_timeout,
+            episode_s=args.episode, planner_timeout=args.planner_timeout, plant=args.plant,
         )
     )  # fmt: skip
 

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from ddpc import argtypes as at
+from sim.plant_names import add_plant_argument
 
 HELP = "run the paper's experiments (tracking, speeds, push, payload, limits): tables + figures"
 
@@ -24,6 +25,7 @@ EXPERIMENTS = {
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which experiment")
     p.add_argument("--models", type=at.count(1), default=5, help="randomized models (paper: 50)")
+    add_plant_argument(p)
     p.add_argument("--seed0", type=at.count(0), default=0, help="first model seed")
     p.add_argument("--workers", type=at.count(1), default=None,
                    help="processes (default: all cores)")
@@ -64,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     opts = EvalOptions(out=out, models=args.models, seed0=args.seed0, workers=args.workers,
                        duration=duration, resume=not args.fresh, quick=args.quick,
                        quiet=args.quiet, executor=args.executor, scheduler=args.scheduler,
-                       connect_timeout=args.connect_timeout)
+                       connect_timeout=args.connect_timeout, plant=args.plant)
     t0 = time.perf_counter()
     result = importlib.import_module(EXPERIMENTS[args.experiment]).run(opts)
     tables = sorted(p.name for p in out.glob("*.md"))
@@ -73,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         print((out / name).read_text())
     for line in result.get("errors", []):
         print(f"run failed: {line}")
-    print(json.dumps({"experiment": args.experiment, "out": str(out), "tables": tables,
+    print(json.dumps({"experiment": args.experiment, "plant": args.plant, "out": str(out),
+                      "tables": tables,
                       "figures": figures, "wall_s": round(time.perf_counter() - t0, 1),
                       "stages": result.get("wall_s")}))
     return 0

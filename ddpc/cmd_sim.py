@@ -7,6 +7,8 @@ import sys
 import threading
 import time
 
+from sim.plant_names import add_plant_argument
+
 HELP = "run the simulated exoskeleton as a Zenoh node (state 1 kHz, plans in, commands in)"
 
 
@@ -16,6 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--device-id", default="exo1", help="device id (namespaces every key)")
     p.add_argument("--profile", default=None, help="user profile name or TOML path")
+    add_plant_argument(p)
     p.add_argument(
         "--standalone",
         action="store_true",
@@ -86,7 +89,7 @@ def _backend(args: argparse.Namespace):
         return FakeExoskeleton()
     from bridge.sim_adapter import make_sim_backend
 
-    return make_sim_backend(profile=args.profile, step_length=args.step_length)
+    return make_sim_backend(profile=args.profile, step_length=args.step_length, plant=args.plant)
 
 
 def _autostart(node, stop: threading.Event) -> None:

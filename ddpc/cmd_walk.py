@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ddpc import argtypes as at
+from sim.plant_names import add_plant_argument
 
 HELP = "run one closed-loop walk of the simulated exoskeleton and print JSON metrics"
 
@@ -44,6 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=planners.names(), default="nominal",
                    help="who plans the CoM (default: nominal, no planner)")
     p.add_argument("--profile", default="default", help="profile name or TOML path")
+    add_plant_argument(p)
     p.add_argument("--step-length", type=at.nonnegative, default=0.12, help="step length [m]")
     p.add_argument("--step-duration", type=at.positive(), default=1.0, help="step duration [s]")
     p.add_argument("--duration", type=at.positive(), default=11.0, help="run length [s]")
@@ -65,7 +67,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _build(args: argparse.Namespace):
     from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
     from sim.model import build_model
-    from sim.plant import PlantOptions
+    from sim.plant_presets import plant_options
     from sim.profile import load_profile
     from sim.push import Push, PushSchedule
 
@@ -82,7 +84,7 @@ def _build(args: argparse.Namespace):
         extra = () if not args.push else (
             Push(args.push[0], args.push[1], (args.push[2], 0.0, 0.0)),)
         pushes = PushSchedule(pushes=extra, staircase=base.staircase)
-    options = PlantOptions(torque_limit=args.torque_limit, delay=args.delay)
+    options = plant_options(args.plant, torque_limit=args.torque_limit, delay=args.delay)
     exo = SimulatedExoskeleton(
         plant_model, controller_model=nominal,
         config=ExoConfig(step_length=args.step_length, duration=args.step_duration),
@@ -121,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
                 record(s)
 
     metrics = walk_session(exo, SessionConfig(duration=args.duration), planner, on_tick)
-    out = {"controller": args.controller, "profile": profile.name,
+    out = {"controller": args.controller, "plant": exo.plant_options.name, "profile": profile.name,
            "step_length_target": args.step_length, **metrics.as_dict()}
     if hasattr(planner, "stats"):  # planner hooks report their QP statistics
         planner.close()

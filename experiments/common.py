@@ -7,14 +7,15 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from core.errors import ConfigError
 from experiments.executor import Executor, ExecutorSpec, open_executor
 from experiments.gprep import GJob, g_tasks
-from experiments.parallel import Task, TaskReport, cpu_seconds, run_tasks, write_json
+from experiments.parallel import Task, TaskReport, cpu_seconds, run_tasks, write_json, write_text
 from experiments.runs import RunSpec, run_walk
+from sim.plant_names import DEFAULT_PLANT, PLANTS
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,13 @@ class EvalOptions:
     """Dask scheduler address (None with "dask": a LocalCluster on 127.0.0.1) [-]."""
     connect_timeout: float = 10.0
     """How long to wait for the Dask scheduler and its first worker [s]."""
+    plant: str = DEFAULT_PLANT
+    """The plant every G job and run walks on ("realistic" or "ideal") [-]."""
 
     def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise ConfigError(f"--plant must be one of {', '.join(PLANTS)}, got {self.plant!r}",
+                              field="plant")
         if self.models < 1:
             raise ConfigError(f"--models must be >= 1, got {self.models}", field="models")
         if not self.duration > 0:
@@ -99,12 +105,47 @@ def log(opts: EvalOptions) -> Callable[[str], None]:
     return lambda line: None if opts.quiet else print(line, file=sys.stderr, flush=True)
 
 
+PLANT_MARKER = "plant.txt"
+"""File in an experiment's output folder naming the plant its raw results walked on."""
+
+
+def claim_folder(opts: EvalOptions) -> None:
+    """Marks the output folder with the plant; refuses one whose results are another plant's.
+
+    A folder with raw results and no marker holds results from before the plant switch
+    (the ideal plant).
+
+    Raises:
+        ConfigError: the folder's raw results walked on another plant (and not ``--fresh``).
+    """
+    marker = opts.out / PLANT_MARKER
+    if marker.is_file():
+        held = marker.read_text().strip()
+    else:
+        held = "ideal" if any((opts.out / "raw").glob("*.json")) else opts.plant
+    if opts.resume and held != opts.plant:
+        raise ConfigError(f"{opts.out} holds results of the {held} plant, not the {opts.plant}"
+                          " one: pass --fresh to redo them or --out for another folder",
+                          folder=str(opts.out), plant=held)
+    opts.out.mkdir(parents=True, exist_ok=True)
+    write_text(marker, opts.plant + "\n")
+
+
+def on_plant(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]):
+    """The G jobs and runs on the options' plant."""
+    return ([replace(j, plant=opts.plant) for j in jobs],
+            [s.with_(plant=opts.plant) for s in specs])
+
+
 def execute(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]) -> dict:
-    """Runs stage 1 (G jobs) then stage 2 (walks) in parallel; returns the raw results.
+    """Runs stage 1 (G jobs) then stage 2 (walks) in parallel, on the options' plant;
+    returns the raw results.
 
     Returns:
         {"g": {key: summary}, "runs": [result...], "wall_s": {...}} (also in ``timing.json``).
     """
+    claim_folder(opts)
+    jobs, specs = on_plant(opts, jobs, specs)
     t0 = time.perf_counter()
     with open_executor(opts.executor_spec, log(opts)) as ex:
         t_open = time.perf_counter()
@@ -116,6 +157,7 @@ def execute(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]) -> dict:
             "g_stage_s": round(t1 - t_open, 1), "run_stage_s": round(t2 - t1, 1),
             "total_s": round(t2 - t0, 1), "g_jobs": len(jobs), "runs": len(specs),
             "workers": opts.workers, "models": opts.models, "quick": opts.quick,
+            "plant": opts.plant,
             # CPU the tasks run now used: with W workers, wall ~ cpu / W on unshared cores;
             # a longer wall means the cores were shared with other jobs
             "g_cpu_s": cpu_seconds(g.values()), "run_cpu_s": cpu_seconds(runs.values()),

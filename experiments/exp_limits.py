@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from experiments.common import EvalOptions, log, stage
+from experiments.common import EvalOptions, claim_folder, log, stage
 from experiments.executor import open_executor
 from experiments.gprep import GJob, g_tasks
 from experiments.parallel import Task
@@ -103,12 +103,14 @@ def bisect(job: Bisection) -> dict:
 
 def run(opts: EvalOptions) -> dict:
     """G on the nominal plant, then one bisection task per (controller, axis)."""
-    g = GJob("nominal", opts.data_root, episode_duration=10.0)
+    claim_folder(opts)
+    g = GJob("nominal", opts.data_root, episode_duration=10.0, plant=opts.plant)
     axes = ("push", "com_back", "speed") if opts.quick else tuple(AXES)
     iters = 3 if opts.quick else 5
     tasks = []
     for c in CONTROLLERS:
-        base = RunSpec(f"{c}", controller=c, step_length=0.15, duration=opts.duration,
+        base = RunSpec(f"{c}", controller=c, plant=opts.plant, step_length=0.15,
+                       duration=opts.duration,
                        g_file=g.g_file if c == "ddpc" else None)
         tasks += [Task(f"limit_{c}_{a}", bisect, Bisection(base, a, iters)) for a in axes]
     with open_executor(opts.executor_spec, log(opts)) as ex:

@@ -25,6 +25,9 @@ class GJob:
     """The experiment's data folder [-]."""
     profile: str = "default"
     """Profile name or path [-]."""
+    plant: str = "realistic"
+    """The plant collected on ("realistic" or "ideal"): the runs that use this G must walk
+    on the same one (a G holds only for the closed loop it was identified on) [-]."""
     payloads: tuple[str, ...] = ()
     """Extra payloads on the plant during collection [-]."""
     model_seed: int | None = None
@@ -63,14 +66,20 @@ def prepare_g(job: GJob) -> dict:
         NotPersistentlyExciting: The walks that did not fall are too few for the fit.
     """
     from core.errors import CollectionFell
-    from experiments.runs import RunSpec, controller_model_of, plant_profile, randomization_of
+    from experiments.runs import (
+        RunSpec,
+        controller_model_of,
+        plant_options_of,
+        plant_profile,
+        randomization_of,
+    )
     from sim.collect import CollectConfig, collect_episode
     from sim.dataset import read_dataset
     from store.folder import DataStore
     from store.pipeline import fit_loaded
 
     spec = RunSpec("g", profile=job.profile, payloads=job.payloads, model_seed=job.model_seed,
-                   controller_knows_payload=job.controller_knows_payload)
+                   controller_knows_payload=job.controller_knows_payload, plant=job.plant)
     store = DataStore(job.data_root)
     cfg = CollectConfig(job.step_lengths, job.step_duration, job.episode_duration,
                         job.excitation)
@@ -80,7 +89,7 @@ def prepare_g(job: GJob) -> dict:
     for length in cfg.step_lengths:
         try:
             episodes.append(collect_episode(profile, length, cfg, randomization,
-                                            controller_model=nominal))
+                                            plant_options_of(spec), controller_model=nominal))
         except CollectionFell as exc:  # this plant cannot walk that gait: use the others
             fell.append({"step_length": length, "time": exc.diagnostics.get("time")})
     if not episodes:

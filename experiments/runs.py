@@ -21,6 +21,8 @@ from sim.collect import parse_payload, with_payloads
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.model import ExoModel, build_model
 from sim.plant import PlantOptions, SensorNoise
+from sim.plant_names import DEFAULT_PLANT
+from sim.plant_presets import plant_options
 from sim.profile import UserProfile, load_profile
 from sim.push import Push, PushSchedule
 from sim.randomize import ModelRandomization
@@ -51,6 +53,8 @@ class RunSpec:
     """Unique name of the run in its experiment (file stem of its raw JSON) [-]."""
     controller: str = "nominal"
     """A planner registry name (:func:`core.planners.names`: "nominal", "lip", "ddpc") [-]."""
+    plant: str = DEFAULT_PLANT
+    """"realistic" or "ideal" (:mod:`sim.plant_presets`) [-]."""
     profile: str = "default"
     """Profile name or TOML path [-]."""
     payloads: tuple[str, ...] = ()
@@ -131,9 +135,9 @@ def randomization_of(spec: RunSpec) -> ModelRandomization | None:
 
 
 def plant_options_of(spec: RunSpec) -> PlantOptions:
-    """Noise and delay of the run."""
+    """The run's plant with its noise and delay."""
     noise = SensorNoise(com=spec.noise, cop=spec.noise) if spec.noise > 0 else SensorNoise()
-    return PlantOptions(noise=noise, delay=spec.delay)
+    return plant_options(spec.plant, noise=noise, delay=spec.delay)
 
 
 def pushes_of(spec: RunSpec) -> PushSchedule | None:

@@ -222,7 +222,8 @@ def collect_episode(
     meta = DatasetMeta.for_profile(
         profile, randomization, gait=gait, kind=COLLECTION_KIND, dt=exo.dt,
         extra={"metrics": metrics.as_dict(), "controller_model": model_summary(nominal),
-               "excitation": {**exc.as_dict(), "episode": episode}},
+               "excitation": {**exc.as_dict(), "episode": episode},
+               "plant": exo.plant_options.name},
     )
     return Episode(arrays={k: v.copy() for k, v in rec.arrays().items()}, meta=meta)
 

@@ -100,7 +100,8 @@ class LowLevelController:
         self._y_xy = self.y_act[0:2]
         self._have_eta = False
         self._frame: tuple = (None,)
-        self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit)
+        self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit,
+                                config.K_D_base, config.K_D_stance, config.K_D_swing)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
         self.last_step: Segment | None = None
@@ -318,6 +319,8 @@ class LowLevelController:
         tgt = desired_outputs(
             self.targets, self.segment, self.phase, self.gait, self.swing_start
         )
+        if self.cfg.touchdown_search and self.phase >= 1.0 and self.segment.kind == SINGLE:
+            self._search_ground(tgt, t)
         dev = self.deviation
         plan_acc = False  # this tick's CoM acceleration is the plan's
         direct = self.cfg.plan_filter == 0.0
@@ -368,6 +371,15 @@ class LowLevelController:
         return self.law.torques(
             q, v, res.q, self.qd_d, qdd, self.stance, self.segment.kind == DOUBLE
         )
+
+    def _search_ground(self, tgt: TaskTargets, t: float) -> None:
+        """Late for touchdown: the swing sole target goes on down at the landing speed."""
+        speed, depth = self.gait.landing_speed, self.cfg.touchdown_search
+        late = t - self.t_seg - self.segment.duration
+        down = min(speed * late, depth)
+        tgt.y[8] -= down
+        if down < depth:
+            tgt.yd[8] = -speed
 
     @property
     def _awaiting_touchdown(self) -> bool:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.errors import ConfigError
+from sim.estimator import EstimatorConfig
 from sim.gait import DOUBLE, Segment
 from sim.ik import IKConfig
 
@@ -23,7 +24,18 @@ class ControllerConfig:
     Lambda: float = 50.0
     """Passivity-based position-error rate Lambda [1/s]."""
     K_D: float = 150.0
-    """Passivity-based damping K_D on every generalized coordinate [N m s/rad, N s/m]."""
+    """Passivity-based damping K_D on every joint (and the base, unless ``K_D_base``)
+    [N m s/rad]."""
+    K_D_base: float | tuple[float, ...] | None = None
+    """Damping K_D on the 6 base coordinates, one value or 6 (linear xyz, angular xyz in
+    the pelvis frame) [N s/m, N m s/rad]; None: ``K_D``."""
+    K_D_stance: tuple[float, float, float, float, float, float] | None = None
+    """Damping K_D on a stance leg's hip yaw, roll, pitch, knee, ankle pitch and roll
+    [N m s/rad]; None: ``K_D``."""
+    K_D_swing: tuple[float, float, float, float, float, float] | None = None
+    """Damping K_D on the swing leg's hip yaw, roll, pitch, knee, ankle pitch and roll
+    (:mod:`sim.passivity` says why it differs from a stance leg's) [N m s/rad]; None:
+    ``K_D``."""
     torque_limit: float = 400.0
     """Joint torque clip applied last [N m] (the plant may limit further)."""
     switch_force: float = 0.05
@@ -36,6 +48,12 @@ class ControllerConfig:
     0.12 m steps, same step lengths (+0.1 mm)."""
     switch_min_phase: float = 0.6
     """Phase before which touchdown is ignored [-]."""
+    touchdown_search: float = 0.0
+    """While the phase waits at 1 for touchdown, the swing sole's target keeps descending at
+    the gait's landing speed down to this depth below the ground [m]; 0: it waits at ground
+    level (the first tuning). A sole that ends its step a millimetre high (a stance sole
+    sunk into soft ground, a late or soft tracking) then still lands and loads, where
+    waiting at ground level left it hovering and the device tipped over the inner edge."""
     qdd_filter: float = 0.01
     """Time constant of the low-pass on the differenced qd_d [s]."""
     plan_filter: float = 0.08
@@ -63,17 +81,35 @@ class ControllerConfig:
     """Control period [s]."""
     ik: IKConfig = field(default_factory=IKConfig)
     """Inverse-kinematics settings."""
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    """The state estimator's gains and filters (used on a plant with sensor models)."""
 
     def __post_init__(self) -> None:
         for name in ("Lambda", "K_D", "torque_limit", "switch_force", "plan_release", "plan_blend",
                      "plan_deviation_limit", "dt"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"ControllerConfig.{name} must be finite and > 0", field=name)
+        if self.K_D_base is not None:
+            kb = np.atleast_1d(np.asarray(self.K_D_base, float))
+            if kb.shape not in ((1,), (6,)) or not (np.all(np.isfinite(kb)) and np.all(kb > 0)):
+                raise ConfigError("ControllerConfig.K_D_base must be one or 6 finite values > 0",
+                                  field="K_D_base")
+        for name in ("K_D_stance", "K_D_swing"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            kd = np.asarray(value, float)
+            if kd.shape != (6,) or not (np.all(np.isfinite(kd)) and np.all(kd > 0)):
+                raise ConfigError(f"ControllerConfig.{name} must be 6 finite values > 0 "
+                                  "(hip yaw, roll, pitch, knee, ankle pitch, roll)", field=name)
         if not 0.0 <= self.switch_min_phase < 1.0:
             raise ConfigError("ControllerConfig.switch_min_phase must lie in [0, 1)")
         if not (np.isfinite(self.plan_filter) and self.plan_filter >= 0):
             raise ConfigError("ControllerConfig.plan_filter must be >= 0 s (0: no filter)",
                               field="plan_filter")
+        if not (np.isfinite(self.touchdown_search) and 0.0 <= self.touchdown_search <= 0.05):
+            raise ConfigError("ControllerConfig.touchdown_search must lie in [0, 0.05] m",
+                              field="touchdown_search")
         if self.qdd_filter < 0:
             raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
 

@@ -34,6 +34,7 @@ from core.errors import ConfigError, FaultError, SolverError
 from core.reference import GaitReference
 from core.types import ExoState, Fault, PlanSegment
 from sim.controller import ControllerConfig, LowLevelController, RobotDescription
+from sim.estimator import StateEstimator
 from sim.exo_settings import ExoConfig, FallConfig
 from sim.gait import (
     DOUBLE,
@@ -47,6 +48,7 @@ from sim.gait import (
 from sim.gait_library import gait_config_for, nominal_gait
 from sim.model import ExoModel, build_model
 from sim.plant import Plant, PlantOptions
+from sim.plant_presets import controller_for
 from sim.profile import UserProfile, load_profile
 from sim.push import Push, PushSchedule
 
@@ -79,7 +81,8 @@ class SimulatedExoskeleton:
             the nominal model when the plant is randomized).
         config: Step length, duration and fall thresholds.
         plant_options: Plant options (noise, delay, torque limits...).
-        controller_config: Gains of the low-level controller.
+        controller_config: Gains of the low-level controller (default: the ones tuned for
+            the plant, :func:`sim.plant_presets.controller_for`).
         pushes: External pushes on the torso.
     """
 
@@ -94,7 +97,7 @@ class SimulatedExoskeleton:
     ) -> None:
         self.config = config or ExoConfig()
         self.plant_options = plant_options or PlantOptions()
-        self.controller_config = controller_config or ControllerConfig()
+        self.controller_config = controller_config or controller_for(self.plant_options)
         self._build(_model(profile_or_model), controller_model, pushes)
 
     def _build(self, model: ExoModel, controller_model: ExoModel | None, pushes,
@@ -111,6 +114,10 @@ class SimulatedExoskeleton:
         )
         self.gait = gait_config_for(cm, self.config.step_length, self.config.duration)
         self.ctl = LowLevelController(robot, self.gait, replace(self.controller_config))
+        self.estimator = None if self.plant.sensors is None else StateEstimator(
+            cm.pin_model, cm.sole_sites, self.controller_config.estimator, self.dt)
+        """The device's state estimator (realistic plant), or None (the controller reads
+        the plant's state)."""
         self.com_stand = float(self.plant.ground_truth().com[2])
         self.mode = "idle"
         self.faults = 0
@@ -121,7 +128,7 @@ class SimulatedExoskeleton:
         self.touchdowns: list[tuple[float, bool]] = []
         """(achieved step length [m], full step) of every touchdown since construction."""
         self._limited_ticks = 0
-        self._meas = m = self.plant.measure()
+        self._meas = m = self._measure(restart=True)
         self.ctl.hold(m.q, m.t)
 
     # ------------------------------------------------------------------ commands
@@ -224,7 +231,7 @@ class SimulatedExoskeleton:
         self._pending = None
         if self.plant.pushes is not None:  # a reset ends the pushes (a staircase goes on)
             self.plant.pushes = PushSchedule((), self.plant.pushes.staircase)
-        self._meas = m = self.plant.measure()
+        self._meas = m = self._measure(restart=self.mode == "fallen")
         self.ctl.hold(m.q, m.t)
         self.mode = "idle"
 
@@ -287,8 +294,20 @@ class SimulatedExoskeleton:
         self.plant.step(tau)
         self.seq += 1
         self._check_fall()
-        self._meas = self.plant.measure()
+        self._meas = self._measure()
         return self._state(self._meas, tau)
+
+    def _measure(self, restart: bool = False):
+        """What the controller sees now: the plant's state (ideal plant) or the estimate from
+        the device's sensors (``restart``: the estimator starts over, device at rest)."""
+        if self.estimator is None:
+            return self.plant.measure()
+        readings = self.plant.sense()
+        est = self.estimator
+        if not restart and readings.t == est.meas.t:
+            return est.meas  # this tick's estimate exists (e.g. a reset command)
+        m = (est.reset if restart else est.update)(readings, self.plant.delivered_torque)
+        return self.plant.perturb(m)
 
     def _on_new_segment(self) -> None:
         self._last_seg = self.ctl.segment
@@ -296,9 +315,16 @@ class SimulatedExoskeleton:
         if nxt is not None:
             self.ctl.replace_plan(nxt)
 
+    @property
+    def judged(self):
+        """What the metrics judge a walk by: the plant's true state where the controller
+        reads estimates (realistic plant), else what the controller reads (as before)."""
+        return self.plant.ground_truth() if self.estimator is not None else self._meas
+
     def _on_touchdown(self, m) -> None:
         seg = self.ctl.last_step
         st = self.ctl.stance  # the foot that just landed
+        m = self.plant.ground_truth() if self.estimator is not None else m
         length = float(m.sole_pos[st, 0] - m.sole_pos[1 - st, 0])
         # A full step moved the swing foot from behind the stance foot to ahead of it.
         full = seg is not None and seg.swing_start[0] < seg.stance_foot[0] - 1e-6 < (

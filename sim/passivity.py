@@ -5,6 +5,20 @@ On the 18 generalized coordinates of the floating-base model (Slotine-Li form)::
     qd_r  = qd_d - Lambda (q - q_d),   qdd_r = qdd_d - Lambda (qd - qd_d)
     F     = M qdd_r + C(q, qd) qd_r + g - K_D (qd - qd_r)
 
+``K_D`` is diagonal: one value for the 6 base coordinates, one per joint of a leg in stance,
+and one per joint of the swing leg. Why they differ: a joint damper acts on the
+body through the leg's kinematics. A stance leg with its knee nearly straight (0.25 rad)
+gears a vertical pelvis motion of 1 cm into about 0.19 rad of knee (and half of it at hip
+and ankle), so K_D = 150 N m s/rad on its joints is a vertical damper of ~78 kN s/m on a
+150 kg body (~500 1/s, twice that in double support): a loop a few milliseconds of
+measurement delay destabilises (the 3.1 ms limit of ``ddpc eval limits``). A swing leg is
+light instead: its dampers see the leg's own inertia (0.14-12 kg m^2), so they scale with
+it; so do the ankle and hip-yaw dampers of a stance leg, which damp the foot on its
+compliant contact and the leg's twist. Any uniformly positive definite damping keeps the
+Slotine-Li law passive (Slotine and
+Li, "Applied Nonlinear Control", 1991, section 9.2), so switching between such diagonals
+at the stance changes keeps it so on each phase.
+
 The base rows of ``F`` cannot be actuated: they are carried by the stance contact wrench
 ``f = J_cb^-T F_b`` and the joints get ``tau = F_j - J_cj^T f`` (LOCAL sole Jacobians split in
 base and joint columns). In double support the base force is shared between the soles by the
@@ -51,12 +65,33 @@ class PassivityLaw:
     Args:
         robot: Model and limits.
         Lambda: Position-error rate [1/s].
-        K_D: Damping on every generalized coordinate [N m s/rad, N s/m].
+        K_D: Damping on the joints of a stance leg [N m s/rad] (and on the base unless
+            ``K_D_base``, and on the swing leg unless ``K_D_swing``).
         torque_limit: Clip applied last, on top of the model's limits [N m].
+        K_D_base: Damping on the 6 base coordinates (one value or 6: linear xyz, angular
+            xyz in the pelvis frame) [N s/m, N m s/rad]; None: ``K_D``.
+        K_D_stance: (6,) damping on a stance leg's hip yaw, roll, pitch, knee, ankle pitch,
+            roll [N m s/rad]; None: ``K_D``.
+        K_D_swing: (6,) the same on the swing leg; None: ``K_D``.
     """
 
-    def __init__(self, robot: RobotDescription, Lambda: float, K_D: float, torque_limit: float):
-        self.robot, self.Lambda, self.K_D = robot, float(Lambda), float(K_D)
+    def __init__(self, robot: RobotDescription, Lambda: float, K_D: float, torque_limit: float,
+                 K_D_base: float | None = None, K_D_stance=None, K_D_swing=None):
+        self.robot, self.Lambda = robot, float(Lambda)
+        self.K_D: float | np.ndarray = float(K_D)
+        """The damping of the last :meth:`torques` call: a float, or (18,) per coordinate."""
+        self._kd_phase: dict | None = None
+        if K_D_base is not None or K_D_stance is not None or K_D_swing is not None:
+            base = np.broadcast_to(np.asarray(K_D if K_D_base is None else K_D_base, float),
+                                   (6,))
+            stance = (np.full(6, float(K_D)) if K_D_stance is None
+                      else np.asarray(K_D_stance, float))
+            swing = np.full(6, float(K_D)) if K_D_swing is None else np.asarray(K_D_swing, float)
+            # (stance foot, double support) -> the diagonal (LEFT = 0 is the first leg)
+            self._kd_phase = {(0, False): np.r_[base, stance, swing],
+                              (1, False): np.r_[base, swing, stance],
+                              (0, True): np.r_[base, stance, stance],
+                              (1, True): np.r_[base, stance, stance]}
         self.model = robot.pin_model
         self.data = self.model.createData()
         """Pinocchio data at the last measured q: frames, joint Jacobians and CoM."""
@@ -127,6 +162,8 @@ class PassivityLaw:
         F += np.dot(pin.computeCoriolisMatrix(model, data, q, v), qd_r, out=w)
         F += pin.computeGeneralizedGravity(model, data, q)
         np.subtract(v, qd_r, out=w)
+        if self._kd_phase is not None:
+            self.K_D = self._kd_phase[(stance, bool(double_support))]
         w *= self.K_D
         F -= w
         pin.updateFramePlacements(model, data)

@@ -19,6 +19,13 @@ controller's (Pinocchio) conventions. Sources of real-world mismatch are options
 
 Noise, delay and user motion never touch :meth:`Plant.ground_truth`, which metrics use.
 
+With ``sensing`` set (the realistic plant), the controller does not read the state at all:
+:meth:`Plant.sense` gives the device's raw sensor readings (:mod:`sim.sensors`: encoders,
+IMU, load cells, each with its own delay and jitter, plus ``delay``), which the device's
+state estimator (:mod:`sim.estimator`, run by :class:`sim.exoskeleton.SimulatedExoskeleton`
+on the controller's model) turns into a :class:`Measurement`; ``noise`` is then added to that
+estimate (:meth:`Plant.perturb`).
+
 One step is ``mj_step2`` (actuation, constraint solve, implicitfast integration) followed by
 ``mj_step1`` (kinematics and collision of the new state): the measurement's kinematics (CoM,
 sole poses) belong to the new state, its contact forces to the solve that produced it.
@@ -41,6 +48,7 @@ from sim.measurement import Measurement
 from sim.model import ExoModel
 from sim.plant_options import PlantOptions, SensorNoise
 from sim.push import Push, PushSchedule, Staircase
+from sim.sensors import SensorReadings, SensorSuite
 
 __all__ = ["Measurement", "Plant", "PlantOptions", "Push", "PushSchedule", "SensorNoise",
            "Staircase"]
@@ -111,7 +119,13 @@ class Plant:
         self._noisy = self.options.noise.any
         self._truth = Measurement()
         self._stale = True
-        n = self.options.delay_steps
+        sensing = self.options.sensing
+        self.sensors = None if sensing is None else SensorSuite(
+            m, self.data, self._contacts, self._sites, model.sole_size, self._pelvis, sensing,
+            self.options.delay, self.options.seed)
+        """The device's sensors (realistic plant), or None (the controller reads the state)."""
+        self._sensed = -1  # sensor tick of the last sense()
+        n = self.options.delay_steps if sensing is None else 0  # sensors delay themselves
         self._ring = [Measurement() for _ in range(n + 1)] if n > 0 else []
         self._k = 0
         self._seen = Measurement()
@@ -154,6 +168,9 @@ class Plant:
         self._stale = True
         for slot in self._ring:
             self._fill(slot)
+        if self.sensors is not None:
+            self.sensors.reset(d)
+            self._sensed = -1
 
     def reset_standing(self, t: float = 0.0) -> None:
         """Puts the plant in the model's nominal standing pose, at rest, at time ``t`` [s]."""
@@ -196,6 +213,8 @@ class Plant:
             m.body_ipos[self._torso] = self._ipos0 + s * self._motion
         mujoco.mj_step1(m, d)
         self._stale = True
+        if self.sensors is not None:
+            self.sensors.sample()
         if self._ring:
             self._k = (self._k + 1) % len(self._ring)
             self._fill(self._ring[self._k])
@@ -272,6 +291,27 @@ class Plant:
         if self._noisy:
             self._add_noise(self._seen, self.options.noise)
         return self._seen
+
+    def sense(self) -> SensorReadings:
+        """The device's sensor readings of this tick (realistic plant; read once per tick:
+        a second call in the same tick returns the same readings).
+
+        Raises:
+            ConfigError: the plant has no sensors (``PlantOptions.sensing`` is None).
+        """
+        if self.sensors is None:
+            raise ConfigError("this plant has no sensor models (PlantOptions.sensing is None):"
+                              " read measure() instead", field="sensing")
+        if self._sensed != self.sensors.tick:
+            self._sensed = self.sensors.tick
+            self.sensors.read(self.time)
+        return self.sensors.readings
+
+    def perturb(self, s: Measurement) -> Measurement:
+        """Adds the options' ``noise`` to a measurement in place (no-op without noise)."""
+        if self._noisy:
+            self._add_noise(s, self.options.noise)
+        return s
 
     def _add_noise(self, s: Measurement, n: SensorNoise) -> None:
         rng = self._rng

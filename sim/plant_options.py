@@ -13,6 +13,7 @@ import numpy as np
 
 from core.errors import ConfigError
 from sim.actuation_options import ActuationOptions, ContactOptions
+from sim.sensor_specs import SensingConfig
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,9 @@ class SensorNoise:
 class PlantOptions:
     """Plant settings; every mismatch source is off by default."""
 
+    name: str = "ideal"
+    """The preset these options come from (:mod:`sim.plant_presets`), reported with the
+    results ("ideal", "realistic", or "custom") [-]."""
     timestep: float = 0.001
     """Physics time step [s]."""
     torque_limit: float | tuple[float, ...] | None = None
@@ -60,6 +64,10 @@ class PlantOptions:
     """Frequency of the user's motion [Hz]."""
     seed: int = 0
     """Seed of the noise generator [-]."""
+    sensing: SensingConfig | None = None
+    """The device's sensors (:mod:`sim.sensors`): the controller then reads them through
+    the state estimator, and ``delay`` is added to each sensor's own latency; None: the
+    controller reads the plant's state (ground truth, with ``noise`` and ``delay``)."""
     actuation: ActuationOptions = field(default_factory=ActuationOptions)
     """Torque lag, torque-speed envelope, joint friction, hip flexibility (all off: ideal
     actuators); :meth:`ActuationOptions.realistic` for the realistic plant."""
@@ -84,6 +92,9 @@ class PlantOptions:
         if not (math.isfinite(self.user_motion_frequency) and self.user_motion_frequency >= 0):
             raise ConfigError("user_motion_frequency must be >= 0 Hz",
                               field="user_motion_frequency")
+        if self.sensing is not None and not isinstance(self.sensing, SensingConfig):
+            raise ConfigError(f"plant sensing must be a SensingConfig, got {self.sensing!r}",
+                              field="sensing")
         for name in SensorNoise.__dataclass_fields__:
             if not getattr(self.noise, name) >= 0.0:
                 raise ConfigError(f"noise.{name} must be >= 0", field=f"noise.{name}")

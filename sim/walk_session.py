@@ -75,7 +75,8 @@ def walk_session(
         if on_tick is not None:
             on_tick(state)
         ctl = exo.ctl
-        cop = state.mu[0:2] if state.stance == LEFT else state.mu[2:4]
+        mu = exo.judged.mu  # the true CoP where the controller reads estimates
+        cop = mu[0:2] if state.stance == LEFT else mu[2:4]
         rec.tick(
             state.mode in ("walking", "stopping", "estop"),
             ctl.segment.kind == SINGLE,

@@ -1,0 +1,60 @@
+"""The plants a run can walk on, by name: ``ideal`` and ``realistic`` (the default).
+
+* ``ideal``: the controller reads the simulator's state (ground truth) with the gains it
+  was first tuned with; kept for tests and comparison (it gives the walks of before the
+  realistic plant existed, bit for bit).
+* ``realistic``: what a real exoskeleton has: the sensors of :mod:`sim.sensor_specs`
+  (encoders, pelvis IMU, load-cell soles, each with its latency) read through the state
+  estimator of :mod:`sim.estimator`, and the low-level gains tuned for it
+  (:data:`REALISTIC_CONTROLLER`). Actuation and contact realism plug in here too: a field of
+  :class:`sim.plant_options.PlantOptions` set in :func:`realistic_options`.
+
+Every figure and its source is in the docstrings of the configuration fields and in
+``docs/plant.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from core.errors import ConfigError
+from sim.controller_config import ControllerConfig
+from sim.estimator import EstimatorConfig
+from sim.plant_names import DEFAULT_PLANT, PLANTS
+from sim.plant_options import PlantOptions
+from sim.sensor_specs import SensingConfig
+
+__all__ = ["DEFAULT_PLANT", "IDEAL_CONTROLLER", "PLANTS", "REALISTIC_CONTROLLER",
+           "controller_for", "plant_options", "realistic_options"]
+
+IDEAL_CONTROLLER = ControllerConfig()
+"""The low-level controller of the ideal plant (its first tuning)."""
+REALISTIC_CONTROLLER = ControllerConfig(
+    Lambda=25.0, K_D=20.0, K_D_base=300.0, K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0),
+    touchdown_search=0.02, estimator=EstimatorConfig())
+"""The low-level controller tuned for the realistic plant (on randomized models 100-149 and
+the default profile only; see docs/plant.md)."""
+
+
+def realistic_options(**changes) -> PlantOptions:
+    """The realistic plant's options, with ``changes`` (e.g. ``delay=0.005``)."""
+    return replace(PlantOptions(name="realistic", sensing=SensingConfig()), **changes)
+
+
+def plant_options(name: str, **changes) -> PlantOptions:
+    """The options of the plant called ``name`` (one of :data:`PLANTS`), with ``changes``.
+
+    Raises:
+        ConfigError: an unknown plant name.
+    """
+    if name == "realistic":
+        return realistic_options(**changes)
+    if name == "ideal":
+        return replace(PlantOptions(), **changes)
+    raise ConfigError(f"unknown plant {name!r}: choose one of {', '.join(PLANTS)}",
+                      field="plant")
+
+
+def controller_for(options: PlantOptions) -> ControllerConfig:
+    """The low-level controller tuned for a plant (by its preset name)."""
+    return REALISTIC_CONTROLLER if options.name == "realistic" else IDEAL_CONTROLLER

@@ -1,0 +1,68 @@
+"""One switch, --plant {ideal,realistic}: the presets, the commands that take it, and the
+ideal plant giving the walks of before the realistic plant existed (values recorded from
+`ddpc walk` at main f68b4c1, before any of this code existed)."""
+
+import json
+
+import pytest
+
+from core.errors import ConfigError
+from ddpc.cli import build_parser, main
+from sim.plant_names import DEFAULT_PLANT, PLANTS
+from sim.plant_presets import (
+    IDEAL_CONTROLLER,
+    REALISTIC_CONTROLLER,
+    controller_for,
+    plant_options,
+)
+
+# `ddpc walk --duration 4 --json` at f68b4c1 (nominal gait, default profile, 0.12 m steps).
+TODAY_NOMINAL_4S = {
+    "fell": False, "time_walked": 4.0, "steps": 2, "step_length_mean": 0.1198864298209566,
+    "cop_offset_mean": 0.045971659138902825, "tracking_error": 0.0005005099531171037,
+    "duration": 4.0, "max_torque": 327.70174480858947,
+}
+
+
+def test_presets_by_name():
+    assert PLANTS == ("ideal", "realistic") and DEFAULT_PLANT == "realistic"
+    ideal, real = plant_options("ideal"), plant_options("realistic", delay=0.005)
+    assert ideal.sensing is None and ideal.name == "ideal"
+    assert real.sensing is not None and real.name == "realistic" and real.delay == 0.005
+    assert controller_for(ideal) is IDEAL_CONTROLLER
+    assert controller_for(real) is REALISTIC_CONTROLLER
+    with pytest.raises(ConfigError, match="unknown plant 'stiff'"):
+        plant_options("stiff")
+
+
+@pytest.mark.parametrize("command", ["walk", "collect", "eval tracking", "sim", "console"])
+def test_every_command_takes_the_plant_switch_and_defaults_to_realistic(command):
+    parser = build_parser()
+    args = parser.parse_args(command.split())
+    assert args.plant == "realistic"
+    assert parser.parse_args([*command.split(), "--plant", "ideal"]).plant == "ideal"
+
+
+def test_a_bad_plant_name_exits_2_with_the_choices(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["walk", "--plant", "stiff"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'stiff'" in capsys.readouterr().err
+
+
+def _walk_json(capsys, *extra):
+    assert main(["walk", "--duration", "4", "--json", *extra]) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_the_ideal_plant_gives_todays_walk_bit_for_bit(capsys):
+    out = _walk_json(capsys, "--plant", "ideal")
+    assert out["plant"] == "ideal"
+    got = {k: out[k] for k in TODAY_NOMINAL_4S}
+    assert got == TODAY_NOMINAL_4S  # exact floats, not approximately
+
+
+def test_the_walk_json_says_the_realistic_plant_ran(capsys):
+    out = _walk_json(capsys)
+    assert out["plant"] == "realistic"
+    assert out["fell"] is False and out["time_walked"] == 4.0 and out["steps"] == 2
