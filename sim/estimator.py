@@ -44,8 +44,9 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 class EstimatorConfig:
     """Gains and filters of the state estimator."""
 
-    joint_velocity_cutoff: float = 100.0
-    """Cut-off of the first-order low-pass on the differenced encoder angles [Hz]."""
+    joint_velocity_cutoff: float | tuple[float, ...] = 100.0
+    """Cut-off of the first-order low-pass on the differenced encoder angles, one value or
+    one per leg joint (hip yaw, roll, pitch, knee, ankle pitch, roll) [Hz]."""
     velocity_gain: float = 2.0
     """Rate at which the pelvis velocity is pulled towards the leg kinematics [1/s]."""
     tilt_gain: float = 0.1
@@ -63,14 +64,15 @@ class EstimatorConfig:
     anchor follows the kinematics) [-]."""
 
     def __post_init__(self) -> None:
-        for name in ("joint_velocity_cutoff", "velocity_gain", "tilt_gain", "bias_gain",
-                     "contact_force"):
+        fc = np.atleast_1d(np.asarray(self.joint_velocity_cutoff, float))
+        if fc.shape not in ((1,), (6,)) or not (np.all(np.isfinite(fc)) and np.all(fc > 0)):
+            raise ConfigError("EstimatorConfig.joint_velocity_cutoff must be one or 6 values "
+                              "> 0 Hz", field="joint_velocity_cutoff")
+        for name in ("velocity_gain", "tilt_gain", "bias_gain", "contact_force"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"EstimatorConfig.{name} must be finite and >= 0",
                                   field=name)
-        if not self.joint_velocity_cutoff > 0:
-            raise ConfigError("EstimatorConfig.joint_velocity_cutoff must be > 0 Hz")
 
 
 def _rot(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
@@ -112,7 +114,8 @@ class StateEstimator:
         self.model, self.data, self.cfg, self.dt = model, model.createData(), config, dt
         self.sole_ids = tuple(model.getFrameId(n) for n in sole_frames)
         self._f_contact = config.contact_force * float(pin.computeTotalMass(model)) * GRAVITY
-        self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.joint_velocity_cutoff * dt)
+        fc = np.broadcast_to(np.asarray(config.joint_velocity_cutoff, float), (6,))
+        self._alpha = 1.0 - np.exp(-2.0 * math.pi * np.tile(fc, 2) * dt)  # (12,) per joint
         self._q = pin.neutral(model)  # (19,) base at the origin, estimated attitude
         self._v = np.zeros(18)  # (18,) base linear velocity 0, estimated rates
         self.quat = [0.0, 0.0, 0.0, 1.0]

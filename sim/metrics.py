@@ -14,6 +14,10 @@
 * ``tracking_error``: the paper's V-B error, the integral of ``||y_act - y_des||^2`` over the
   non-CoM, non-yaw task outputs (pelvis roll/pitch, swing sole xyz, swing roll/pitch) [m^2 s].
 * ``real_time_factor``: simulated time over wall-clock time.
+
+On the realistic plant (the controller reads estimates) the step lengths and the CoP offset
+come from the plant's true state (:attr:`sim.exoskeleton.SimulatedExoskeleton.judged`); the
+tracking error is the controller's own, from its outputs at the estimated state.
 """
 
 from __future__ import annotations

@@ -122,7 +122,8 @@ class Plant:
         sensing = self.options.sensing
         self.sensors = None if sensing is None else SensorSuite(
             m, self.data, self._contacts, self._sites, model.sole_size, self._pelvis, sensing,
-            self.options.delay, self.options.seed)
+            self.options.delay, self.options.seed,
+            [m.jnt_qposadr[m.joint(n).id] for n in model.joint_names])
         """The device's sensors (realistic plant), or None (the controller reads the state)."""
         self._sensed = -1  # sensor tick of the last sense()
         n = self.options.delay_steps if sensing is None else 0  # sensors delay themselves

@@ -5,9 +5,10 @@
   realistic plant existed, bit for bit).
 * ``realistic``: what a real exoskeleton has: the sensors of :mod:`sim.sensor_specs`
   (encoders, pelvis IMU, load-cell soles, each with its latency) read through the state
-  estimator of :mod:`sim.estimator`, and the low-level gains tuned for it
-  (:data:`REALISTIC_CONTROLLER`). Actuation and contact realism plug in here too: a field of
-  :class:`sim.plant_options.PlantOptions` set in :func:`realistic_options`.
+  estimator of :mod:`sim.estimator`, the actuation and contact of
+  :func:`sim.actuation_options.realistic_mechanics` (torque lag, torque-speed envelope, joint
+  friction, hip flexibility, ground friction and softness), and the low-level gains tuned
+  for it (:data:`REALISTIC_CONTROLLER`).
 
 Every figure and its source is in the docstrings of the configuration fields and in
 ``docs/plant.md``.
@@ -18,6 +19,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from core.errors import ConfigError
+from sim.actuation_options import realistic_mechanics
 from sim.controller_config import ControllerConfig
 from sim.estimator import EstimatorConfig
 from sim.plant_names import DEFAULT_PLANT, PLANTS
@@ -27,8 +29,11 @@ from sim.sensor_specs import SensingConfig
 __all__ = ["DEFAULT_PLANT", "IDEAL_CONTROLLER", "PLANTS", "REALISTIC_CONTROLLER",
            "controller_for", "plant_options", "realistic_options"]
 
-IDEAL_CONTROLLER = ControllerConfig()
-"""The low-level controller of the ideal plant (its first tuning)."""
+IDEAL_CONTROLLER = ControllerConfig(
+    Lambda=50.0, K_D=150.0, torque_limit=400.0, switch_force=0.15, switch_min_phase=0.6,
+    qdd_filter=0.01, plan_filter=0.08, plan_deviation_limit=0.05)
+"""The low-level controller of the ideal plant: its first tuning, spelled out so that the
+ideal plant keeps giving the walks of before whatever the defaults become."""
 REALISTIC_CONTROLLER = ControllerConfig(
     Lambda=25.0, K_D=20.0, K_D_base=300.0, K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0),
     touchdown_search=0.02, estimator=EstimatorConfig())
@@ -38,7 +43,8 @@ the default profile only; see docs/plant.md)."""
 
 def realistic_options(**changes) -> PlantOptions:
     """The realistic plant's options, with ``changes`` (e.g. ``delay=0.005``)."""
-    return replace(PlantOptions(name="realistic", sensing=SensingConfig()), **changes)
+    return replace(PlantOptions(name="realistic", sensing=SensingConfig(), **realistic_mechanics()),
+                   **changes)
 
 
 def plant_options(name: str, **changes) -> PlantOptions:

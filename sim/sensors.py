@@ -143,16 +143,20 @@ class SensorSuite:
         config: The sensors.
         extra_delay: Measurement delay added to every sensor [s] (``ddpc eval limits``).
         seed: Seed of the noise, bias and jitter draws.
+        joint_qpos: (12,) qpos addresses of the actuated joints (the encoders' joints; a
+            plant with passive joints has more); None: 7..18.
     """
 
     def __init__(self, mj_model: mujoco.MjModel, data: mujoco.MjData, contacts: SoleContacts,
                  sole_sites, sole_size: tuple[float, float], pelvis: int,
-                 config: SensingConfig, extra_delay: float = 0.0, seed: int = 0) -> None:
+                 config: SensingConfig, extra_delay: float = 0.0, seed: int = 0,
+                 joint_qpos=None) -> None:
         self.cfg, self.dt = config, float(mj_model.opt.timestep)
         self._contacts = contacts
         # Views into MjData's fixed buffers, bound once (an attribute read makes a new view).
         self._data = data
-        self._qj, self._v_lin, self._w = data.qpos[7:19], data.qvel[0:3], data.qvel[3:6]
+        self._qpos, self._v_lin, self._w = data.qpos, data.qvel[0:3], data.qvel[3:6]
+        self._qj_idx = np.arange(7, 19) if joint_qpos is None else np.asarray(joint_qpos)
         self._R9 = data.xmat[pelvis]
         self._site_pos = tuple(data.site_xpos[s] for s in sole_sites)
         self._site_rot = tuple(data.site_xmat[s] for s in sole_sites)
@@ -217,7 +221,7 @@ class SensorSuite:
     def _sample(self, at_rest: bool) -> None:
         # Hot path (every tick): bound views, plain floats for the 3-vectors.
         enc = self._enc
-        np.copyto(enc, self._qj)
+        self._qpos.take(self._qj_idx, out=enc)
         if self._noisy_enc:
             enc += self.cfg.encoders.noise * self._enc_noise.next()
         if self._lsb:

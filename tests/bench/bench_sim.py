@@ -18,6 +18,10 @@ Tables:
        (:func:`sim.actuation_options.realistic_mechanics`: torque lag, torque-speed envelope,
        joint friction, hip flexibility, ground friction and softness) beside the ideal one,
        in the same run: ``Plant.step`` per call and the closed-loop real-time factor.
+    4. The ideal and the realistic plant (``--plant``; :mod:`sim.plant_presets`) side by side
+       in the same run: the closed-loop real-time factor of each (target >= 5x for the
+       realistic one), and what the device's sensing path costs per tick on the realistic
+       plant (sensor sampling, the delayed read, the state estimator).
 """
 
 from __future__ import annotations
@@ -224,10 +228,39 @@ def bench_actuation(quick: bool) -> tuple[list, dict]:
     return rows, out
 
 
+def bench_plants(quick: bool) -> tuple[list, dict]:
+    """The ideal and the realistic plant in one run: real-time factors and sensing costs."""
+    from sim.plant_presets import plant_options
+
+    seconds = 3.0 if quick else 11.0
+    out: dict[str, dict] = {}
+    for name in ("ideal", "realistic"):
+        runs = [_timed_walk(seconds, plant_options(name)) for _ in range(1 if quick else RUNS)]
+        wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
+        m = runs[0][0]
+        out[name] = {"real_time_factor": m.time_walked / wall,
+                     "real_time_factor_cpu": m.time_walked / cpu, "fell": m.fell,
+                     "time_walked_s": m.time_walked, "step_length_mean": m.step_length_mean}
+    exo = _make(plant_options("realistic"))
+    samples: dict[str, list[float]] = defaultdict(list)
+    _instrument(exo.plant.sensors, "sample", "sensors: sample (in Plant.step)", samples)
+    _instrument(exo.plant, "sense", "sensors: delayed read", samples)
+    _instrument(exo.estimator, "update", "state estimator", samples)
+    _instrument(exo, "tick", "whole tick", samples)
+    _walk(2.0 if quick else 4.0, False, exo)
+    rows = [summarize(part, "realistic plant", "walking 0.12 m", np.asarray(s))
+            for part, s in samples.items()]
+    tick = float(np.sum(samples["whole tick"]))
+    out["sensing_share"] = sum(float(np.sum(s)) for k, s in samples.items()
+                               if k != "whole tick") / tick
+    return rows, out
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     plant_rows, plant_out = bench_plant(quick)
     loop_rows, loop_out = bench_closed_loop(quick)
     act_rows, act_out = bench_actuation(quick)
+    both_rows, both_out = bench_plants(quick)
     if not quiet:
         print_table("sim plant parts (standing, default profile)", plant_rows,
                     {"ours vs loop, max |force diff| [N]":
@@ -253,9 +286,17 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
             f"{v['real_time_factor_cpu']:.2f}x (target >= {TARGET_RTF:g}x), walked "
             f"{v['time_walked_s']:.1f} s, fell={v['fell']}, step {v['step_length_mean']:.5f} m"
             for k, v in act_out.items()})
+        notes = {f"closed loop, {k} plant": f"wall {v['real_time_factor']:.2f}x, thread CPU "
+                 f"{v['real_time_factor_cpu']:.2f}x (target >= {TARGET_RTF:g}x), walked "
+                 f"{v['time_walked_s']:.1f} s, fell={v['fell']}, step "
+                 f"{v['step_length_mean']:.5f} m" for k, v in both_out.items()
+                 if k in ("ideal", "realistic")}
+        notes["sensing path share of the realistic tick"] = f"{both_out['sensing_share']:.0%}"
+        print_table("ideal vs realistic plant (same run)", both_rows, notes)
     return {"plant": [r.as_dict() for r in plant_rows], **plant_out,
             "closed_loop": [r.as_dict() for r in loop_rows], **loop_out,
-            "actuation": [r.as_dict() for r in act_rows], "actuation_closed_loop": act_out}
+            "actuation": [r.as_dict() for r in act_rows], "actuation_closed_loop": act_out,
+            "plants": [r.as_dict() for r in both_rows], "plants_closed_loop": both_out}
 
 
 if __name__ == "__main__":
