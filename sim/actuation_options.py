@@ -47,8 +47,15 @@ HIP_FLEX_STIFFNESS = 1.0e5
 """Stiffness of the hip's frontal-plane (roll) flexibility [N m/rad]: the flexible hip joint
 of a Wandercraft-origin simulator's exoskeleton+patient example (Jiminy); Atalante's hip
 frontal-plane flexibility is documented by Vigne et al., IEEE RA-L 5(1), 2020."""
-HIP_FLEX_DAMPING = 10.0
-"""Damping of that flexibility [N m s/rad] (same source)."""
+HIP_FLEX_DAMPING = 100.0
+"""Damping of that flexibility [N m s/rad]: a damping ratio of 0.29 for the mode of the
+intermediate body on the spring (92 Hz with :data:`HIP_FLEX_INERTIA`). The source's 10 N m s/rad
+(ratio 0.03 here) left that mode so lightly damped that with all of the realistic plant
+(1 ms encoder latency, 7.5 ms torque lag) the controller drove it unstable within 0.1 s of
+standing (measured: 83 Hz hip-roll oscillation, the torque clip reached, a fall at 1.5 s,
+with the ideal or the realistic gains); it walks with exact encoders. A bolted structural
+compliance with bearings, cable harness and the user's soft tissue around it is damped well
+above 0.03; 0.29 is our assumption, not a measurement of a device."""
 HIP_FLEX_INERTIA = 0.3
 """Inertia of the small body the flexibility is attached to [kg m^2] (Jiminy's model of a
 flexibility: an extra passive joint with a near-zero-inertia body, equivalent to a series

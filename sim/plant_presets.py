@@ -5,10 +5,12 @@
   realistic plant existed, bit for bit).
 * ``realistic``: what a real exoskeleton has: the sensors of :mod:`sim.sensor_specs`
   (encoders, pelvis IMU, load-cell soles, each with its latency) read through the state
-  estimator of :mod:`sim.estimator`, the actuation and contact of
+  estimator of :mod:`sim.estimator`, and the low-level gains tuned for it
+  (:data:`REALISTIC_CONTROLLER`). The actuation and contact realism of
   :func:`sim.actuation_options.realistic_mechanics` (torque lag, torque-speed envelope, joint
-  friction, hip flexibility, ground friction and softness), and the low-level gains tuned
-  for it (:data:`REALISTIC_CONTROLLER`).
+  friction, hip flexibility, ground friction and softness) is one more set of fields of
+  :class:`sim.plant_options.PlantOptions` (:func:`realistic_with_mechanics`), not yet in this
+  preset: the controller is not yet tuned for it (docs/plant.md, "Not yet in the preset").
 
 Every figure and its source is in the docstrings of the configuration fields and in
 ``docs/plant.md``.
@@ -27,7 +29,7 @@ from sim.plant_options import PlantOptions
 from sim.sensor_specs import SensingConfig
 
 __all__ = ["DEFAULT_PLANT", "IDEAL_CONTROLLER", "PLANTS", "REALISTIC_CONTROLLER",
-           "controller_for", "plant_options", "realistic_options"]
+           "controller_for", "plant_options", "realistic_options", "realistic_with_mechanics"]
 
 IDEAL_CONTROLLER = ControllerConfig(
     Lambda=50.0, K_D=150.0, torque_limit=400.0, switch_force=0.15, switch_min_phase=0.6,
@@ -43,8 +45,16 @@ the default profile only; see docs/plant.md)."""
 
 def realistic_options(**changes) -> PlantOptions:
     """The realistic plant's options, with ``changes`` (e.g. ``delay=0.005``)."""
-    return replace(PlantOptions(name="realistic", sensing=SensingConfig(), **realistic_mechanics()),
-                   **changes)
+    return replace(PlantOptions(name="realistic", sensing=SensingConfig()), **changes)
+
+
+def realistic_with_mechanics(**changes) -> PlantOptions:
+    """The realistic plant plus the actuation and contact realism
+    (:func:`sim.actuation_options.realistic_mechanics`), with ``changes``: not yet the
+    ``realistic`` preset, because the low-level controller is not yet tuned for it (with 5 ms
+    of added delay the tuning models slip and fall in the first steps; docs/plant.md)."""
+    return replace(PlantOptions(name="realistic+mechanics", sensing=SensingConfig(),
+                                **realistic_mechanics()), **changes)
 
 
 def plant_options(name: str, **changes) -> PlantOptions:
@@ -63,4 +73,4 @@ def plant_options(name: str, **changes) -> PlantOptions:
 
 def controller_for(options: PlantOptions) -> ControllerConfig:
     """The low-level controller tuned for a plant (by its preset name)."""
-    return REALISTIC_CONTROLLER if options.name == "realistic" else IDEAL_CONTROLLER
+    return REALISTIC_CONTROLLER if options.name.startswith("realistic") else IDEAL_CONTROLLER

@@ -13,7 +13,8 @@ tilt p99 8.6 mrad, velocity p99 0.15 m/s, eta p99 7.4 mm, mu median 6.5 mm):
   error median < 1 cm (the soles' 2-3 ms latency shows at the transitions);
 * joint angle error < 4 counts + 1.1 ms of motion (the encoders' 1 ms latency).
 
-With exact sensors the estimate is the truth to the filters' lag (tilt p99 < 5 mrad, eta
+With exact sensors on a rigid plant (no hip flexibility, which the estimator's rigid model
+does not know) the estimate is the truth to the filters' lag (tilt p99 < 5 mrad, eta
 < 5 mm; measured 3.7 mrad and 3.1 mm), and the CoM is always the nominal model's, never the
 plant's.
 """
@@ -24,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from sim.actuation_options import ActuationOptions, ContactOptions
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.model import build_model
 from sim.plant_presets import realistic_options
@@ -37,10 +39,13 @@ def nominal():
     return build_model(load_profile("default"))
 
 
-def _record(plant_model, controller_model, sensing, seconds, start=True):
+def _record(plant_model, controller_model, sensing, seconds, start=True, rigid=False):
+    """``rigid``: without the actuation and contact realism (a rigid, stiff plant: the
+    estimator's own model, so that only its filters stand between it and the truth)."""
+    mechanics = {"actuation": ActuationOptions(), "contact": ContactOptions()} if rigid else {}
     exo = SimulatedExoskeleton(plant_model, controller_model=controller_model,
                                config=ExoConfig(step_length=0.12),
-                               plant_options=realistic_options(sensing=sensing))
+                               plant_options=realistic_options(sensing=sensing, **mechanics))
     if start:
         exo.command("start")
     rows = []
@@ -75,7 +80,7 @@ def test_estimator_errors_are_bounded_on_a_walk_with_realistic_sensors(nominal):
 
 
 def test_exact_sensors_give_the_truth_up_to_the_filters(nominal):
-    _, r = _record(nominal, nominal, SensingConfig.perfect(), 2.0)
+    _, r = _record(nominal, nominal, SensingConfig.perfect(), 2.0, rigid=True)
     print({k: float(np.percentile(r[k], 99)) for k in ("tilt", "v", "eta", "mu")})
     assert r["qj"].max() == 0.0
     assert np.percentile(r["tilt"], 99) < 5e-3

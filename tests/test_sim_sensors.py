@@ -80,7 +80,7 @@ def _run(model, sensing, n=300, torque=None, **options):
         plant.step(tau * (1.0 + 0.2 * math.sin(0.05 * k)))  # some motion
         d, tr = plant.data, plant.ground_truth()
         r = plant.sense()
-        rec["q"].append(d.qpos[7:19].copy())
+        rec["q"].append(d.qpos[plant.joint_qpos_index].copy())
         rec["w"].append(d.qvel[3:6].copy())
         rec["v"].append((d.qvel[:3] - v_before) / DT)
         rec["qacc"].append(d.qacc[:3].copy())

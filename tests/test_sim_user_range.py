@@ -15,9 +15,11 @@ import numpy as np
 import pytest
 
 from core.errors import ModelError
+from sim.controller_config import ControllerConfig
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.gait_library import COM_DROP, ZMP_OFFSET_X, gait_config_for, generate
 from sim.model import build_model, standing_com
+from sim.plant_options import PlantOptions
 from sim.profile import load_profile, profile_from_dict
 from sim.walk_session import SessionConfig, walk_session
 
@@ -81,8 +83,11 @@ GRID = [(h, m, length) for h in (1.50, 1.70, 1.90) for m in (40.0, 65.0, 90.0)
 @pytest.mark.slow
 @pytest.mark.parametrize(("height", "mass", "length"), GRID)
 def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
+    # The ideal plant with the controller's defaults (switch at foot strike, 5 % of the
+    # weight): the ideal plant's preset keeps its first tuning (15 %) for today's walks.
     exo = SimulatedExoskeleton(_model(height, mass, tmp_path),
-                               config=ExoConfig(step_length=length))
+                               config=ExoConfig(step_length=length),
+                               plant_options=PlantOptions(), controller_config=ControllerConfig())
     along = []  # each step along the walking direction: the landed sole's heading
 
     def on_tick(state):
