@@ -42,7 +42,9 @@ def _exo_and_gait(length=0.15):
 def test_injected_qp_failures_mid_walk_are_counted_and_survived():
     exo, gait = _exo_and_gait()
     # No G of its own (online, never rebuilt): the stand-in planner is the whole planner.
-    hook = DdpcHook(gait, Hyperparameters(), online=OnlineSpec(collect_until=1e9))
+    # Planning from the first touchdown (~2.5 s), so that the failure window lies in it.
+    hook = DdpcHook(gait, Hyperparameters(), online=OnlineSpec(collect_until=1e9),
+                    active_from_step=1)
     hook.planner = ReferencePlanner(3.0, 3.8)  # 0.8 s of failures: the plan runs out
     submitted = []
 
@@ -119,12 +121,14 @@ def test_collect_fit_walk_round_trip_from_files(g_file, capsys):
     from ddpc.cli import main
 
     capsys.readouterr()
-    assert main(["walk", "--controller", "ddpc", "--g-file", str(g_file), "--duration", "3",
+    assert main(["walk", "--controller", "ddpc", "--g-file", str(g_file), "--duration", "5",
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["controller"] == "ddpc"
-    # Plans start T_ini samples (0.18 s) after the first touchdown (~2.5 s): about 30 QPs.
-    assert 15 <= out["qp_solves"] <= 60 and out["qp_failures"] == 0
+    # Plans start at the second touchdown (~3.5 s, core.reference.PERIODIC_FROM_STEP), one
+    # QP per 10 ms: about 150 QPs in a 5 s walk.
+    assert not out["fell"]
+    assert 100 <= out["qp_solves"] <= 200 and out["qp_failures"] == 0
     assert out["qp_solve_ms_median"] > 0 and out["qp_solve_ms_p99"] >= out["qp_solve_ms_median"]
 
 
