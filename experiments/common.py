@@ -109,8 +109,8 @@ PLANT_MARKER = "plant.txt"
 """File in an experiment's output folder naming the plant its raw results walked on."""
 
 
-def claim_folder(opts: EvalOptions) -> None:
-    """Marks the output folder with the plant; refuses one whose results are another plant's.
+def check_folder(opts: EvalOptions) -> None:
+    """Refuses an output folder whose results are another plant's; writes nothing.
 
     A folder with raw results and no marker holds results from before the plant switch
     (the ideal plant).
@@ -127,8 +127,14 @@ def claim_folder(opts: EvalOptions) -> None:
         raise ConfigError(f"{opts.out} holds results of the {held} plant, not the {opts.plant}"
                           " one: pass --fresh to redo them or --out for another folder",
                           folder=str(opts.out), plant=held)
+
+
+def claim_folder(opts: EvalOptions) -> None:
+    """Marks the output folder with the plant (after :func:`check_folder`), once the
+    executor is open: a refused command (e.g. an unreachable scheduler) writes nothing."""
+    check_folder(opts)
     opts.out.mkdir(parents=True, exist_ok=True)
-    write_text(marker, opts.plant + "\n")
+    write_text(opts.out / PLANT_MARKER, opts.plant + "\n")
 
 
 def on_plant(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]):
@@ -144,11 +150,12 @@ def execute(opts: EvalOptions, jobs: list[GJob], specs: list[RunSpec]) -> dict:
     Returns:
         {"g": {key: summary}, "runs": [result...], "wall_s": {...}} (also in ``timing.json``).
     """
-    claim_folder(opts)
+    check_folder(opts)
     jobs, specs = on_plant(opts, jobs, specs)
     t0 = time.perf_counter()
     with open_executor(opts.executor_spec, log(opts)) as ex:
         t_open = time.perf_counter()
+        claim_folder(opts)
         g = stage(opts, ex, g_tasks(jobs), "G")
         t1 = time.perf_counter()
         runs = stage(opts, ex, [Task(s.run_id, run_walk, s) for s in specs], "run")

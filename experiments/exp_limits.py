@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from experiments.common import EvalOptions, claim_folder, log, stage
+from experiments.common import EvalOptions, check_folder, claim_folder, log, stage
 from experiments.executor import open_executor
 from experiments.gprep import GJob, g_tasks
 from experiments.parallel import Task
@@ -103,7 +103,7 @@ def bisect(job: Bisection) -> dict:
 
 def run(opts: EvalOptions) -> dict:
     """G on the nominal plant, then one bisection task per (controller, axis)."""
-    claim_folder(opts)
+    check_folder(opts)
     g = GJob("nominal", opts.data_root, episode_duration=10.0, plant=opts.plant)
     axes = ("push", "com_back", "speed") if opts.quick else tuple(AXES)
     iters = 3 if opts.quick else 5
@@ -114,6 +114,7 @@ def run(opts: EvalOptions) -> dict:
                        g_file=g.g_file if c == "ddpc" else None)
         tasks += [Task(f"limit_{c}_{a}", bisect, Bisection(base, a, iters)) for a in axes]
     with open_executor(opts.executor_spec, log(opts)) as ex:
+        claim_folder(opts)
         graw = stage(opts, ex, g_tasks([g]), "G")
         res = stage(opts, ex, tasks, "limit")
     rows = [{k: v for k, v in r.items() if k != "probes"} for r in res.values()]
