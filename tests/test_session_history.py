@@ -93,8 +93,11 @@ def test_summary_prints_files_side_by_side_and_user_histories(killed, capsys, tm
     assert "up-time [s]" in table and "stance CoP offset x [mm]" in table
     assert main(["summary", str(rrd), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == summarize(rrd).as_dict()
-    if not SessionHistory(data).entries(USER):
-        pytest.skip("runs after the recovery test")
+    if not SessionHistory(data).entries(USER):  # run alone: the next start recovers it
+        assert main(["console", "--fake", "--data", str(data), "--port", "18697",
+                     "--duration", "1.0", "--slow-exit"]) == 0  # fmt: skip
+        capsys.readouterr()
+    assert SessionHistory(data).entries(USER)
     png = tmp_path / "t.png"
     assert main(["summary", "--user", USER, "--data", str(data), "--png", str(png)]) == 0
     out = capsys.readouterr().out
