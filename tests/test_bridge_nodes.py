@@ -161,9 +161,11 @@ def _stale_future_and_malformed(session, dev, client):
     # two whole plans exceed a heartbeat's size and are dropped unread
     assert wait_until(lambda: c.get("cmd_drop_malformed") == 80)
     assert wait_until(lambda: c.get("planner_hb_drop_malformed") == 60), str(c.snapshot())
-    assert c.get("planner_hb_drop_oversize") == 40
-    assert c.get("plan_drop_version") == 20 and c.get("plan_drop_nonfinite") == 20
-    assert c.get("cmd_drop_version") == 20
+    # each round ends with the two whole plans: wait for the last round's, not only the first
+    assert wait_until(lambda: c.get("planner_hb_drop_oversize") == 40), str(c.snapshot())
+    assert wait_until(lambda: c.get("plan_drop_version") == 20
+                      and c.get("plan_drop_nonfinite") == 20), str(c.snapshot())
+    assert wait_until(lambda: c.get("cmd_drop_version") == 20), str(c.snapshot())
     assert dev.fake.plans == [] and dev.fake.commands == []
     assert dev.node.faults == Fault.NONFINITE  # latched (informational), walking not blocked
     assert not dev.node.planner.state(time.monotonic()).seen
