@@ -1,4 +1,4 @@
-"""Presets in the console: what runs now as a :class:`~records.presets.PresetState`, saving it
+"""Presets in the console: what runs now as a :class:`~store.presets.PresetState`, saving it
 for a user, and loading one back through the operator actions (each validated and logged).
 
 Loading goes in the order the backend needs: the profile and payload first (a profile change
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from console.backend import Backend
 from console.session import ActionResult, ConsoleSession
-from records.presets import Change, Preset, PresetState, PresetStore, diff, sha256
+from store.presets import Change, Preset, PresetState, PresetStore, diff, sha256
 
 G_HYPER = ("T", "T_ini", "N")
 """Hyperparameters a G snapshot fixes (accepting it sets them)."""

@@ -2,7 +2,7 @@
 
 At the start of a session :meth:`SessionLog.begin` writes a small marker
 ``sessions/<id>.open`` (atomically) naming the user and the recording; :meth:`SessionLog.end`
-appends the final summary to the user's history (:class:`records.history.SessionHistory`)
+appends the final summary to the user's history (:class:`store.history.SessionHistory`)
 and removes the marker. A console killed in between leaves the marker: the next start calls
 :meth:`SessionLog.recover`, which summarizes that recording (up to its last flush) and appends
 it, marked ``recovered``.
@@ -17,8 +17,8 @@ from pathlib import Path
 from console.replay import summarize
 from console.summary import SessionSummary
 from core.errors import DataError
-from records.history import SessionHistory
 from sim.atomic import write_text_atomic
+from store.history import SessionHistory
 
 
 @dataclass(frozen=True)

@@ -191,7 +191,7 @@ class DataStore:
         Raises:
             DataError: The file is not a G snapshot.
         """
-        from records.presets import sha256
+        from store.presets import sha256
 
         digest = sha256(path)
         for f in sorted((self.root / "models").glob("*.npz")):

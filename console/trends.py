@@ -30,7 +30,7 @@ class Trends:
 
 
 def trends(entries: list[dict]) -> Trends:
-    """The trend series of history entries (:class:`records.history.SessionHistory`)."""
+    """The trend series of history entries (:class:`store.history.SessionHistory`)."""
     def val(e: dict, key: str, scale: float) -> float:
         v = e.get(key)
         return float(v) * scale if isinstance(v, int | float) else float("nan")

@@ -19,8 +19,8 @@ from console.summary import SessionSummary
 from console.trends import trends
 from console.ui_common import MessageBox, on_click, set_md
 from core.errors import DdpcError
-from records.history import SessionHistory
-from records.presets import PresetStore
+from store.history import SessionHistory
+from store.presets import PresetStore
 
 LISTS_EVERY_S = 2.0
 """Refresh period of what the tab reads from the data folder (presets, history) [s]."""

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     rrd = args.data / "sessions" / f"{session_id}.rrd"
     from console.clinician import ClinicianApp, ClinicianConfig
     from console.session_log import SessionLog
-    from records.names import check_name
+    from store.names import check_name
 
     if args.preset is not None:
         check_name(args.preset, "preset")  # before anything starts
@@ -115,7 +115,7 @@ def _load_preset(session, args: argparse.Namespace) -> bool:
     """Loads ``--preset``: prints what it changes, then applies it (False: refused)."""
     from console import presets as cp
     from core.errors import DdpcError
-    from records.presets import PresetStore
+    from store.presets import PresetStore
 
     try:
         plan = cp.plan_load(PresetStore(args.data), args.preset, session.backend)

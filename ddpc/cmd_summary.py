@@ -24,8 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _history(args: argparse.Namespace) -> int:
     from console.trends import plot_png, trends
-    from records.history import SessionHistory
     from store.folder import default_root
+    from store.history import SessionHistory
 
     root = args.data if args.data is not None else default_root()
     hist = SessionHistory(root)

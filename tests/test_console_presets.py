@@ -10,7 +10,7 @@ import pytest
 from console import presets as cp
 from console.fake_backend import FakeBackend
 from console.session import ConsoleSession
-from records.presets import PresetStore, diff
+from store.presets import PresetStore, diff
 
 
 def _wait(cond, timeout=60.0):

@@ -201,7 +201,7 @@ def test_a_presets_g_file_is_imported_once_by_content(tmp_path):
     """A preset's G goes back into models/: the same bytes reuse their snapshot, other bytes
     get a new id; a file that is not a G snapshot is refused."""
     from core.errors import DataError
-    from records.presets import PresetState, PresetStore
+    from store.presets import PresetState, PresetStore
 
     sys = random_lti(n=4, m=4, p=6, seed=3)
     u = np.random.default_rng(3).normal(0.0, 1.0, (600, 4))

@@ -9,10 +9,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 LAYERS = ("core", "sim", "store", "experiments", "bridge", "console", "ddpc")
-"""Bottom to top; ``layouts`` sits beside ``console``, ``records`` (presets, session history)
-beside ``store`` in the data layer."""
-RANK = {**{p: i for i, p in enumerate(LAYERS)}, "layouts": LAYERS.index("console"),
-        "records": LAYERS.index("store")}  # fmt: skip
+"""Bottom to top; ``layouts`` sits beside ``console``."""
+RANK = {**{p: i for i, p in enumerate(LAYERS)}, "layouts": LAYERS.index("console")}
 
 UPWARD_ALLOWED: dict[str, frozenset[str]] = {}
 """Known upward imports (importer module -> imported modules) still to be removed: none."""

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from core.errors import ConfigError, DataError
-from records.history import SessionHistory
-from records.presets import Change, PresetState, PresetStore, diff, sha256
+from store.history import SessionHistory
+from store.presets import Change, PresetState, PresetStore, diff, sha256
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,7 +44,7 @@ def test_history_refuses_bad_names_and_reports_a_hand_broken_line(tmp_path):
 
 _APPENDER = """
 import sys, time
-from records.history import SessionHistory
+from store.history import SessionHistory
 h = SessionHistory(sys.argv[1])
 for i in range(100000):
     h.append("anna", {"session": f"s{i}", "pad": "x" * 20_000})

@@ -14,7 +14,7 @@ import pytest
 from console.replay import summarize
 from core.errors import DataError
 from ddpc.cli import main
-from records.history import SessionHistory
+from store.history import SessionHistory
 
 ROOT = Path(__file__).resolve().parents[1]
 USER = "adult-m-180"  # the fake backend's first profile: the session's user without a preset
@@ -111,7 +111,7 @@ def test_summary_prints_files_side_by_side_and_user_histories(killed, capsys, tm
 def test_console_starts_with_a_users_preset(tmp_path, capsys):
     """``ddpc console --preset NAME``: prints what the preset changes, applies it, and the
     session (and its history line) belongs to that user."""
-    from records.presets import PresetState, PresetStore
+    from store.presets import PresetState, PresetStore
 
     hyper = {"N": 25, "R": (0.2, 0.2, 0.2, 0.2)}
     PresetStore(tmp_path).save("anna", PresetState("teen-150", 4.0, "nominal", hyper))

@@ -12,7 +12,7 @@ from console.fake_backend import FakeBackend
 from console.recorder import Recorder, RecorderConfig
 from console.replay import summarize
 from console.session import ConsoleSession
-from records.presets import PresetStore
+from store.presets import PresetStore
 from tests.bench.stack_load import lighten
 from tests.browser.flow import field, open_tab
 from tests.browser.harness import browser_page, browser_pages, shot, wait_for

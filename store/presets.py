@@ -20,8 +20,8 @@ from typing import Any
 import tomli_w
 
 from core.errors import ConfigError, DataError
-from records.names import check_name
 from sim.atomic import write_bytes_atomic
+from store.names import check_name
 
 FORMAT = 1
 """Version of the preset file layout."""

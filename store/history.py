@@ -15,8 +15,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from core.errors import DataError
-from records.names import check_name
 from sim.atomic import write_bytes_atomic
+from store.names import check_name
 
 
 class SessionHistory:
