@@ -49,3 +49,24 @@ def test_cli_lists_bench(capsys):
     from ddpc.cli import main
 
     assert main(["bench", "--list"]) == 0
+
+
+def test_plain_bench_leaves_out_the_long_soak(monkeypatch, capsys):
+    import runpy
+
+    from ddpc.cli import main
+
+    ran: list[str] = []
+
+    def fake_run_path(path: str, run_name: str) -> dict:
+        ran.append(path.rsplit("bench_", 1)[1].removesuffix(".py"))
+        return {"main": lambda quick, quiet: {}}
+
+    monkeypatch.setattr(runpy, "run_path", fake_run_path)
+    assert main(["bench", "--quick"]) == 0
+    assert "soak" not in ran and {"core", "console", "replay"} <= set(ran)
+    ran.clear()
+    assert main(["bench", "soak", "--quick"]) == 0
+    assert ran == ["soak"]
+    assert main(["bench", "--list"]) == 0
+    assert "soak (long: only when named)" in capsys.readouterr().out

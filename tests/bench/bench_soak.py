@@ -7,15 +7,22 @@ the start and the end and the growth per hour (least-squares slope over the samp
 the sim's real-time factor (the growth of a stack running behind real time is per wall hour,
 not per hour of walking: both are printed). Target: the tree grows <= 50 MB per hour.
 
-The walk is restarted if it stops (a fall latches a fault: the soak resets and walks on, and
-counts it).
+``$EXO_DDPC_SOAK_PHASES=WALK_S,STAND_S`` alternates walking and standing (pressed on the
+page; default: walking only). Every 2 s the page's status line is read: every fault latched
+(the soak never presses E-STOP, so none is expected) is listed with its names and wall time,
+reset from the page, and the walk goes on. ``$EXO_DDPC_SOAK_KEEP=DIR`` keeps the console's
+data folder (its session recording: a real recording of the soak's length) in ``DIR``.
+
+A long soak runs only when named (``ddpc bench soak``), never as part of ``ddpc bench``.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -26,55 +33,110 @@ from tests.browser.harness import browser_page
 
 SAMPLE_S = 30.0
 """Seconds between RSS samples [s]."""
+POLL_S = 2.0
+"""Seconds between reads of the page's status (faults, mode) [s]."""
 WARMUP_S = 120.0
 """Walking before the first sample [s]."""
+_FAULTS = re.compile(r"faults \(latched\)\**\s+([^\n|]+)")
+_MODE = re.compile(r"mode\**\s+(\w+)\s*\|\s*\**stance")
 
 
-def _walk(page) -> None:
-    page.get_by_role("button", name="Start walking").click()
+def _click(page, name: str) -> None:
+    page.get_by_role("button", name=name).click()
+
+
+def _status(page) -> tuple[str, str]:
+    """(mode, latched faults as the page names them: "none" when none)."""
+    text = page.locator("body").inner_text(timeout=60_000)
+    m, f = _MODE.search(text), _FAULTS.search(text)
+    return (m.group(1) if m else "?"), (f.group(1).strip() if f else "?")
+
+
+def _phases() -> tuple[float, float] | None:
+    raw = os.environ.get("EXO_DDPC_SOAK_PHASES", "").strip()
+    if not raw:
+        return None
+    walk, stand = (float(x) for x in raw.split(","))
+    return walk, stand
 
 
 def soak(minutes: float, port: int = 18975) -> dict[str, str]:
     """Runs the soak and returns its figures (as printed)."""
-    with tempfile.TemporaryDirectory() as d, ConsoleRun(Path(d), port=port) as run, \
+    keep = os.environ.get("EXO_DDPC_SOAK_KEEP")
+    phases = _phases()
+    folder = nullcontext(keep) if keep else tempfile.TemporaryDirectory()
+    latched: list[str] = []
+    with folder as d, ConsoleRun(Path(d), port=port) as run, \
             browser_page(run.url, 1100, 760, timeout_s=300) as page:  # fmt: skip
         assert run.proc is not None
         page.get_by_role("button", name="E-STOP").wait_for()
         lighten(page)
-        _walk(page)
+        _click(page, "Start walking")
+        t_start = time.monotonic()
         time.sleep(WARMUP_S)
-        samples, restarts, loads = [], 0, []
+        samples, restarts, loads, stands = [], 0, [], 0
         d0, t_end = device_time(page), time.monotonic() + minutes * 60.0
+        walking, switch_at, sample_at = True, time.monotonic() + (phases or (1e18,))[0], 0.0
         while True:
-            samples.append(sample_tree(run.proc.pid))
-            loads.append(os.getloadavg()[0])
-            if time.monotonic() >= t_end:
+            now = time.monotonic()
+            if now >= sample_at:
+                samples.append(sample_tree(run.proc.pid))
+                loads.append(os.getloadavg()[0])
+                sample_at = now + SAMPLE_S
+            if now >= t_end:
                 break
-            time.sleep(SAMPLE_S)
-            text = page.locator("body").inner_text(timeout=60_000)
-            if "mode** walking" not in text and "mode walking" not in text:
-                restarts += 1  # stopped (a fall?): reset and walk on
-                page.get_by_role("button", name="Reset faults").click()
+            time.sleep(POLL_S)
+            mode, faults = _status(page)
+            if not samples[1:]:
+                print(f"soak: the page reads mode {mode}, faults {faults}", flush=True)
+            if faults not in ("none", "?"):
+                latched.append(f"{faults} at {time.monotonic() - t_start:.0f} s ({mode})")
+                print(f"soak: latched by itself: {latched[-1]}", flush=True)
+                deadline = time.monotonic() + 120.0
+                while mode in ("walking", "stopping") and time.monotonic() < deadline:
+                    time.sleep(1.0)
+                    mode, _ = _status(page)
+                _click(page, "Reset faults")
                 time.sleep(2.0)
-                _walk(page)
+                restarts += 1
+                if walking:
+                    _click(page, "Start walking")
+                continue
+            if walking and mode not in ("walking", "?"):
+                restarts += 1  # stopped without a fault: walk on
+                _click(page, "Start walking")
+            if phases and time.monotonic() >= switch_at:
+                walking = not walking
+                _click(page, "Start walking" if walking else "Stop walking")
+                stands += 0 if walking else 1
+                switch_at = time.monotonic() + phases[0 if walking else 1]
         d1 = device_time(page)
+        log = run.stop()
     t = np.array([s.t for s in samples]) - samples[0].t
     wall_h = t[-1] / 3600.0
     rtf = (d1 - d0) / t[-1] if d0 is not None and d1 is not None and t[-1] > 0 else None
-    out = {"soak": f"{t[-1] / 60:.1f} min walking after {WARMUP_S / 60:.0f} min warm-up, "
+    what = (f"walking {phases[0]:g} s / standing {phases[1]:g} s, {stands} stands"
+            if phases else "walking")  # fmt: skip
+    out = {"soak": f"{t[-1] / 60:.1f} min ({what}) after {WARMUP_S / 60:.0f} min warm-up, "
                    f"{len(samples)} samples, {restarts} walk restarts"}  # fmt: skip
+    out["faults latched by themselves"] = f"{len(latched)}: {'; '.join(latched) or '-'}"
     roles = sorted({k for s in samples for k in s.rss_mb})
     total = np.array([sum(s.rss_mb.values()) for s in samples])
     for role in [*roles, "tree"]:
         y = total if role == "tree" else np.array([s.rss_mb.get(role, np.nan) for s in samples])
         slope = np.polyfit(t / 3600.0, y, 1)[0] if len(t) > 2 else float("nan")
-        per_walk = f", {slope / rtf:.1f} MB per hour of walking" if rtf else ""
+        per_walk = f", {slope / rtf:.1f} MB per hour of device time" if rtf else ""
         out[f"{role}: RSS MB start -> end, growth"] = (
             f"{y[0]:.0f} -> {y[-1]:.0f}, {slope:+.1f} MB per wall hour{per_walk}")
     out["sim real-time factor"] = "?" if rtf is None else f"{rtf:.2f}"
     out["wall hours sampled"] = f"{wall_h:.2f}"
     out["machine"] = (f"1-min load avg over the samples: median {np.median(loads):.2f}, max "
                       f"{max(loads):.2f}; {load()} at the end")  # fmt: skip
+    if keep and run.rrd is not None and run.rrd.exists():
+        out["recording"] = f"{run.rrd} ({run.rrd.stat().st_size / 1e6:.1f} MB)"
+    tail = [ln for ln in log.splitlines() if "fault" in ln.lower() or "lost" in ln.lower()]
+    last = f", last: {tail[-1]}" if tail else ""
+    out["console log lines naming faults"] = f"{len(tail)}{last}"
     return out
 
 
