@@ -52,6 +52,23 @@ def _status(page) -> tuple[str, str]:
     return (m.group(1) if m else "?"), (f.group(1).strip() if f else "?")
 
 
+def _recover(page, mode: str, timeout_s: float = 180.0) -> None:
+    """Stops a walking device, waits until it stands (or lies), and resets its faults."""
+    if mode in ("walking", "stopping"):
+        _click(page, "Stop walking")
+    deadline = time.monotonic() + timeout_s
+    while mode in ("walking", "stopping", "?") and time.monotonic() < deadline:
+        time.sleep(1.0)
+        mode, _ = _status(page)
+    _click(page, "Reset faults")
+    while time.monotonic() < deadline:
+        time.sleep(1.0)
+        mode, faults = _status(page)
+        if faults == "none" and mode in ("standing", "idle"):
+            return
+    print(f"soak: no stand without faults after {timeout_s:g} s ({mode}, {faults})", flush=True)
+
+
 def _phases() -> tuple[float, float] | None:
     raw = os.environ.get("EXO_DDPC_SOAK_PHASES", "").strip()
     if not raw:
@@ -92,12 +109,7 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
             if faults not in ("none", "?"):
                 latched.append(f"{faults} at {time.monotonic() - t_start:.0f} s ({mode})")
                 print(f"soak: latched by itself: {latched[-1]}", flush=True)
-                deadline = time.monotonic() + 120.0
-                while mode in ("walking", "stopping") and time.monotonic() < deadline:
-                    time.sleep(1.0)
-                    mode, _ = _status(page)
-                _click(page, "Reset faults")
-                time.sleep(2.0)
+                _recover(page, mode)  # as the page says: stop, wait for the stand, reset
                 restarts += 1
                 if walking:
                     _click(page, "Start walking")
