@@ -14,6 +14,9 @@ checkout and, when ``$EXO_DDPC_BEFORE`` names a checkout of the old code (e.g. /
 before this change), by that checkout's ``recompute_metrics``; every figure is scaled to an
 hour of session. The load average is printed beside the figures (a shared machine slows the
 wall times, not the memory).
+
+``$EXO_DDPC_REPLAY_FILE=A.rrd``: instead, a real recording (e.g. the one a ``ddpc bench soak``
+keeps) is read back the same way, its figures scaled by its own length (device time).
 """
 
 from __future__ import annotations
@@ -83,8 +86,34 @@ def read(path: Path, root: Path, script: str) -> tuple[float, int, int, float, f
     return float(out[0]), int(out[1]), int(out[2]), float(out[3]), float(out[4])
 
 
+def replay_file(path: Path) -> dict[str, str]:
+    """Wall time and peak RSS of summarizing a real recording, per hour of its session."""
+    script = _READ_NEW.replace("m.distance_m,", "m.distance_m, m.duration_s,")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", script, str(path)], cwd=ROOT, env=env,
+                         check=True, capture_output=True, text=True).stdout.split()  # fmt: skip
+    wall, rows, steps, dist = float(out[0]), int(out[1]), int(out[2]), float(out[3])
+    hours, rss = float(out[4]) / 3600.0, float(out[5])
+    return {
+        "file": f"{path} ({path.stat().st_size / 1e6:.1f} MB, {hours * 60:.1f} min, {rows} rows)",
+        "summary (ddpc summary / replay --metrics)": (
+            f"{wall:.2f} s ({wall / hours:.2f} s per hour), peak RSS {rss:.0f} MB (limit "
+            f"{LIMIT_MB:.0f}); steps {steps}, distance {dist:.3f} m; {load()}"
+        ),
+    }
+
+
 def main(quick: bool = False, quiet: bool = False) -> dict:
     from tests.bench.bench_console import _v1_record
+
+    real = os.environ.get("EXO_DDPC_REPLAY_FILE")
+    if real:
+        out = replay_file(Path(real))
+        if not quiet:
+            print("\n## replay: a real recording read back (summary / --metrics)")
+            for k, v in out.items():
+                print(f"  {k}: {v}")
+        return out
 
     minutes = 5.0 if quick else float(os.environ.get("EXO_DDPC_REPLAY_MIN", "60"))
     old_min = max(1.0, minutes / 6.0)
