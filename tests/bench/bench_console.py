@@ -11,14 +11,16 @@ Each figure is set against the naive or previous way in the same run:
 3. reading each back for its metrics: wall time and peak RSS of a fresh process, per hour
    of recording;
 4. ``ddpc console`` with its page open in chromium (3D canvas hidden, scene updates still
-   received), 60 s at rest then 60 s walking: CPU seconds per wall second of each process of
-   its tree (:mod:`tests.bench.stack_load`), the sim's real-time factor, RSS.
+   received; ``$EXO_DDPC_BENCH_CANVAS=1`` draws it), 60 s at rest then 60 s walking: CPU
+   seconds per wall second of each process of its tree (:mod:`tests.bench.stack_load`) and
+   of the page's chromium, the sim's real-time factor, RSS.
 
 ``--quick``: fewer repetitions, a 1-minute session, 15 s windows.
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -156,10 +158,13 @@ def bench_stack(window_s: float) -> dict[str, str]:
     if not Path(CHROMIUM).exists():
         return {"stack": f"skipped: {CHROMIUM} is missing"}
     out: dict[str, str] = {}
-    with tempfile.TemporaryDirectory() as d, ConsoleRun(Path(d), port=18970) as run, \
+    canvas = os.environ.get("EXO_DDPC_BENCH_CANVAS") == "1"
+    with tempfile.TemporaryDirectory() as d, ConsoleRun(Path(d), port=18970,
+                                                        start_s=600.0) as run, \
             browser_page(run.url, 1100, 760, timeout_s=300) as page:  # fmt: skip
         page.get_by_role("button", name="E-STOP").wait_for()
-        lighten(page)
+        if not canvas:
+            lighten(page)
         time.sleep(15.0)  # warm-up
         for name in ("rest", "walking"):
             if name == "walking":
@@ -168,6 +173,8 @@ def bench_stack(window_s: float) -> dict[str, str]:
             w = measure(run, page, name, window_s)
             cores = ", ".join(f"{k} {v:.3f}" for k, v in w.cores.items())
             out[f"{name}: cores over {w.wall_s:.0f} s"] = f"{cores} ({load()} at its end)"
+            out[f"{name}: the page's chromium, cores"] = (
+                f"{w.browser_cores:.3f} (3D canvas {'drawn' if canvas else 'hidden'})")
             rtf = "?" if w.rtf is None else f"{w.rtf:.2f}"
             out[f"{name}: sim real-time factor / RSS MB"] = (
                 f"{rtf} / " + ", ".join(f"{k} {v:.0f}" for k, v in w.rss_mb.items()))

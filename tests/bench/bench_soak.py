@@ -83,7 +83,7 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
     phases = _phases()
     folder = nullcontext(keep) if keep else tempfile.TemporaryDirectory()
     latched: list[str] = []
-    with folder as d, ConsoleRun(Path(d), port=port) as run, \
+    with folder as d, ConsoleRun(Path(d), port=port, start_s=900.0) as run, \
             browser_page(run.url, 1100, 760, timeout_s=300) as page:  # fmt: skip
         assert run.proc is not None
         page.get_by_role("button", name="E-STOP").wait_for()

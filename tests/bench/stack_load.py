@@ -66,6 +66,20 @@ def sample_tree(pid: int) -> TreeSample:
     return TreeSample(time.monotonic(), cpu, rss)
 
 
+def browser_cpu_s() -> float:
+    """User + system CPU time so far of the chromium processes this process started (the
+    page's browser: not part of the console's tree, the operator's machine pays it too) [s]."""
+    total = 0.0
+    for p in psutil.Process().children(recursive=True):
+        try:
+            if "chrom" in p.name():
+                ct = p.cpu_times()
+                total += ct.user + ct.system
+        except psutil.NoSuchProcess:
+            continue
+    return total
+
+
 def cores(a: TreeSample, b: TreeSample) -> dict[str, float]:
     """CPU seconds per wall second of each role between two samples, plus ``total``."""
     wall = b.t - a.t
@@ -96,6 +110,8 @@ class ConsoleRun:
     """The session recording."""
     log_path: Path | None = None
     """The console's stdout and stderr."""
+    start_s: float = 180.0
+    """Wall time allowed for the console to start [s] (a busy machine needs more)."""
 
     def __enter__(self) -> ConsoleRun:
         cmd = [self.python, "-m", "ddpc", "console", "--data", str(self.data_dir),
@@ -106,7 +122,7 @@ class ConsoleRun:
         self._log = open(self.log_path, "w")  # closed in stop()
         self.proc = subprocess.Popen(cmd, cwd=self.root, env=env, stdout=self._log,
                                      stderr=subprocess.STDOUT, text=True)  # fmt: skip
-        end = time.monotonic() + 180.0
+        end = time.monotonic() + self.start_s
         while time.monotonic() < end:
             text = self.log_path.read_text()
             if self.proc.poll() is not None:
@@ -116,7 +132,8 @@ class ConsoleRun:
                 self.url, self.rrd = url.group(1), Path(rrd.group(1))
                 return self
             time.sleep(0.1)
-        raise RuntimeError("ddpc console did not start within 180 s")
+        self.stop()  # no console left behind
+        raise RuntimeError(f"ddpc console did not start within {self.start_s:g} s")
 
     def stop(self) -> str:
         """SIGTERM, wait, and the rest of the console's output."""
@@ -170,14 +187,19 @@ class Window:
     """Device time advanced per wall second (None when the page did not show it)."""
     rrd_mb_per_h: float
     """Growth of the session recording, per hour of this activity [MB/h]."""
+    browser_cores: float = float("nan")
+    """CPU seconds per wall second of the page's chromium (outside the console's tree)."""
 
 
 def measure(run: ConsoleRun, page, name: str, seconds: float) -> Window:
     """CPU, RSS, real-time factor and recording growth over ``seconds`` of wall time."""
     assert run.proc is not None and run.rrd is not None
     d0, s0, a = device_time(page), run.rrd.stat().st_size, sample_tree(run.proc.pid)
+    c0 = browser_cpu_s()
     time.sleep(seconds)
-    b, s1, d1 = sample_tree(run.proc.pid), run.rrd.stat().st_size, device_time(page)
+    b, s1, c1 = sample_tree(run.proc.pid), run.rrd.stat().st_size, browser_cpu_s()
+    d1 = device_time(page)
     wall = b.t - a.t
     rtf = (d1 - d0) / wall if d0 is not None and d1 is not None else None
-    return Window(name, cores(a, b), b.rss_mb, wall, rtf, (s1 - s0) / 1e6 / wall * 3600)
+    return Window(name, cores(a, b), b.rss_mb, wall, rtf, (s1 - s0) / 1e6 / wall * 3600,
+                  (c1 - c0) / wall)  # fmt: skip
