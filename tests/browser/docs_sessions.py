@@ -29,7 +29,7 @@ from console.replay import summarize
 from console.session import ConsoleSession
 from console.viewer import ViewerConfig, WebViewer
 from layouts.blueprints import layout_path
-from records.history import SessionHistory
+from store.history import SessionHistory
 from tests.bench import synthetic
 from tests.browser.flow import open_tab
 from tests.browser.harness import browser_page
