@@ -176,6 +176,7 @@ class DDPCPlanner:
         eta_ub: np.ndarray | None = None,
         shift: int = 1,
         stamp: float = 0.0,
+        offset: np.ndarray | None = None,
     ) -> PlanResult:
         """Solves one DDPC step.
 
@@ -191,6 +192,9 @@ class DDPCPlanner:
             eta_ub: (N, 6) upper CoM bounds (default: com_ub) [m].
             shift: Samples the past window advanced since the last accepted step [-].
             stamp: Device time of the state the plan is computed from [s].
+            offset: (6,) output disturbance added to every predicted CoM sample,
+                ``eta_k = (G_p z + G_u mu)_k + offset`` (an offset-free estimate, see
+                :class:`core.offset_free.OutputDisturbance`); None: zero [m].
 
         Returns:
             The accepted plan, or a failure naming the OSQP status (never raises for one).
@@ -208,8 +212,9 @@ class DDPCPlanner:
         if (mu_lb > mu_ub).any():
             raise DataError("mu_lb exceeds mu_ub somewhere: the CoP bounds are malformed")
         self._e[:] = r_mu  # the plan is the reference plus the (blocked) deviation v
-        self._linear_term(z, r_eta, r_mu)
-        if not self._bounds(z, mu_lb, mu_ub, eta_lb, eta_ub):
+        d = self._offset(offset)
+        self._linear_term(z, r_eta if d is None else r_eta - d, r_mu)
+        if not self._bounds(z, mu_lb, mu_ub, eta_lb, eta_ub, d):
             # the two frames' boxes do not overlap at the reference foot offset
             status = "primal infeasible (CoP boxes disjoint at the reference foot offset)"
             return self._failure(status, 0, 0.0, t_start, stamp)
@@ -220,6 +225,8 @@ class DDPCPlanner:
         self._last_x, self._last_y = sol.x.copy(), sol.y.copy()
         mu = (self._E @ sol.x[: self.nv]).reshape(N, m) + self._e
         eta = (self._Gp @ z + self._Gu @ mu.ravel()).reshape(N, p)
+        if d is not None:
+            eta += d
         slack = np.abs(sol.x[self.nv :]).max() * self._slack_scale if self.ns else 0.0
         return PlanResult(
             status=sol.status,
@@ -238,6 +245,15 @@ class DDPCPlanner:
             stamp=stamp,
         )
 
+    def _offset(self, offset: np.ndarray | None) -> np.ndarray | None:
+        """The checked (6,) output offset, or None for none."""
+        if offset is None:
+            return None
+        d = np.asarray(offset, dtype=float)
+        if d.shape != (self.p,) or not np.isfinite(d).all():
+            raise DataError(f"offset must be {self.p} finite numbers, got shape {d.shape}")
+        return d
+
     def _linear_term(self, z: np.ndarray, r_eta: np.ndarray, r_mu: np.ndarray) -> None:
         """q = K [z; r_eta; e; r_mu] into the preallocated buffer (slack part stays 0)."""
         zr, nz, ne, nm = self._zr, z.size, self.N * self.p, self.N * self.m
@@ -252,6 +268,7 @@ class DDPCPlanner:
         mu_ub: np.ndarray,
         eta_lb: np.ndarray | None,
         eta_ub: np.ndarray | None,
+        offset: np.ndarray | None = None,
     ) -> bool:
         """Fills l and u; False when the CoP box of some block is empty."""
         nv = self.nv
@@ -260,7 +277,10 @@ class DDPCPlanner:
             return False
         self._l[:nv], self._u[:nv] = lo, hi
         if self.ne:
-            free = (self._Gp @ z + self._Gu @ self._e.ravel())[self.eta_idx]
+            free = self._Gp @ z + self._Gu @ self._e.ravel()
+            if offset is not None:
+                free += np.tile(offset, self.N)
+            free = free[self.eta_idx]
             self._l[nv:] = self._eta_bound(eta_lb, 0, "eta_lb") - free
             self._u[nv:] = self._eta_bound(eta_ub, 1, "eta_ub") - free
         return True

@@ -29,6 +29,7 @@ from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.model import DataDrivenModel
 from core.planner_stats import PlannerStats
+from core.recentre import DEFAULT_RECENTRING, LateralRecentring, RecentringSpec
 from core.reference import PERIODIC_FROM_STEP, GaitReference, ddpc_reference
 from core.segments import with_start
 from core.types import ExoState, PlanSegment
@@ -92,13 +93,17 @@ class DdpcHook:
             :class:`sim.collect.ResampleSpec`), never into the double support and half step.
         com_tube: Half width of a (soft, from k >= 1) tube around the CoM xy reference in
             both foot frames [m]; None: only the hyperparameters' CoM bounds.
+        recentring: The lateral re-centring (:mod:`core.recentre`), a restoring term for the
+            sideways drift of the plans (default :data:`core.recentre.DEFAULT_RECENTRING`);
+            None: off (the plain eq. 6 plans).
     """
 
     source = "ddpc"
 
     def __init__(self, gait: GaitReference, hyper: Hyperparameters,
                  model: DataDrivenModel | None = None, online: OnlineSpec | None = None,
-                 active_from_step: int = PERIODIC_FROM_STEP, com_tube: float | None = None):
+                 active_from_step: int = PERIODIC_FROM_STEP, com_tube: float | None = None,
+                 recentring: RecentringSpec | None = DEFAULT_RECENTRING):
         if model is None and online is None:
             raise DdpcError("DDPC needs a G model or the online update")
         if com_tube is not None and not com_tube > 0:
@@ -126,6 +131,9 @@ class DdpcHook:
         self._job: _Rebuild | None = None
         self._next_rebuild = online.collect_until if online else np.inf
         self._hb = hyper.cop_half_extent
+        self.recentring = None if recentring is None else LateralRecentring(
+            recentring, hyper.dt, hyper.planner_period)
+        """The lateral re-centring's state (None: off)."""
         self.seq = 0
         self.stats = PlannerStats()
 
@@ -148,7 +156,18 @@ class DdpcHook:
         if s.step_index >= self._window_from:
             self.active_samples += 1
         self._since_solve += 1
+        if self.recentring is not None and s.step_index >= self.active_from_step:
+            self.recentring.update(self._lateral_error(s))
         return True
+
+    def _lateral_error(self, s: ExoState) -> float:
+        """Measured minus reference CoM y in the stance frame at the state's phase [m] (NaN
+        while the step waits for its touchdown: the reference is frozen there)."""
+        if s.phase >= 1.0:
+            return float("nan")
+        r = ddpc_reference(self.gait, s.stance, s.phase, self.hyper.dt, 1).r_eta[0]
+        j = 1 if s.stance == 0 else 4
+        return float(s.eta[j] - r[j])
 
     def _online_step(self, t: float) -> None:
         job, on = self._job, self.online
@@ -184,11 +203,13 @@ class DdpcHook:
         ref = ddpc_reference(self.gait, s.stance, tau0, hp.dt, hp.N)
         hx, hy = self._hb
         box = np.array([hx, hy, hx, hy])
-        tube = {} if self._tube is None else {
+        extra = {} if self._tube is None else {
             "eta_lb": ref.r_eta - self._tube, "eta_ub": ref.r_eta + self._tube}
+        if self.recentring is not None:
+            extra["offset"] = self.recentring.planner_offset()
         res = self.planner.step(self._u[-hp.t_ini:], self._y[-hp.t_ini:], ref.r_eta, ref.r_mu,
                                 ref.r_mu - box, ref.r_mu + box, shift=self._since_solve,
-                                stamp=s.t, **tube)
+                                stamp=s.t, **extra)
         self.stats.record(res, time.perf_counter() - c0)
         if not res.ok:
             return None

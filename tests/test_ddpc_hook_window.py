@@ -17,7 +17,7 @@ class RecordingPlanner:
     def __init__(self) -> None:
         self.windows: list[np.ndarray] = []
 
-    def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift=1, stamp=0.0):
+    def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift=1, stamp=0.0, **_):
         self.windows.append(np.array(y_ini))
         return PlanResult("solved", True, r_mu, r_eta, 0.0, 1, 1e-4, 1e-4, 0.0, 0.0, 0.0,
                           0.02, "ddpc", stamp)
@@ -81,7 +81,7 @@ class BoundsPlanner(RecordingPlanner):
         self.bounds: list[tuple] = []
 
     def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, eta_lb=None, eta_ub=None,
-             shift=1, stamp=0.0):
+             shift=1, stamp=0.0, **_):
         self.bounds.append((np.array(r_eta), eta_lb, eta_ub))
         return super().step(u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift, stamp)
 

@@ -26,7 +26,7 @@ class ReferencePlanner:
     def __init__(self, fail_from: float, fail_to: float) -> None:
         self.window = (fail_from, fail_to)
 
-    def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift=1, stamp=0.0):
+    def step(self, u_ini, y_ini, r_eta, r_mu, mu_lb, mu_ub, shift=1, stamp=0.0, **_):
         if self.window[0] <= stamp < self.window[1]:
             return PlanResult.failure("primal infeasible", r_eta.shape[0], 0.02, "ddpc",
                                       stamp=stamp)
