@@ -112,5 +112,7 @@ class LateralRecentring:
 
 
 DEFAULT_RECENTRING = RecentringSpec()
-"""The re-centring every DDPC hook runs unless told otherwise (values chosen on the tuning
-models, ``scripts/tune_ddpc.py``)."""
+"""The re-centring every DDPC hook runs unless told otherwise. Rate and time constant were
+picked from single 15-30 s walks on the default plant's *nominal* model (rates 0.5, 5, 20,
+50 1/s; docs/coupling.md), then checked against no re-centring on tuning models 100-102
+(``scripts/tune_ddpc.py``, docs/eval/ddpc_tuning.md)."""
