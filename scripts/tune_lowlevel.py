@@ -66,16 +66,16 @@ def controller(changes: dict[str, dict]):
 
 def walk(job: tuple) -> dict:
     """One nominal walk of a tuning model on the realistic plant."""
-    seed, length, delay, duration, changes, mechanics = job
+    seed, length, delay, duration, changes, sensing_only = job
     from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
     from sim.model import build_model
-    from sim.plant_presets import realistic_options, realistic_with_mechanics
+    from sim.plant_presets import realistic_options, realistic_sensing_only
     from sim.profile import load_profile
     from sim.randomize import ModelRandomization
     from sim.walk_session import SessionConfig, walk_session
 
     profile = load_profile("default")
-    options = (realistic_with_mechanics if mechanics else realistic_options)(delay=delay)
+    options = (realistic_sensing_only if sensing_only else realistic_options)(delay=delay)
     exo = SimulatedExoskeleton(
         build_model(profile, ModelRandomization(seed)), controller_model=build_model(profile),
         config=ExoConfig(step_length=length), plant_options=options,
@@ -93,14 +93,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--delay", type=float, default=0.005, help="added measurement delay [s]")
     p.add_argument("--duration", type=float, default=11.0)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--sensing-only", action="store_true",
+                   help="without the actuation and contact realism (realistic_sensing_only:"
+                   " the realistic preset of before the mechanics went in)")
     p.add_argument("--mechanics", action="store_true",
-                   help="with the actuation and contact realism (realistic_with_mechanics)")
+                   help="accepted for old command lines: the mechanics are in the preset")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     p.add_argument("--out", type=Path, default=None, help="append one JSON line per walk")
     args = p.parse_args(argv)
     changes = _changes(args.set)
     controller(changes)  # a bad field fails here, before any walk
-    jobs = [(s, float(x), args.delay, args.duration, changes, args.mechanics)
+    jobs = [(s, float(x), args.delay, args.duration, changes, args.sensing_only)
             for s in args.models for x in args.step_lengths.split(",")]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:

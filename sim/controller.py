@@ -101,7 +101,8 @@ class LowLevelController:
         self._have_eta = False
         self._frame: tuple = (None,)
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit,
-                                config.K_D_base, config.K_D_stance, config.K_D_swing)
+                                config.K_D_base, config.K_D_stance, config.K_D_swing,
+                                config.contact_moment_length)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
         self.last_step: Segment | None = None

@@ -36,6 +36,11 @@ class ControllerConfig:
     """Damping K_D on the swing leg's hip yaw, roll, pitch, knee, ankle pitch and roll
     (:mod:`sim.passivity` says why it differs from a stance leg's) [N m s/rad]; None:
     ``K_D``."""
+    contact_moment_length: float = 0.0
+    """Double support: 0 shares the base wrench between the soles by the static CoM ratio
+    (the first law: each sole's CoP at the CoM's ground point); > 0 distributes it by
+    weighted least norm, the soles' moments costing ``1 / length^2``
+    (:func:`sim.passivity.distribute_wrench`) [m]."""
     torque_limit: float = 400.0
     """Joint torque clip applied last [N m] (the plant may limit further)."""
     switch_force: float = 0.05
@@ -110,6 +115,9 @@ class ControllerConfig:
         if not (np.isfinite(self.touchdown_search) and 0.0 <= self.touchdown_search <= 0.05):
             raise ConfigError("ControllerConfig.touchdown_search must lie in [0, 0.05] m",
                               field="touchdown_search")
+        if not (np.isfinite(self.contact_moment_length) and self.contact_moment_length >= 0):
+            raise ConfigError("ControllerConfig.contact_moment_length must be >= 0 m",
+                              field="contact_moment_length")
         if self.qdd_filter < 0:
             raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
 

@@ -76,8 +76,12 @@ class PassivityLaw:
     """
 
     def __init__(self, robot: RobotDescription, Lambda: float, K_D: float, torque_limit: float,
-                 K_D_base: float | None = None, K_D_stance=None, K_D_swing=None):
+                 K_D_base: float | None = None, K_D_stance=None, K_D_swing=None,
+                 moment_length: float = 0.0):
         self.robot, self.Lambda = robot, float(Lambda)
+        self.moment_length = float(moment_length)
+        """Double support: 0 shares the base wrench by the static ratio; > 0 distributes it
+        by :func:`distribute_wrench` with this length [m]."""
         self.K_D: float | np.ndarray = float(K_D)
         """The damping of the last :meth:`torques` call: a float, or (18,) per coordinate."""
         self._kd_phase: dict | None = None
@@ -186,6 +190,8 @@ class PassivityLaw:
         tau = self.tau
         np.copyto(tau, self._F_joints if F is self._F else F[6:])
         F_b = self._F_base if F is self._F else F[:6]
+        if double_support and self.moment_length > 0.0:
+            return self._project_distributed(tau, F_b, st)
         if not double_support:
             weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
         else:
@@ -201,6 +207,19 @@ class PassivityLaw:
             tau -= J[:, 6:].T @ f
         return tau
 
+    def _project_distributed(self, tau: np.ndarray, F_b: np.ndarray, st: int) -> np.ndarray:
+        """Double support with :func:`distribute_wrench`; a foot whose share would pull on
+        the ground (negative normal force) carries nothing and the other one all."""
+        J = [pin.getFrameJacobian(self.model, self.data, i, LOCAL) for i in self.sole_ids]
+        w_o = self._other_foot_share(st)
+        share = (1.0 - w_o, w_o) if st == 0 else (w_o, 1.0 - w_o)
+        f = distribute_wrench(J[0][:, :6], J[1][:, :6], F_b, share, self.moment_length)
+        if f is None:
+            raise SolverError("double-support contact Jacobians are singular")
+        for foot in (0, 1):
+            tau -= J[foot][:, 6:].T @ f[foot]
+        return tau
+
     def _other_foot_share(self, st: int) -> float:
         """Static LIP share of the weight on the non-stance foot in double support [-]."""
         data = self.data
@@ -209,3 +228,50 @@ class PassivityLaw:
         d = data.oMf[self.sole_ids[1 - st]].translation[:2] - p_st
         share = float((com[:2] - p_st) @ d / max(float(d @ d), 1e-9))
         return min(max(share, 0.0), 1.0)
+
+
+def distribute_wrench(Jb_l: np.ndarray, Jb_r: np.ndarray, F_b: np.ndarray,
+                      share: tuple[float, float], moment_length: float):
+    """Sole wrenches (force, moment; LOCAL sole frames) that carry the base wrench together.
+
+    The weighted least-norm solution of ``Jb_l^T f_l + Jb_r^T f_r = F_b``: each sole's
+    horizontal force costs ``1 / share`` (tangential loads follow the static weight share,
+    so both soles use the same fraction of their friction cone), its normal force 1, its
+    moments ``1 / (share moment_length^2)`` (a sole being unloaded is asked for little
+    moment: it would tip). With a short ``moment_length`` the soles balance the
+    body's moment with their normal forces (lever arms) instead of each sole's own moment:
+    the static ratio (:meth:`PassivityLaw._project`) gives each sole its share of the whole
+    base wrench, i.e. the CoP of each sole at the CoM's ground point, a rolling moment a
+    sole cannot carry once the CoM is a few cm outside it (it rolls onto its edge). A sole
+    whose solution pulls (negative normal force) gets nothing and the other one all.
+
+    Args:
+        Jb_l, Jb_r: (6, 6) base columns of the LEFT and RIGHT sole Jacobians (LOCAL).
+        F_b: (6,) base wrench to carry.
+        share: Static weight share of LEFT and RIGHT [-] (sum 1).
+        moment_length: Length scale of the moments' cost [m] (> 0).
+
+    Returns:
+        (2, 6) LEFT and RIGHT sole wrenches, or None when the Jacobians are singular.
+    """
+    eps = 1e-3
+    wi = np.empty(12)
+    for foot in (0, 1):
+        h = max(share[foot], 0.0) + eps
+        wi[6 * foot: 6 * foot + 6] = (h, h, 1.0, *(3 * (h * moment_length * moment_length,)))
+    A = np.hstack([Jb_l.T, Jb_r.T])  # (6, 12): F_b = A f
+    B = A * wi  # A W^-1
+    _, _, x, info = _dgesv(B @ A.T, F_b)
+    if info != 0:
+        return None
+    f = (B.T @ x).reshape(2, 6)
+    for foot in (0, 1):
+        if f[foot, 2] < 0.0:  # pulls: the other sole carries everything
+            other = (Jb_l, Jb_r)[1 - foot]
+            _, _, g, info = _dgesv(other.T, F_b)
+            if info != 0:
+                return None
+            f[foot] = 0.0
+            f[1 - foot] = g
+            break
+    return f

@@ -5,12 +5,11 @@
   realistic plant existed, bit for bit).
 * ``realistic``: what a real exoskeleton has: the sensors of :mod:`sim.sensor_specs`
   (encoders, pelvis IMU, load-cell soles, each with its latency) read through the state
-  estimator of :mod:`sim.estimator`, and the low-level gains tuned for it
-  (:data:`REALISTIC_CONTROLLER`). The actuation and contact realism of
+  estimator of :mod:`sim.estimator`, the actuation and contact realism of
   :func:`sim.actuation_options.realistic_mechanics` (torque lag, torque-speed envelope, joint
-  friction, hip flexibility, ground friction and softness) is one more set of fields of
-  :class:`sim.plant_options.PlantOptions` (:func:`realistic_with_mechanics`), not yet in this
-  preset: the controller is not yet tuned for it (docs/plant.md, "Not yet in the preset").
+  friction, hip flexibility, ground friction and softness), and the low-level gains tuned
+  for it (:data:`REALISTIC_CONTROLLER`). :func:`realistic_sensing_only` keeps the sensing
+  without the mechanics (the realistic preset of before, for comparison).
 
 Every figure and its source is in the docstrings of the configuration fields and in
 ``docs/plant.md``.
@@ -29,7 +28,8 @@ from sim.plant_options import PlantOptions
 from sim.sensor_specs import SensingConfig
 
 __all__ = ["DEFAULT_PLANT", "IDEAL_CONTROLLER", "PLANTS", "REALISTIC_CONTROLLER",
-           "controller_for", "plant_options", "realistic_options", "realistic_with_mechanics"]
+           "controller_for", "plant_options", "realistic_options", "realistic_sensing_only",
+           "realistic_with_mechanics"]
 
 IDEAL_CONTROLLER = ControllerConfig(
     Lambda=50.0, K_D=150.0, torque_limit=400.0, switch_force=0.15, switch_min_phase=0.6,
@@ -37,24 +37,34 @@ IDEAL_CONTROLLER = ControllerConfig(
 """The low-level controller of the ideal plant: its first tuning, spelled out so that the
 ideal plant keeps giving the walks of before whatever the defaults become."""
 REALISTIC_CONTROLLER = ControllerConfig(
-    Lambda=25.0, K_D=20.0, K_D_base=300.0, K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0),
-    touchdown_search=0.02, estimator=EstimatorConfig())
+    Lambda=25.0, K_D=20.0, K_D_base=(300.0, 300.0, 300.0, 300.0, 300.0, 100.0),
+    K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0), touchdown_search=0.02,
+    estimator=EstimatorConfig())
 """The low-level controller tuned for the realistic plant (on randomized models 100-149 and
-the default profile only; see docs/plant.md)."""
+the default profile only; see docs/plant.md). The base yaw damping is 100 N m s/rad, the
+other base axes 300: at 300 on the yaw, the stance hip yaw sat on its 200 N m clip in a
+25 Hz yaw oscillation with 5 ms of added delay (tuning model 102 fell at 1.5 s even without
+the mechanics; with them models 100-102 fell within 4 s), at 100 models 100-149 walk 11 s at
+0.10 and 0.15 m with the mechanics and 5 ms (docs/plant.md)."""
 
 
 def realistic_options(**changes) -> PlantOptions:
-    """The realistic plant's options, with ``changes`` (e.g. ``delay=0.005``)."""
-    return replace(PlantOptions(name="realistic", sensing=SensingConfig()), **changes)
+    """The realistic plant's options (sensing, actuation and contact), with ``changes``
+    (e.g. ``delay=0.005``)."""
+    return replace(PlantOptions(name="realistic", sensing=SensingConfig(),
+                                **realistic_mechanics()), **changes)
 
 
 def realistic_with_mechanics(**changes) -> PlantOptions:
-    """The realistic plant plus the actuation and contact realism
-    (:func:`sim.actuation_options.realistic_mechanics`), with ``changes``: not yet the
-    ``realistic`` preset, because the low-level controller is not yet tuned for it (with 5 ms
-    of added delay the tuning models slip and fall in the first steps; docs/plant.md)."""
-    return replace(PlantOptions(name="realistic+mechanics", sensing=SensingConfig(),
-                                **realistic_mechanics()), **changes)
+    """:func:`realistic_options` (the name of before, when the mechanics were not yet in
+    the preset)."""
+    return realistic_options(**changes)
+
+
+def realistic_sensing_only(**changes) -> PlantOptions:
+    """The device's sensing and estimator with ideal actuators and the stiff, friction-1.0
+    contact: the realistic preset before the mechanics went in (comparison only)."""
+    return replace(PlantOptions(name="realistic-sensing", sensing=SensingConfig()), **changes)
 
 
 def plant_options(name: str, **changes) -> PlantOptions:
