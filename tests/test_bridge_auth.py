@@ -24,20 +24,12 @@ from bridge.planner_node import PlannerNode, PlannerNodeConfig
 from bridge.session import connector, free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
 from core.types import Fault, PlanSegment
+from tests.waiting import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 START = 60.0
 """Wall time allowed for a node process to come up [s] (loaded 2-core machine)."""
 CODEC = MsgpackCodec()
-
-
-def wait_until(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 def start_cmd(device: str, cid: int, kind: str = "start") -> bytes:

@@ -9,7 +9,6 @@ holes). Runs are derandomized: the same examples every time.
 
 import itertools
 import math
-import time
 
 import msgspec
 import numpy as np
@@ -28,6 +27,7 @@ from bridge.session import free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
 from core.errors import BridgeError
 from core.types import ExoState, Fault, PlanSegment
+from tests.waiting import wait_until
 
 DEV = "fz"
 KEYS = DeviceKeys(DEV)
@@ -46,15 +46,6 @@ def session():
     sess = open_session(listener(free_port()))
     yield sess
     sess.close()
-
-
-def wait_until(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.002)
-    return pred()
 
 
 # -- valid messages of every type, to mutate ---------------------------------------------------

@@ -16,15 +16,7 @@ from bridge.planner_node import PlannerNode, PlannerNodeConfig
 from bridge.session import connector, free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
 from core.types import Fault, PlanSegment
-
-
-def wait_until(pred, timeout=3.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.005)
-    return pred()
+from tests.waiting import wait_until
 
 
 class Device:

@@ -20,15 +20,7 @@ from core.errors import ConfigError, FaultError, SolverError
 from core.hyper import Hyperparameters
 from core.hyper_fields import hyper_digest
 from core.types import ExoState, Fault
-
-
-def wait_until(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.005)
-    return pred()
+from tests.waiting import wait_until
 
 
 class _Planner(FakePlanner):
