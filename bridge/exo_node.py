@@ -32,6 +32,7 @@ from bridge.loop_stats import LoopStats
 from bridge.node_io import NodeIO
 from bridge.pacing import Pacer
 from bridge.seqwatch import SenderTable, SeqWatch
+from bridge.signing import SignatureCheck, is_signed_boot
 from bridge.staleness import LivePlanner, PlanGate
 from core.errors import DdpcError
 from core.types import ExoState, Fault
@@ -42,6 +43,9 @@ log = logging.getLogger("bridge.exo_node")
 
 MAX_BOOTS = 8
 """Planner boot ids whose plan numbering the device accounts for (the most recent) [-]."""
+HB_VERIFY_RATE = 250.0
+"""Signed planner heartbeats verified per second and boot id at most (the planner beats at
+50 Hz): bounds the CPU a flood under the live boot id costs (beyond: dropped, counted) [1/s]."""
 
 
 class ExoNode:
@@ -78,6 +82,11 @@ class ExoNode:
         self.stats = LoopStats(record=config.record_round_trips)
         """Tick work, overruns, state-publish times (and round trips when recording)."""
         self._plans: deque[DecodedPlan] = deque(maxlen=64)
+        """Plans waiting for the loop (from the live planner, signature checked)."""
+        self.signatures = SignatureCheck()
+        """Checks that a message under a signed planner boot id comes from that process."""
+        self._hb_verify = limits.SenderLimiter(HB_VERIFY_RATE, HB_VERIFY_RATE / 2)
+        self._stood_for_loss = False
         self.intake = CommandIntake(self.io, self.counters, self.latch, config.queue_max)
         """The E-STOP/stop lane and the bounded queue of other commands."""
         self.plan_seq: SenderTable[SeqWatch] = SenderTable(MAX_BOOTS, SeqWatch)
@@ -93,22 +102,28 @@ class ExoNode:
         self.io.publisher("state", self.keys.state, drop=True)
         self.io.publisher("ack", self.keys.ack, drop=False)
         io = self.io
-        io.subscribe(self.keys.plan, "plan", self._on_plan, limits.PLAN)
+        io.subscribe(self.keys.plan, "plan", self._on_plan, limits.PLAN, attachment=True)
         io.subscribe(self.keys.cmd, "cmd", self._on_cmd, limits.COMMAND)
         io.subscribe(self.keys.lane, "lane", self._on_lane, limits.LANE)
         io.subscribe(self.keys.heartbeat(NODE_PLANNER), "planner_hb", self._on_planner_hb,
-                     limits.HEARTBEAT)  # fmt: skip
+                     limits.HEARTBEAT, attachment=True)  # fmt: skip
         io.subscribe(self.keys.status(NODE_PLANNER), "planner_status", self._on_planner_status,
-                     limits.STATUS)  # fmt: skip
+                     limits.STATUS, attachment=True)  # fmt: skip
 
     # -- Zenoh callbacks (Zenoh threads): decode, validate, queue ----------------------------
-    def _on_plan(self, data: bytes) -> None:
+    def _on_plan(self, data: bytes, attachment: bytes | None = None) -> None:
         now = time.perf_counter()
         plan = self.io.decode("plan", self.codec.decode_plan, data, self._on_reject)
         if plan is None:
             return
+        if self.config.require_planner and plan.boot != self.planner.boot:
+            self.counters.inc("plan_rejected_boot")  # not the live planner's: never queued
+            return
         if not self._plan_senders.take(plan.boot):
             self.counters.inc("plan_drop_sender_rate")
+            return
+        if not self.signatures.valid(plan.boot, data, attachment):
+            self.counters.inc("plan_rejected_signature")  # under its boot id, not its process's
             return
         opened = self.plan_seq.get(plan.boot).see(plan.segment.seq)
         if opened:
@@ -165,28 +180,47 @@ class ExoNode:
         """Clears the node's own latched faults (an operator reset)."""
         with self._fault_lock:
             self.node_faults = 0
+        self._stood_for_loss = False
 
     def _on_reject(self, reason: str) -> None:
         if reason == "nonfinite":
             self.latch(Fault.NONFINITE)
 
-    def _on_planner_hb(self, data: bytes) -> None:
+    def _on_planner_hb(self, data: bytes, attachment: bytes | None = None) -> None:
         hb = self.io.decode("planner_hb", self.codec.decode_heartbeat, data)
         if hb is None:
             return
-        took = self.planner.take(hb.boot, time.monotonic())
+        now = time.monotonic()
+        if is_signed_boot(hb.boot) and (
+            hb.boot == self.planner.boot or not self.planner.state(now).alive
+        ):  # it would count: only from the process whose key that boot id is
+            if not self._hb_verify.take(hb.boot):
+                self.counters.inc("planner_hb_drop_verify_rate")
+                return
+            if not self.signatures.valid(hb.boot, data, attachment):
+                self.counters.inc("planner_hb_drop_signature")
+                return
+        took = self.planner.take(hb.boot, now)
         if took == "ignored":
             self.counters.inc("planner_hb_other_boot")  # not the live planner: ignored
             return
+        if took == "lapsed":  # silent past the timeout, whether or not a tick looked meanwhile
+            self.counters.inc("planner_hb_lapsed")
+            self.lost_age = self.planner.last_gap
+            self.latch(Fault.PLANNER_LOST)
         if took == "takeover":  # the one it replaces was lost, even if no tick has seen it yet
             self.latch(Fault.PLANNER_LOST)
         if hb.faults & Fault.QP_FAILURE and not self.node_faults & Fault.PLANNER_LOST:
             self.latch(Fault.QP_FAILURE)  # a planner heard after a loss is not believed yet
 
-    def _on_planner_status(self, data: bytes) -> None:
+    def _on_planner_status(self, data: bytes, attachment: bytes | None = None) -> None:
         st = self.io.decode("planner_status", self.codec.decode_status, data)
-        if st is not None and st.boot == self.planner.boot:
-            self.planner_source = st.info.get("controller", "")[:16]
+        if st is None or st.boot != self.planner.boot:
+            return
+        if not self.signatures.valid(st.boot, data, attachment):
+            self.counters.inc("planner_status_drop_signature")
+            return
+        self.planner_source = st.info.get("controller", "")[:16]
 
     # -- one control tick (loop thread) ------------------------------------------------------
     @property
@@ -270,17 +304,23 @@ class ExoNode:
         self.rung = rung
 
     def _supervise(self) -> None:
-        if not self.config.require_planner or self.node_faults & Fault.PLANNER_LOST:
+        if not self.config.require_planner:
             return
-        peer = self.planner.state(time.monotonic())
-        if (peer.seen and not peer.alive) or peer.restarted:
+        if not self.node_faults & Fault.PLANNER_LOST:
+            peer = self.planner.state(time.monotonic())
+            if not ((peer.seen and not peer.alive) or peer.restarted or peer.lapsed):
+                return
             self.latch(Fault.PLANNER_LOST)
             self.counters.inc("planner_lost")
             self.lost_age = peer.age
-            log.warning("planner lost (age %.3f s, restarted %s): stand", peer.age, peer.restarted)
-            self.armed = False
-            if self.state is not None and self.state.mode in ("walking", "stopping"):
-                self._backend_command("stop")
+            log.warning("planner lost (age %.3f s, restarted %s, lapsed %s): stand", peer.age,
+                        peer.restarted, peer.lapsed)  # fmt: skip
+        if self._stood_for_loss:  # latched here or by a heartbeat callback: stand, once
+            return
+        self._stood_for_loss = True
+        self.armed = False
+        if self.state is not None and self.state.mode in ("walking", "stopping"):
+            self._backend_command("stop")
 
     def _backend_command(self, kind: str, **kwargs: Any) -> None:
         try:

@@ -61,6 +61,9 @@ class PeerState:
     """Boot id of the last heartbeat ("" if never seen)."""
     restarted: bool
     """The boot id changed since the previous heartbeat (latched until :meth:`clear`)."""
+    lapsed: bool = False
+    """Two heartbeats of the same process arrived further apart than the timeout, whether or
+    not anyone looked at the state in between (latched until :meth:`clear`)."""
 
 
 class HeartbeatMonitor:
@@ -69,7 +72,10 @@ class HeartbeatMonitor:
     The peer is one process (boot id) at a time: while it beats, heartbeats from any other
     boot are ignored (:meth:`beat` returns False), so a forged or second process cannot make
     a live planner look restarted. Once the live one has been silent past the timeout (lost),
-    the next boot heard takes over and counts as a restart.
+    the next boot heard takes over and counts as a restart. Gaps are judged on arrival times:
+    a heartbeat that comes more than the timeout after the previous one of its process marks
+    the peer *lapsed*, so a loss that a starved reader never saw (it looked before the gap
+    and after the next beat) is still caught.
 
     Args:
         timeout: Time without heartbeat after which the peer counts as lost [s].
@@ -85,6 +91,9 @@ class HeartbeatMonitor:
         self._last = -1.0
         self._boot = ""
         self._restarted = False
+        self._lapsed = False
+        self.last_gap = 0.0
+        """Interval between the last two heartbeats of the same process [s]."""
         self.max_gap = 0.0
         """Largest interval between two heartbeats of the same process so far [s]."""
         self.other_boots = 0
@@ -98,19 +107,24 @@ class HeartbeatMonitor:
     def take(self, boot: str, now: float) -> str:
         """Like :meth:`beat`, saying what the heartbeat did: "ignored" (another process is
         live), "takeover" (``boot`` replaces a process silent past the timeout: that one was
-        lost, whether or not anyone has looked at :meth:`state` meanwhile) or "live"."""
+        lost, whether or not anyone has looked at :meth:`state` meanwhile), "lapsed" (the same
+        process, after a gap longer than the timeout: it was lost meanwhile) or "live"."""
         with self._lock:
             took_over = bool(self._boot) and boot != self._boot
+            lapsed = False
             if took_over:
                 if now - self._last <= self.timeout:
                     self.other_boots += 1
                     return "ignored"
                 self._restarted = True
             elif self._last >= 0.0:
-                self.max_gap = max(self.max_gap, now - self._last)
+                self.last_gap = now - self._last
+                self.max_gap = max(self.max_gap, self.last_gap)
+                lapsed = self.last_gap > self.timeout
+                self._lapsed |= lapsed
             self._boot = boot
             self._last = now
-            return "takeover" if took_over else "live"
+            return "takeover" if took_over else "lapsed" if lapsed else "live"
 
     @property
     def boot(self) -> str:
@@ -122,9 +136,11 @@ class HeartbeatMonitor:
         with self._lock:
             seen = self._last >= 0.0
             age = now - self._last if seen else float("inf")
-            return PeerState(seen, seen and age <= self.timeout, age, self._boot, self._restarted)
+            alive = seen and age <= self.timeout
+            return PeerState(seen, alive, age, self._boot, self._restarted, self._lapsed)
 
     def clear(self) -> None:
-        """Forgets the restart flag (after an operator reset)."""
+        """Forgets the restart and lapse flags (after an operator reset)."""
         with self._lock:
             self._restarted = False
+            self._lapsed = False

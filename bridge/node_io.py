@@ -16,6 +16,7 @@ from bridge.codec import MsgpackCodec, make_codec
 from bridge.keys import DeviceKeys
 from bridge.limits import StreamLimit, TokenBucket
 from bridge.liveness import Counters, new_boot_id
+from bridge.signing import BootSigner
 from core.errors import BridgeError
 
 log = logging.getLogger("bridge.node_io")
@@ -32,6 +33,8 @@ class NodeIO:
         boot: This process start's boot id.
         codec: Message codec.
         counters: Where receive/drop counts go (``<stream>_rx``, ``<stream>_drop_<reason>``).
+        signer: Signs every message this node publishes (its key's fingerprint is then
+            ``boot``, see :mod:`bridge.signing`); None: unsigned.
     """
 
     def __init__(
@@ -42,8 +45,12 @@ class NodeIO:
         boot: str,
         codec: MsgpackCodec,
         counters: Counters,
+        signer: BootSigner | None = None,
     ) -> None:
+        if signer is not None and signer.boot != boot:
+            raise BridgeError(f"boot id {boot!r} is not the signing key's {signer.boot!r}")
         self.session = session
+        self.signer = signer
         self.keys = keys
         self.node = node
         self.boot = boot
@@ -56,12 +63,20 @@ class NodeIO:
 
     @classmethod
     def for_node(
-        cls, session: zenoh.Session, device_id: str, node: str, codec: str = "msgpack"
+        cls,
+        session: zenoh.Session,
+        device_id: str,
+        node: str,
+        codec: str = "msgpack",
+        sign: bool = False,
     ) -> NodeIO:
         """The I/O of one node process start: the device's keys, a new boot id, fresh counters
-        and the named codec ("msgpack" or "json")."""
+        and the named codec ("msgpack" or "json"); ``sign``: a new signing key whose
+        fingerprint is the boot id (every message published signed)."""
+        signer = BootSigner() if sign else None
+        boot = signer.boot if signer is not None else new_boot_id()
         return cls(
-            session, DeviceKeys(device_id), node, new_boot_id(), make_codec(codec), Counters()
+            session, DeviceKeys(device_id), node, boot, make_codec(codec), Counters(), signer
         )
 
     def publisher(
@@ -77,9 +92,16 @@ class NodeIO:
         )
 
     def subscribe(
-        self, key: str, stream: str, callback: Callable[[bytes], None], limit: StreamLimit
+        self,
+        key: str,
+        stream: str,
+        callback: Callable[..., None],
+        limit: StreamLimit,
+        attachment: bool = False,
     ) -> None:
-        """Declares a callback subscriber that hands ``callback`` the payload bytes.
+        """Declares a callback subscriber that hands ``callback`` the payload bytes (and, with
+        ``attachment``, the sample's attachment bytes or None: a signature, see
+        :mod:`bridge.signing`).
 
         A sample larger than ``limit.max_bytes`` is dropped unread (``<stream>_drop_oversize``),
         one over the stream's rate is dropped undecoded (``<stream>_drop_rate``); exceptions in
@@ -97,7 +119,11 @@ class NodeIO:
                 if not bucket.take():
                     counters.inc(f"{stream}_drop_rate")
                     return
-                callback(payload.to_bytes())
+                if attachment:
+                    att = sample.attachment
+                    callback(payload.to_bytes(), None if att is None else att.to_bytes())
+                else:
+                    callback(payload.to_bytes())
             except Exception:  # a callback must never kill the Zenoh thread
                 counters.inc("callback_errors")
                 log.exception("callback on %s failed", key)
@@ -127,8 +153,11 @@ class NodeIO:
         return msg
 
     def put(self, name: str, payload: bytes) -> None:
-        """Publishes ``payload`` on publisher ``name``."""
-        self._pubs[name].put(payload)
+        """Publishes ``payload`` on publisher ``name`` (signed when the node signs)."""
+        if self.signer is None:
+            self._pubs[name].put(payload)
+        else:
+            self._pubs[name].put(payload, attachment=self.signer.attachment(payload))
 
     def ack(self, cid: int, ok: bool, message: str, pub: str = "ack") -> None:
         """Acknowledges command ``cid`` on publisher ``pub`` (declared by the node)."""

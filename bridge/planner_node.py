@@ -76,6 +76,10 @@ class PlannerNodeConfig:
     """Wire codec: "msgpack" (default) or "json" (naive, benchmark only)."""
     nominal_span: float = 0.4
     """Time a nominal segment (planner returned no plan) covers [s]."""
+    sign: bool = True
+    """Sign every message with a key made at start, the boot id its fingerprint, so that no
+    other holder of the planner's certificate can speak for this process
+    (:mod:`bridge.signing`) [-]."""
 
     def __post_init__(self) -> None:
         if not self.nominal_span > 0:
@@ -100,7 +104,9 @@ class PlannerNode:
     def __init__(self, session: zenoh.Session, planner: PlannerBackend, config: PlannerNodeConfig):
         self.config = config
         self.planner = planner
-        self.io = NodeIO.for_node(session, config.device_id, NODE_PLANNER, config.codec)
+        self.io = NodeIO.for_node(
+            session, config.device_id, NODE_PLANNER, config.codec, sign=config.sign
+        )
         self.keys, self.counters, self.boot = self.io.keys, self.io.counters, self.io.boot
         self.codec: MsgpackCodec = self.io.codec
         self.last_state: ExoState | None = None
@@ -164,7 +170,8 @@ class PlannerNode:
         try:
             if configure is None:
                 raise ConfigError(f"planner {self.planner.source} takes no settings")
-            message = str(configure(cmd.kind, **cmd.args) or "applied")
+            args = {**cmd.args, "model_bytes": cmd.blob} if cmd.blob else cmd.args
+            message = str(configure(cmd.kind, **args) or "applied")
             ok = True
         except DdpcError as exc:
             ok, message = False, exc.message

@@ -22,19 +22,11 @@ from bridge.planner_node import PlannerNode, PlannerNodeConfig
 from bridge.session import connector, free_port, listener, open_session
 from bridge.testing import FakeExoskeleton, FakePlanner
 from core.types import Fault, PlanSegment
+from tests.waiting import wait_until
 
 DEV = "h1"
 KEYS = DeviceKeys(DEV)
 CODEC = MsgpackCodec()
-
-
-def wait_until(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.005)
-    return pred()
 
 
 @pytest.fixture(scope="module")
@@ -174,6 +166,7 @@ def _peak_during(fn) -> int:
 
 def test_two_forged_plans_far_apart_cost_no_memory(session, node):
     """Why: "Two plans from one boot with seq 1 and 3e9+1 ... grows ddpc sim by ~0.4 GB/s"."""
+    node._on_planner_hb(heartbeat("b"))  # from the live (unsigned) planner's boot id
     st = node.step()
 
     def probe():
@@ -191,11 +184,23 @@ def test_two_forged_plans_far_apart_cost_no_memory(session, node):
 
 def test_forged_boot_ids_do_not_grow_the_sequence_table(session, node):
     """Why: "The per-boot sequence dict also grows with every forged boot id"."""
+    node._on_planner_hb(heartbeat("live"))
     st = node.step()
     for i in range(100):
         session.put(KEYS.plan, plan_near(st, 1, f"forged{i}"))
     assert wait_until(lambda: node.counters.get("plan_rx") == 100)
-    assert len(node.plan_seq) <= 8 and node.plan_seq.evicted == 100 - len(node.plan_seq)
+    # following a planner: another boot's plans are refused before any accounting
+    assert len(node.plan_seq) == 0 and node.counters.get("plan_rejected_boot") == 100
+    alone = ExoNode(session, FakeExoskeleton(), ExoNodeConfig(DEV, require_planner=False))
+    try:  # a standalone device accounts for any boot's plans: in a bounded table
+        st = alone.step()
+        rx = alone.counters.get("plan_rx")
+        for i in range(100):
+            session.put(KEYS.plan, plan_near(st, 1, f"forged{i}"))
+        assert wait_until(lambda: alone.counters.get("plan_rx") == rx + 100)
+        assert len(alone.plan_seq) <= 8 and alone.plan_seq.evicted == 100 - len(alone.plan_seq)
+    finally:
+        alone.close()
 
 
 def _state(seq: int) -> bytes:

@@ -15,6 +15,7 @@ from bridge.client import BridgeClient
 from bridge.credentials import CertificateFolder
 from bridge.session import connector, free_port, open_session
 from core.types import Fault
+from tests.waiting import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANNER_TIMEOUT = 1.0
@@ -27,15 +28,6 @@ TIMEOUT = ("--planner-timeout", str(PLANNER_TIMEOUT))
 START = 60.0
 """Wall time allowed for a node process to come up [s] (imports and the TLS handshakes take
 over 10 s at a load average of 20 on 2 cores)."""
-
-
-def wait_until(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 class Procs:
@@ -119,13 +111,21 @@ def alive(client, node):
     return client.peer(node).alive
 
 
+def followed(client) -> bool:
+    """The planner is alive as the client hears it *and* the device has heard it (its status
+    names the planner's boot): the device's process may lag the client's by many ms under
+    load, and a start before its first planner heartbeat is refused."""
+    dev, peer = client.status("device"), client.peer("planner")
+    return peer.alive and dev is not None and dev.info.get("planner") == peer.boot
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_nodes_exit_cleanly_within_2_s(net, sig):
     procs = net
     sim = procs.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     pl = procs.spawn("planner", "--fake")
-    assert wait_until(lambda: alive(client, "device") and alive(client, "planner"), START)
+    assert wait_until(lambda: alive(client, "device") and followed(client), START)
     assert client.send("start").ok
     assert wait_until(lambda: client.latest_state() and client.latest_state().mode == "walking")
     stop_within(pl, sig)
@@ -149,7 +149,7 @@ def test_killed_planner_walks_down_the_ladder_and_a_restart_needs_reset(net):
     procs.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     pl = procs.spawn("planner", "--fake")
-    assert wait_until(lambda: alive(client, "planner"), START)
+    assert wait_until(lambda: followed(client), START)
     assert client.send("start").ok
     assert wait_until(lambda: client.latest_state().mode == "walking")
     time.sleep(0.5)
@@ -165,7 +165,7 @@ def test_killed_planner_walks_down_the_ladder_and_a_restart_needs_reset(net):
     assert after["nominal"] == before["nominal"] + 1 and after["last"] > before["last"], after
     assert client.latest_state().faults == Fault.PLANNER_LOST | Fault.STALE_PLAN
     procs.spawn("planner", "--fake")
-    assert wait_until(lambda: alive(client, "planner"), START)
+    assert wait_until(lambda: followed(client), START)
     assert wait_until(lambda: client.status("device").counters.get("plan_rejected_latched", 0) > 10)
     assert client.latest_state().mode == "standing"
     assert not client.send("start").ok
@@ -180,7 +180,7 @@ def test_dropped_plans_match_the_seeded_draw(net):
     net.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     net.spawn("planner", "--fake", "--drop", "0.2", "--seed", "5")
-    assert wait_until(lambda: alive(client, "planner"), START)
+    assert wait_until(lambda: followed(client), START)
     assert client.send("start").ok
     assert wait_until(lambda: client.latest_state().mode == "walking")
     time.sleep(1.0)
@@ -206,7 +206,7 @@ def test_delayed_plans_arrive_30_ms_after_their_state(net):
     net.spawn("sim", "--fake", *TIMEOUT)
     client = net.client
     net.spawn("planner", "--fake", "--delay", "0.03")
-    assert wait_until(lambda: alive(client, "planner"), START)
+    assert wait_until(lambda: followed(client), START)
     keys, codec = DeviceKeys(net.procs.device_id), MsgpackCodec()
     seen_state, lags = {}, []
 

@@ -37,8 +37,10 @@ def test_fuzz_and_flood_while_walking(tmp_path):
         assert res.late_growth_mb(node) < FLAT_MB, report(res)
     d, p = res.device, res.planner
     assert d.get("plan_rejected_boot", 0) > 0 and d.get("planner_hb_other_boot", 0) > 0
-    forged_live = sum(d.get(f"plan_rejected_{r}", 0) for r in ("source", "implausible", "dt"))
-    assert forged_live > 0 and d.get("plan_accepted", 0) > 0
+    # forged under the live planner's boot id: refused for the signature, plans and beats
+    assert d.get("plan_rejected_signature", 0) > 0 and d.get("plan_accepted", 0) > 0
+    assert d.get("planner_hb_drop_signature", 0) > 0
+    assert not res.faults_seen & Fault.LIMIT, hex(res.faults_seen)  # walked without saturating
     assert d.get("cmd_refused_rate", 0) > 0 and d.get("cmd_drop_oversize", 0) > 0
     # the planner's settings key, flooded as the operator (forged states need the device's
     # key: the state memory attack is tests/test_bridge_hardening.py's, in process)

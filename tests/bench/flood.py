@@ -5,7 +5,8 @@ messages::
 
 publishes as fast as it can with zenoh and msgspec: random bytes and mutated valid messages on
 every key, oversized messages, plans forged from the live planner's boot id (learnt from its
-heartbeat) with the CoM 2 m away or dt = 1e9, plausible plans from other boots, heartbeats of
+heartbeat) with the CoM 2 m away or dt = 1e9 and heartbeats under that boot id claiming a
+failing QP (unsigned: :mod:`bridge.signing`), plausible plans from other boots, heartbeats of
 other boots claiming a failing QP, states with sequence numbers 3e9 apart (the memory attack on
 the planner), a command flood (pings, refused pushes of 1e6 N, profile paths, step lengths of
 0.10-0.14 m) and garbage on the E-STOP lane.
@@ -185,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(boot, str) and not boot.startswith("forged"):
             live["boot"], live["t"] = boot, t
 
-    sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0, "other_boot_plans": 0}
+    sent = {"messages": 0, "bytes": 0, "forged_live_plans": 0, "forged_live_heartbeats": 0,
+            "other_boot_plans": 0}
     roles = tuple(r for r in a.roles.split(",") if r)
     sessions = _role_sessions(a.connect, a.tls_dir, roles)
     try:
@@ -206,6 +208,12 @@ def main(argv: list[str] | None = None) -> int:
                                 2.0 if far else 0.0, 0.02 if far else 1e9)  # fmt: skip
                 sess, key = plans, keys.plan
                 sent["forged_live_plans"] += 1
+            elif i % 50 == 10 and live["boot"]:  # the live planner's boot, failing its QP
+                payload = CODEC.dumps(s.HeartbeatWire(
+                    v=1, device=a.device_id, node="planner", boot=live["boot"], seq=i,
+                    wall=time.time(), t=live["t"], mode="planning", faults=64))  # fmt: skip
+                sess, key = plans, keys.heartbeat("planner")
+                sent["forged_live_heartbeats"] += 1
             elif i % 50 == 25:  # a plausible plan, now, from another (random) planner boot
                 payload = _plan(a.device_id, f"forged{rng.randrange(10**6)}", live["t"],
                                 rng.randrange(2**40), 0.0, 0.02)  # fmt: skip
