@@ -260,10 +260,12 @@ class BridgeClient:
         return CommandResult(cid, kind, True, ack.ok, ack.message, rtt)
 
     def configure_planner(
-        self, kind: str, timeout: float = 2.0, **args: s.ConfigValue
+        self, kind: str, timeout: float = 2.0, blob: bytes = b"", **args: s.ConfigValue
     ) -> CommandResult:
-        """Sends a planner setting (e.g. ``set_controller``, ``set_hyper``, ``load_model``)
-        and waits for the planner's acknowledgement; it applies between planning cycles."""
+        """Sends a planner setting (the console's planner takes ``apply``, see
+        :func:`bridge.planner_host.parse_apply`; ``blob``: content it carries, e.g. a G
+        snapshot's bytes) and waits for the planner's acknowledgement; it applies between
+        planning cycles."""
         cid = self._new_id()
         wire = s.PlannerCommandWire(
             v=s.SCHEMA_VERSION,
@@ -272,6 +274,7 @@ class BridgeClient:
             kind=kind,
             args=args,
             sender=self.boot,
+            blob=blob,
         )
         return self._request("planner_cmd", wire, cid, kind, timeout)
 

@@ -118,9 +118,11 @@ the decoding work, the sender's rate refuses a flooding sender and leaves room f
 LANE = StreamLimit(max_bytes=2048, rate=1e6, burst=1e6)
 """The E-STOP/stop lane: never rate-limited (only its size is checked)."""
 PLANNER_COMMAND = StreamLimit(
-    max_bytes=65536, rate=500.0, burst=100.0, sender_rate=20.0, sender_burst=20.0
+    max_bytes=MAX_MESSAGE_BYTES, rate=500.0, burst=100.0, sender_rate=20.0, sender_burst=20.0
 )
-"""Planner settings (the console's whole planner description is a few kB)."""
+"""Planner settings: the console's whole planner description is a few kB, plus the G snapshot
+it carries by content (173 kB at the paper's T_ini = 10, N = 20; a G whose file exceeds
+:data:`MAX_MESSAGE_BYTES` is refused by the console before sending)."""
 HEARTBEAT = StreamLimit(max_bytes=1024, rate=5000.0, burst=1000.0)
 """Heartbeats (50 Hz per node; another boot's are ignored while the live one beats, see
 :class:`bridge.liveness.HeartbeatMonitor`)."""

@@ -3,7 +3,9 @@
 ``python -m bridge.planner_host --port P`` runs :class:`bridge.planner_node.PlannerNode` on a
 :class:`ConfigurablePlanner`. The console sends one setting kind, ``apply``, through
 :meth:`bridge.client.BridgeClient.configure_planner` with the whole planner description
-(controller, hyperparameters, G snapshot file, profile, step length): it is validated at once
+(controller, hyperparameters, G snapshot, profile, step length), every part by name or by
+content, never as a path of the console's machine (the G snapshot's bytes travel in the
+setting's ``blob``, a user profile as its TOML text): it is validated at once
 (a refusal is acknowledged with the reason and changes nothing), then the planner is built
 off the planning thread and swapped in between two planning cycles, so control never waits.
 """
@@ -29,7 +31,7 @@ from core.errors import ConfigError, DdpcError
 from core.hyper import Hyperparameters
 from core.hyper_fields import apply_changes, flat_hyper, hyper_digest
 from core.model import DataDrivenModel
-from sim.profile import UserProfile, load_profile
+from sim.profile import UserProfile, list_profiles, load_profile, profile_from_dict
 
 log = logging.getLogger("bridge.planner_host")
 
@@ -78,13 +80,19 @@ class PlannerSpec:
     """Sequence number of the request (echoed in the planner's status) [-]."""
 
 
+SETTING_KINDS = ("apply",)
+"""The setting kinds this planner takes (docs/device-interface.md lists the same)."""
 HYPER_KEYS = frozenset(flat_hyper(Hyperparameters()))
 """Argument names that are hyperparameters."""
 
 
 def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     """Validates an ``apply`` setting (raises ConfigError/DataError naming what is wrong)."""
-    known = HYPER_KEYS | {"controller", "model", "model_id", "profile", "step_length", "seq"}
+    known = HYPER_KEYS | {"controller", "model_bytes", "model_id", "profile", "profile_toml",
+                          "step_length", "seq"}  # fmt: skip
+    if "model" in args:
+        raise ConfigError("G travels by content (the snapshot's bytes as the setting's blob), "
+                          "never as a file path", field="model")  # fmt: skip
     unknown = sorted(set(args) - known)
     if unknown:
         raise ConfigError(f"unknown planner setting(s) {unknown}")
@@ -94,14 +102,14 @@ def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
         raise ConfigError(f"seq must be an integer >= 0, got {seq!r}", field="seq")
     hyper = decode_hyper({k: v for k, v in args.items() if k in HYPER_KEYS})
-    model, path = None, str(args.get("model", ""))
+    model, blob = None, args.get("model_bytes", b"")
     if kind.needs_model:
-        if not path:
+        if not isinstance(blob, bytes) or not blob:
             raise ConfigError(f"{controller} needs an accepted G: collect data and rebuild G "
                               "first")
-        from store.folder import DataStore  # imported at start-up by main()
+        from store.folder import snapshot_from_bytes  # imported at start-up by main()
 
-        model = DataStore().load_snapshot(path).model
+        model = snapshot_from_bytes(blob).model
         if (model.t_ini, model.horizon) != (hyper.t_ini, hyper.N):
             raise ConfigError(
                 f"G has T_ini={model.t_ini}, N={model.horizon} but the hyperparameters say "
@@ -110,9 +118,31 @@ def parse_apply(args: Mapping[str, Any]) -> PlannerSpec:
     length = float(args.get("step_length", 0.12))
     if not 0.0 < length <= 0.25:
         raise ConfigError(f"step length must lie in (0, 0.25] m, got {length}")
-    profile = load_profile(str(args.get("profile", "default")))
+    profile = _profile(args)
     model_id = str(args.get("model_id", ""))
     return PlannerSpec(controller, hyper, model, model_id, profile, length, seq)
+
+
+def _profile(args: Mapping[str, Any]) -> UserProfile:
+    """A shipped profile by name (``profile``) or a user profile by content (``profile_toml``,
+    its TOML text); never a path."""
+    text = args.get("profile_toml")
+    if text is not None:
+        import tomllib
+
+        if not isinstance(text, str):
+            raise ConfigError("profile_toml must be the profile's TOML text", field="profile")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"the profile is not valid TOML: {exc}", field="profile") from exc
+        return profile_from_dict(data, source="console")
+    name = str(args.get("profile", "default"))
+    if name not in list_profiles():
+        raise ConfigError(f"unknown profile {name[:64]!r} (a shipped name: "
+                          f"{', '.join(list_profiles())}; a user profile travels as "
+                          "profile_toml)", field="profile")  # fmt: skip
+    return load_profile(name)
 
 
 class ConfigurablePlanner(SwitchingPlanner):
@@ -147,7 +177,7 @@ class ConfigurablePlanner(SwitchingPlanner):
 
     def configure(self, kind: str, **args: Any) -> str:
         """Validates now, builds in the background, swaps between planning cycles."""
-        if kind != "apply":
+        if kind not in SETTING_KINDS:
             raise ConfigError(f"unknown planner setting kind {kind!r}; the console sends 'apply'")
         spec = parse_apply(args)
         with self._report_lock:

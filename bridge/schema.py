@@ -124,6 +124,9 @@ class PlannerCommandWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True
     kind: str
     args: dict[str, ConfigValue] = {}
     sender: str = ""
+    blob: bytes = b""
+    """Content the setting carries (``apply``: the G snapshot, the bytes of its .npz file;
+    empty: none) [bytes]."""
 
 
 class AckWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

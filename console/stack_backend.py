@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bridge.client import BridgeClient
+from bridge.limits import MAX_MESSAGE_BYTES
 from bridge.planner_host import encode_hyper
 from bridge.session import free_port, open_session
 from bridge.staleness import BLOCKING_FAULTS
@@ -131,14 +132,19 @@ class StackBackend:
         """Sends the whole planner description; returns once the planner reports it in force."""
         profile = profile or self._profile
         length = self._step_length if step_length is None else step_length
-        model = str(self.store.folder.model_path(model_id)) if model_id else ""
+        blob = b""  # G travels by content: the planner process may run on another machine
+        if model_id:
+            blob = self.store.folder.model_path(model_id).read_bytes()
+            if len(blob) > MAX_MESSAGE_BYTES - 65536:
+                raise ConfigError(f"G {model_id} has {len(blob) / 1e6:.1f} MB, more than one "
+                                  f"bridge message carries ({MAX_MESSAGE_BYTES / 1e6:.1f} MB): "
+                                  "fit it with a smaller T_ini or N")  # fmt: skip
         args = {
-            "controller": controller, **encode_hyper(hyper), "model": model,
-            "model_id": model_id, "profile": self.profiles_book.path(profile),
-            "step_length": float(length),
+            "controller": controller, **encode_hyper(hyper), "model_id": model_id,
+            **self.profiles_book.planner_args(profile), "step_length": float(length),
         }  # fmt: skip
         expect = (controller, model_id, hyper_digest(hyper))
-        self.link.configure(expect, self.config.build_timeout, **args)
+        self.link.configure(expect, self.config.build_timeout, blob=blob, **args)
 
     def _settle(self, ticks: int = 500, timeout: float = 30.0) -> None:
         """Waits until ``ticks`` more device states arrived (the node runs again)."""

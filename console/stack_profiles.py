@@ -83,6 +83,13 @@ class ProfileBook:
         load_profile(path)  # the device will read it: fail here first if it is malformed
         return str(path)
 
+    def planner_args(self, info: ProfileInfo) -> dict[str, str]:
+        """How the planner's ``apply`` names the profile: a shipped name, or a payload variant
+        by content (its TOML text), never a path."""
+        if info.payload_kg <= 0:
+            return {"profile": info.name}
+        return {"profile_toml": to_toml(self.load(info))}
+
     def mjcf_path(self, info: ProfileInfo) -> str:
         """The MJCF of the profile's model (for the 3D view), built once per profile."""
         key = f"{info.name}+{info.payload_kg:g}"

@@ -185,22 +185,42 @@ class DataStore:
         p = Path(path)
         if not p.exists() and self.model_path(str(path)).is_file():
             p = self.model_path(str(path))
-        data = read_dataset(p)
-        meta = data.meta
-        if meta.kind != SNAPSHOT_KIND or "G" not in data.arrays:
-            raise DataError(f"{p} is a {meta.kind!r} file, not a G snapshot; make one with "
-                            "`ddpc fit`", path=str(p))
-        try:
-            spec = FitSpec.from_dict(meta.extra["spec"])
-            model = DataDrivenModel(G=data.arrays["G"], t_ini=spec.t_ini, horizon=spec.N,
-                                    m=int(meta.extra["m"]), p=int(meta.extra["p"]),
-                                    method=str(meta.extra["diagnostics"]["method"]),
-                                    ridge=spec.ridge, samples=spec.T)
-            prov = tuple(Provenance(**d) for d in meta.extra["provenance"])
-        except (KeyError, TypeError) as exc:
-            raise DataError(f"G snapshot {p} lacks fit metadata ({exc}); refit it",
-                            path=str(p)) from exc
-        return GSnapshot(model, spec, meta.extra["diagnostics"], prov, meta)
+        return read_snapshot(p)
+
+
+def snapshot_from_bytes(content: bytes) -> GSnapshot:
+    """A G snapshot from the bytes of its file (as it travels to a planner process: by
+    content, never as a path).
+
+    Raises:
+        DataError: Not a G snapshot (see :meth:`DataStore.load_snapshot`).
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="exo-ddpc-g-") as d:
+        p = Path(d) / "received-G.npz"
+        p.write_bytes(content)
+        return read_snapshot(p)
+
+
+def read_snapshot(p: Path) -> GSnapshot:
+    """Reads the G snapshot file ``p`` (see :meth:`DataStore.load_snapshot`)."""
+    data = read_dataset(p)
+    meta = data.meta
+    if meta.kind != SNAPSHOT_KIND or "G" not in data.arrays:
+        raise DataError(f"{p} is a {meta.kind!r} file, not a G snapshot; make one with "
+                        "`ddpc fit`", path=str(p))
+    try:
+        spec = FitSpec.from_dict(meta.extra["spec"])
+        model = DataDrivenModel(G=data.arrays["G"], t_ini=spec.t_ini, horizon=spec.N,
+                                m=int(meta.extra["m"]), p=int(meta.extra["p"]),
+                                method=str(meta.extra["diagnostics"]["method"]),
+                                ridge=spec.ridge, samples=spec.T)
+        prov = tuple(Provenance(**d) for d in meta.extra["provenance"])
+    except (KeyError, TypeError) as exc:
+        raise DataError(f"G snapshot {p} lacks fit metadata ({exc}); refit it",
+                        path=str(p)) from exc
+    return GSnapshot(model, spec, meta.extra["diagnostics"], prov, meta)
 
 
 EPISODE_SHAPES = {"t": (), "mu": (4,), "eta": (6,)}
