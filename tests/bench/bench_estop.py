@@ -22,6 +22,9 @@ import numpy as np
 from tests.bench.common import load_average, print_table, summarize
 
 CASES = ("walking", "collection", "G rebuild", "profile switch")
+NAIVE_CLICK_S = 120.0
+"""How long a click on the old path may wait for its action's lock before it counts as no
+effect (inf) [s]: bounded, so the benchmark always ends with its table."""
 
 
 def _stack(data: Path):
@@ -53,6 +56,8 @@ class Bench:
         self.page, self.be, self.s = page, be, s
         self.places: dict[str, tuple[float, float]] = {}
         self.falls = 0
+        self.notes: list[str] = []
+        """Waits that timed out (and were recovered from)."""
         self._worker: threading.Thread | None = None
 
     def wait(self, cond, what, timeout=300.0):
@@ -77,6 +82,12 @@ class Bench:
         self._worker = threading.Thread(target=fn, daemon=True)
         self._worker.start()
 
+    def _started(self, what: str) -> bool:
+        """Whether the action ``what`` is running now or has already ended (a rebuild on an
+        idle machine can end within milliseconds: then the click times something else)."""
+        done = self._worker is not None and not self._worker.is_alive()
+        return self.s.busy == what or done
+
     def start(self, case: str, button: str) -> bool:
         """Starts the long action of ``case``; False when it cannot be timed for ``button``."""
         be, s = self.be, self.s
@@ -90,15 +101,31 @@ class Bench:
         elif case == "G rebuild":
             ids = [d.id for d in be.datasets()]
             self._repeat(lambda: s.fit_model(ids))
-            self.wait(lambda: s.busy == "G rebuild", "the rebuild")
+            self.wait(lambda: self._started("G rebuild"), "the rebuild")
         elif case == "profile switch":
             names = [p for p in be.profiles() if p != be.active_profile().name]
             self._repeat(lambda: s.apply_profile(random.choice(names), 0.0))
-            self.wait(lambda: s.busy == "profile change", "the profile switch")
+            self.wait(lambda: self._started("profile change"), "the profile switch")
             time.sleep(random.uniform(0.0, 2.0))
         return True
 
     def sample(self, case: str, button: str, timeout: float):
+        """One timed click; None when ``case`` cannot be timed for ``button``, (inf, False)
+        when a wait of the case timed out (noted and recovered from, never a hang)."""
+        try:
+            return self._sample(case, button, timeout)
+        except AssertionError as exc:  # a wait_for timed out: note it, recover, go on
+            self.notes.append(f"{button} during {case}: {exc}")
+            print(f"  {button} during {case}: {exc}; recovering", flush=True)
+            try:
+                self.s.backend.estop()
+                self.reset()
+            except AssertionError as again:
+                self.notes.append(f"  recovery failed: {again}")
+                raise
+            return float("inf"), False
+
+    def _sample(self, case: str, button: str, timeout: float):
         from tests.browser.latch import estopped, not_walking, timed_click
 
         if not self.start(case, button):
@@ -144,7 +171,8 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                         if impl != "ours" and case in ("walking", "collection"):
                             continue  # no lock is held: the same path as ours
                         for button in ("E-STOP", "Stop walking"):
-                            got = [b.sample(case, button, 5.0 if impl == "ours" else 300.0)
+                            got = [b.sample(case, button,
+                                            5.0 if impl == "ours" else NAIVE_CLICK_S)
                                    for _ in range(n)]  # fmt: skip
                             got = [g for g in got if g is not None]
                             if not got:
@@ -153,6 +181,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                             size = f"{sum(g[1] for g in got)}/{len(got)} in the action"
                             rows.append(summarize(f"{button} during {case}", impl, size, ms))
             out["falls in a controlled stop (reset)"] = str(b.falls)
+            out["waits timed out (recovered)"] = "; ".join(b.notes) or "none"
             dev = be.client.status("device")
             info = dev.info if dev is not None else {}
             out["planner heartbeat max gap [ms]"] = info.get("planner_hb_max_gap_ms", "?")

@@ -46,6 +46,12 @@ PLANNER_TIMEOUT = 1.0
 for hundreds of ms; see tests/test_bridge_procs.py)."""
 BURST = 10
 """Further e-stops sent after each latching one [-]."""
+PLANT = "ideal"
+"""The device's plant (``ddpc sim --plant``). The bridge is under test, not the plant: the
+default realistic preset tilts its walk into hip-yaw saturation (LIMIT) and often a fall
+whenever the walk starts after the device has stood for 0.3 s or more (reproduced without
+any bridge, ``tests/test_sim_walk_after_standing.py``), which the soak's start always does;
+until that is fixed the soak runs the ideal plant."""
 START_S = 180.0
 """Wall time allowed for the node processes to come up [s] (imports and the MuJoCo model take
 minutes on a 2-core machine with a load of 30)."""
@@ -96,6 +102,8 @@ class SoakResult:
     """States the console received that were not the device's (the flood's) [-]."""
     notes: list[str] = field(default_factory=list)
     """Anything that went wrong, in words."""
+    plant: str = ""
+    """The device's plant preset."""
 
     def growth_mb(self, node: str, warmup: float = 10.0) -> float:
         """RSS at the end minus RSS ``warmup`` [s] into the flood [MB]."""
@@ -187,9 +195,11 @@ def _recover(client: BridgeClient, dev: _Device, res: SoakResult) -> None:
         reset = client.send("reset", timeout=2.0)
     started = client.send("start", timeout=2.0)
     if not (reset.ok and started.ok):
-        st = dev.latest
+        st, status = dev.latest, client.status("device")
+        intake = {k: v for k, v in (status.counters if status else {}).items()
+                  if k.startswith(("cmd_refused", "cmd_drop_rate", "cmd_start", "cmd_reset"))}
         res.notes.append(f"reset/start after an e-stop: {reset.message!r}, {started.message!r} "
-                         f"(mode {st.mode}, faults 0x{st.faults:x})")  # fmt: skip
+                         f"(mode {st.mode}, faults 0x{st.faults:x}; device intake {intake})")
     time.sleep(1.5)
 
 
@@ -200,10 +210,12 @@ def run_soak(
     flood: bool = True,
     auth: str = "tls",
     roles: str = "planner,operator",
+    plant: str = PLANT,
 ) -> SoakResult:
     """Runs the soak (see the module docstring); ``duration`` [s] of flood; ``auth`` "tls"
     (the default deployment, credentials made in ``tmp``) or "none" (plain TCP); ``roles``
-    that flood under TLS (add "device" for forged states: a stolen device key)."""
+    that flood under TLS (add "device" for forged states: a stolen device key); ``plant`` of the
+    device (:data:`PLANT`)."""
     port = free_port()
     dev_id = f"soak{port}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -221,12 +233,13 @@ def run_soak(
     py = [sys.executable, "-m"]
     kw = {"env": env, "cwd": ROOT, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     procs: list[subprocess.Popen] = []
-    res = SoakResult()
+    res = SoakResult(plant=plant)
     flood_rep, dev_rep, pl_rep = (tmp / f"{n}-{port}.json" for n in ("flood", "dev", "pl"))
     sess = client = sampler = None
     try:
         sim = subprocess.Popen([*py, "ddpc", "sim", *common, "--planner-timeout",
-                                str(PLANNER_TIMEOUT), "--report", str(dev_rep)], **kw)  # fmt: skip
+                                str(PLANNER_TIMEOUT), "--plant", plant, "--report",
+                                str(dev_rep)], **kw)  # fmt: skip
         procs.append(sim)
         sess = open_session(connector(port, operator, mode="client"), wait=START_S)
         client = BridgeClient(sess, dev_id)
@@ -322,6 +335,7 @@ def report(res: SoakResult) -> str:
             )
             series = " ".join(f"{t:.0f}s:{m:.0f}" for t, m in pts[::10] if np.isfinite(m))
             lines.append(f"  {node} RSS every 5 s [MB]: {series}")
+    lines.append(f"plant: {res.plant}")
     lines.append(f"e-stop latched (state seen): {distribution(res.latch_ms)}")
     lines.append(f"e-stop acknowledged: {distribution(res.ack_ms)}; unacked {res.unacked}")
     f = res.flood
@@ -349,4 +363,5 @@ def report(res: SoakResult) -> str:
 
 if __name__ == "__main__":
     dur = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
-    print(report(run_soak(dur, flood="noflood" not in sys.argv)))
+    kind = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("plant=")), PLANT)
+    print(report(run_soak(dur, flood="noflood" not in sys.argv, plant=kind)))
