@@ -1,9 +1,12 @@
 """A walk started after the device has stood a while (as every console or bridge start does)
-must not saturate or fall: found by the bridge's flood soak (issue 12), reproduced here with no
-bridge at all. Both plants start standing still; the realistic preset (state estimator on the
-device's sensors) sways laterally while it stands (CoM 2 cm off in 1 s), and a walk started
-0.3 s or more later turns on its hip-yaw joints (0.5 rad within 0.5 s) into hip-yaw torque
-saturation (LIMIT) and, from most start times, a fall 1.5 s in. Started at once it walks.
+must neither saturate nor fall.
+
+Found by the bridge's flood soak (issue 12: LIMIT and a fall during the walk, with or without
+the flood), reproduced here with no bridge at all: on the realistic preset before 0c00472 the
+stance hip-yaw loop on the delayed gyro (base yaw damping 300 N m s/rad) turned the pelvis on
+its hip-yaw joints as soon as a walk started from a stand of 0.3 s or more (0.5 rad within
+0.5 s), into hip-yaw torque saturation (LIMIT) 0.55 s in and a fall 1.5 s in from most start
+times; started at once it walked. With 100 N m s/rad it walks from any of these stands.
 """
 
 import pytest
@@ -27,14 +30,9 @@ def _walk_after(plant: str, stand_s: float, walk_s: float = 3.0) -> tuple[int, s
     return faults, modes
 
 
-def test_ideal_plant_walks_after_standing():
-    faults, modes = _walk_after("ideal", 0.8)
-    assert faults == 0 and modes == {"walking"}
-
-
-@pytest.mark.xfail(strict=True, reason="realistic preset: hip-yaw saturation when a walk "
-                   "starts after standing (reported to the lead by h12, session 5)")  # fmt: skip
-def test_realistic_plant_walks_after_standing():
-    faults, modes = _walk_after("realistic", 0.8)
+@pytest.mark.parametrize(("plant", "stand_s"), [("ideal", 0.8), ("realistic", 0.4),
+                                                ("realistic", 1.056)])  # fmt: skip
+def test_a_walk_started_after_standing_neither_saturates_nor_falls(plant, stand_s):
+    faults, modes = _walk_after(plant, stand_s)
     assert not faults & (Fault.LIMIT | Fault.FALL), hex(faults)
-    assert "fallen" not in modes
+    assert modes == {"walking"}

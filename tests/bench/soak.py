@@ -39,6 +39,7 @@ from bridge.client import BridgeClient
 from bridge.credentials import ROLES, CertificateFolder
 from bridge.session import connector, free_port, open_session
 from core.types import Fault
+from sim.plant_names import DEFAULT_PLANT
 
 ROOT = Path(__file__).resolve().parents[2]
 PLANNER_TIMEOUT = 1.0
@@ -46,12 +47,11 @@ PLANNER_TIMEOUT = 1.0
 for hundreds of ms; see tests/test_bridge_procs.py)."""
 BURST = 10
 """Further e-stops sent after each latching one [-]."""
-PLANT = "ideal"
-"""The device's plant (``ddpc sim --plant``). The bridge is under test, not the plant: the
-default realistic preset tilts its walk into hip-yaw saturation (LIMIT) and often a fall
-whenever the walk starts after the device has stood for 0.3 s or more (reproduced without
-any bridge, ``tests/test_sim_walk_after_standing.py``), which the soak's start always does;
-until that is fixed the soak runs the ideal plant."""
+PLANT = DEFAULT_PLANT
+"""The device's plant (``ddpc sim --plant``; the default preset). Before 0c00472 the realistic
+preset saturated hip yaw (LIMIT) and often fell whenever a walk started after standing 0.3 s
+or more, which the soak's start always does (``tests/test_sim_walk_after_standing.py``):
+``plant="ideal"`` tells the bridge's part from the plant's."""
 START_S = 180.0
 """Wall time allowed for the node processes to come up [s] (imports and the MuJoCo model take
 minutes on a 2-core machine with a load of 30)."""
