@@ -13,6 +13,7 @@ from console.fake_backend import FakeBackend
 from console.fake_walker import ANKLE_H
 from console.recorder import Recorder, RecorderConfig
 from console.session import ConsoleSession
+from console.ui_plots import MAX_POINTS
 from console.view3d import geom_mesh, plan_segments
 from core.errors import ConfigError, ModelError
 from core.types import ExoState, PlanSegment
@@ -137,6 +138,22 @@ def test_plots_overlay_the_plan_and_pause(app):
     plots.flush()
     assert plots.com_plot.data is before  # paused: the page keeps what it shows
     plots.paused.value = False
+
+
+def test_plot_window_shows_up_to_a_minute_in_bounded_points(app):
+    plots = app.plots
+    st = app.session.backend.latest_state()
+    t0 = st.t + 100.0
+    states = tuple(replace(st, t=t0 + 0.02 * k, seq=k) for k in range(4500))  # 90 s at 50 Hz
+    plots.add(states, ())
+    spans = {}
+    for w in ("6", "20", "60"):
+        plots.window.value = w
+        t = plots._data(0)[0]
+        spans[w] = (t[-1] - t[0], len(t))
+    for w, (span, n) in spans.items():
+        assert abs(span - float(w)) < 0.1 and n <= MAX_POINTS, (w, span, n)
+    plots.window.value = "6"
 
 
 def test_plan_path_is_placed_on_the_stance_foot():

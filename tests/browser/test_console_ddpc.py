@@ -61,11 +61,20 @@ def test_ddpc_walks_a_minute_in_the_console(tmp_path):
     freeze_heap()
     timeout = 300.0
     seen: dict[str, int] = {}
+    after_collect: list[str] = []
     try:
         with browser_page(app.url, 1100, 760, timeout_s=2 * timeout) as page:
             try:
                 _setup(page, be, timeout)
-                assert not be.latest_state().faults, fault_names(be.latest_state().faults)
+                # the collection's excitation may saturate a torque on the realistic plant
+                # (LIMIT, latched, informational): the operator resets it, as the page says;
+                # anything else latched by then fails the test
+                after_collect = fault_names(be.latest_state().faults)
+                assert set(after_collect) <= {"LIMIT"}, after_collect
+                if after_collect:
+                    open_tab(page, "Walk")
+                    page.get_by_role("button", name="Reset faults").click()
+                    wait_for(lambda: not be.latest_state().faults, "the reset", timeout)
                 open_tab(page, "Walk")
                 page.get_by_role("button", name="Start walking").click()
                 wait_for(lambda: be.latest_state().mode == "walking", "walking", timeout)
@@ -94,7 +103,8 @@ def test_ddpc_walks_a_minute_in_the_console(tmp_path):
     print(f"DDPC console walk: {live.steps} steps, {live.distance_m:.2f} m in {WALK_S:g} s "
           f"device time ({wall:.0f} s wall, {WALK_S / wall:.2f}x real time); QP max "
           f"{ps.solve_ms_max:.1f} ms; planner heartbeat max gap {info.get('planner_hb_max_gap_ms')}"
-          f" ms; plans seen by source {seen}; refresh errors {app.errors}")  # fmt: skip
+          f" ms; plans seen by source {seen}; refresh errors {app.errors}; latched after the "
+          f"collection (reset): {after_collect or 'none'}")  # fmt: skip
     assert live.falls == 0 and live.steps >= 0.8 * WALK_S
     assert seen.get("ddpc", 0) > 0.9 * sum(seen.get(k, 0) for k in ("ddpc", "nominal"))
     assert np.isfinite(live.tracking_error)
