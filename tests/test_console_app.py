@@ -13,7 +13,7 @@ from console.fake_backend import FakeBackend
 from console.fake_walker import ANKLE_H
 from console.recorder import Recorder, RecorderConfig
 from console.session import ConsoleSession
-from console.ui_plots import MAX_POINTS
+from console.ui_plots import MAX_POINTS, LivePlots
 from console.view3d import geom_mesh, plan_segments
 from core.errors import ConfigError, ModelError
 from core.types import ExoState, PlanSegment
@@ -141,10 +141,9 @@ def test_plots_overlay_the_plan_and_pause(app):
 
 
 def test_plot_window_shows_up_to_a_minute_in_bounded_points(app):
-    plots = app.plots
+    plots = LivePlots(app.server.gui)  # its own plots: the app's are fed by the live device
     st = app.session.backend.latest_state()
-    t0 = st.t + 100.0
-    states = tuple(replace(st, t=t0 + 0.02 * k, seq=k) for k in range(4500))  # 90 s at 50 Hz
+    states = tuple(replace(st, t=0.01 * k, seq=k) for k in range(9000))  # 90 s at 100 Hz
     plots.add(states, ())
     spans = {}
     for w in ("6", "20", "60"):
@@ -153,7 +152,6 @@ def test_plot_window_shows_up_to_a_minute_in_bounded_points(app):
         spans[w] = (t[-1] - t[0], len(t))
     for w, (span, n) in spans.items():
         assert abs(span - float(w)) < 0.1 and n <= MAX_POINTS, (w, span, n)
-    plots.window.value = "6"
 
 
 def test_plan_path_is_placed_on_the_stance_foot():
