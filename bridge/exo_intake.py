@@ -8,10 +8,13 @@
   ``stop`` runs at that tick too and is acknowledged with the backend's answer; beyond
   :data:`LANE_MAX` waiting stops (a flood) a new one is acknowledged at once as coalesced
   with the waiting ones, which are idempotent.
-* The **queue** takes every other command, at most ``queue_max`` waiting and at most the
-  sender's rate (:data:`bridge.limits.COMMAND`); a command that does not fit is refused with
-  the reason at once (``ok=false``), never silently dropped. Refusals are themselves limited
-  to :data:`REFUSALS_PER_S` acknowledgements per second (a flood is counted, not answered).
+* The **queue** takes every other command, at most ``queue_max`` waiting, at most a quarter of
+  them from one sender, and at most the sender's rate (:data:`bridge.limits.COMMAND`); a
+  command that does not fit is refused with the reason at once (``ok=false``), never silently
+  dropped. So a flooding sender cannot fill the queue: another sender's command (the
+  operator's ``start``) still finds room. Refusals are themselves acknowledged at most
+  :data:`REFUSALS_PER_SENDER` times a second per sender and :data:`REFUSALS_PER_S` in all (a
+  flood is counted, not answered; a sender that is rarely refused always hears why).
 
 No control math and no device state here: the loop executes what it takes out.
 """
@@ -34,8 +37,11 @@ LANE_KINDS = frozenset({"estop", "stop"})
 """Commands that travel on the lane."""
 LANE_MAX = 1024
 """Lane commands waiting for the loop beyond which new ones are acknowledged as coalesced [-]."""
-REFUSALS_PER_S = 50.0
-"""Refusal acknowledgements sent per second at most (beyond: counted only) [1/s]."""
+REFUSALS_PER_S = 500.0
+"""Refusal acknowledgements sent per second at most, all senders together (beyond: counted
+only) [1/s]."""
+REFUSALS_PER_SENDER = 5.0
+"""Refusal acknowledgements sent per second to one sender at most [1/s]."""
 
 
 class CommandIntake:
@@ -57,8 +63,12 @@ class CommandIntake:
         self._estop: s.CommandWire | None = None
         self._queue: deque[s.CommandWire] = deque()
         self._lock = threading.Lock()
+        self.per_sender = max(1, queue_max // 4)
+        """Commands waiting from one sender at most [-]."""
+        self._waiting: dict[str, int] = {}
         self._senders = SenderLimiter(COMMAND.sender_rate, COMMAND.sender_burst)
         self._refusals = TokenBucket(REFUSALS_PER_S, REFUSALS_PER_S)
+        self._sender_refusals = SenderLimiter(REFUSALS_PER_SENDER, REFUSALS_PER_SENDER)
         io.publisher("ack_lane", io.keys.ack, drop=False, priority=zenoh.Priority.REAL_TIME)
         io.publisher("ack_refuse", io.keys.ack, drop=True)
 
@@ -77,9 +87,18 @@ class CommandIntake:
             return
         with self._lock:
             full = len(self._queue) >= self.queue_max
-            if not full:
+            mine = self._waiting.get(cmd.sender, 0) >= self.per_sender
+            if not (full or mine):
                 self._queue.append(cmd)
-        if full:
+                self._waiting[cmd.sender] = self._waiting.get(cmd.sender, 0) + 1
+        if mine and not full:
+            self.refuse(
+                cmd,
+                "sender_queue",
+                f"{self.per_sender} commands from sender {cmd.sender!r} already wait: send "
+                "it again once they ran (estop and stop are never queued)",
+            )
+        elif full:
             self.refuse(
                 cmd,
                 "queue_full",
@@ -106,7 +125,7 @@ class CommandIntake:
     def refuse(self, cmd: s.CommandWire, reason: str, message: str) -> None:
         """Refuses ``cmd`` now (counted ``cmd_refused_<reason>``; acked within the limit)."""
         self.counters.inc(f"cmd_refused_{reason}")
-        if self._refusals.take():
+        if self._sender_refusals.take(cmd.sender) and self._refusals.take():
             self.io.ack(cmd.id, False, message, "ack_refuse")
         else:
             self.counters.inc("cmd_refused_unacked")
@@ -124,7 +143,14 @@ class CommandIntake:
         """Up to ``n`` waiting queued commands, oldest first."""
         with self._lock:
             k = min(n, len(self._queue))
-            return [self._queue.popleft() for _ in range(k)]
+            out = [self._queue.popleft() for _ in range(k)]
+            for c in out:
+                left = self._waiting[c.sender] - 1
+                if left:
+                    self._waiting[c.sender] = left
+                else:
+                    del self._waiting[c.sender]
+            return out
 
     @property
     def waiting(self) -> int:

@@ -279,15 +279,25 @@ def test_estop_is_never_dropped_behind_a_command_flood(session, node, acks):
     def refused():  # over the sender's rate or the queue's size
         return [a.message for a in list(acks.by_id.values()) if not a.ok]
 
-    assert wait_until(lambda: len(refused()) >= 50)
-    assert all("commands/s" in m or "queue full" in m for m in refused()), refused()
+    # one sender: its refusals are acknowledged 5 times a second (REFUSALS_PER_SENDER), the
+    # rest counted; every one has its reason
+    assert wait_until(lambda: len(refused()) >= 5)
+    reasons = ("commands/s", "queue full", "already wait")
+    assert all(any(r in m for r in reasons) for m in refused()), refused()
+    def n_refused():
+        return sum(v for k, v in c.snapshot().items() if k.startswith("cmd_refused_")
+                   and k != "cmd_refused_unacked")  # fmt: skip
+
+    assert n_refused() >= 200
+    assert wait_until(lambda: c.get("cmd_refused_unacked") == n_refused() - len(refused()))
 
 
 def test_full_queue_refuses_with_the_reason(session, acks):
     node = ExoNode(session, FakeExoskeleton(), ExoNodeConfig(DEV, queue_max=4))
     try:
-        for i in range(6):
-            session.put(KEYS.cmd, command("ping", 10 + i))
+        for i in range(6):  # six senders: one each (a sender may fill a quarter of the queue)
+            wire = s.CommandWire(v=1, device=DEV, id=10 + i, kind="ping", sender=f"t{i}")
+            session.put(KEYS.cmd, CODEC.dumps(wire))
         assert wait_until(lambda: node.counters.get("cmd_rx") == 6)
         assert wait_until(lambda: {14, 15} <= set(acks.by_id))
         assert all(not acks.by_id[i].ok and "queue full" in acks.by_id[i].message
@@ -297,6 +307,32 @@ def test_full_queue_refuses_with_the_reason(session, acks):
             lambda: all(acks.by_id.get(i) and acks.by_id[i].ok for i in range(10, 14))
         )
         assert node.counters.get("cmd_refused_queue_full") == 2
+    finally:
+        node.close()
+
+
+def test_a_flooding_sender_leaves_room_and_an_answer_for_the_operator(session, acks):
+    """Why (issue 12, soak): under a command flood from a holder of the operator's certificate
+    the console's start got "no acknowledgement within 2 s": the flood's valid commands filled
+    the queue (cmd_refused_queue_full) and its refusals used up every refusal acknowledgement
+    (cmd_refused_unacked), so the operator was refused and never told."""
+    node = ExoNode(session, FakeExoskeleton(), ExoNodeConfig(DEV, queue_max=16))
+    try:
+        for i in range(150):  # the loop is starved: nothing runs meanwhile
+            wire = s.CommandWire(v=1, device=DEV, id=1000 + i, kind="ping", sender="flood")
+            session.put(KEYS.cmd, CODEC.dumps(wire))
+        assert wait_until(lambda: node.counters.get("cmd_rx") == 150)
+        assert node.intake.waiting <= 4  # a quarter of the queue at most
+        op = s.CommandWire(v=1, device=DEV, id=7, kind="ping", sender="operator")
+        session.put(KEYS.cmd, CODEC.dumps(op))
+        assert wait_until(lambda: node.counters.get("cmd_rx") == 151)
+        steps(node, 2)
+        assert wait_until(lambda: 7 in acks.by_id) and acks.by_id[7].ok  # queued and run
+        for i in range(60):  # the operator over its own rate: refused, and told so
+            wire = s.CommandWire(v=1, device=DEV, id=2000 + i, kind="ping", sender="operator")
+            session.put(KEYS.cmd, CODEC.dumps(wire))
+        assert wait_until(lambda: node.counters.get("cmd_rx") == 211)
+        assert wait_until(lambda: any(not a.ok for i, a in acks.by_id.items() if i >= 2000))
     finally:
         node.close()
 

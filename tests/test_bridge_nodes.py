@@ -18,11 +18,17 @@ from bridge.testing import FakeExoskeleton, FakePlanner
 from core.types import Fault, PlanSegment
 from tests.waiting import wait_until
 
+LOSS_TIMEOUT = 0.5
+"""Planner heartbeat timeout of the rigs that do not test loss detection [s]: the device judges
+gaps on arrival times, and a loaded 2-core machine stalls an in-process planner's heartbeat
+thread and the device together for over 100 ms (the loss test keeps the 0.1 s default)."""
+
 
 class Device:
     """An ExoNode on a FakeExoskeleton, ticking in a thread."""
 
     def __init__(self, session, device_id="d1", **cfg):
+        cfg.setdefault("planner_timeout", LOSS_TIMEOUT)
         self.fake = FakeExoskeleton()
         self.node = ExoNode(session, self.fake, ExoNodeConfig(device_id, **cfg))
         self.stop = threading.Event()
@@ -75,8 +81,17 @@ def test_start_is_refused_without_planner_and_waits_for_first_plan(rig):
         p.stop()
 
 
-def test_planner_loss_latches_and_restart_needs_reset(rig):
-    session, dev, client = rig
+def test_planner_loss_latches_and_restart_needs_reset(session):
+    dev = Device(session, planner_timeout=0.1)  # the default: detection at 0.1 s
+    client = BridgeClient(session, "d1")
+    try:
+        _loss_and_restart(session, dev, client)
+    finally:
+        client.close()
+        dev.close()
+
+
+def _loss_and_restart(session, dev, client):
     p = planner(session)
     assert wait_until(lambda: dev.node.planner.state(time.monotonic()).alive)
     assert client.send("start").ok

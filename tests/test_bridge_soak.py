@@ -44,5 +44,7 @@ def test_fuzz_and_flood_while_walking(tmp_path):
     assert d.get("cmd_refused_rate", 0) > 0 and d.get("cmd_drop_oversize", 0) > 0
     # the planner's settings key, flooded as the operator (forged states need the device's
     # key: the state memory attack is tests/test_bridge_hardening.py's, in process)
-    assert p.get("planner_cmd_drop_malformed", 0) > 0 and p.get("planner_cmd_drop_oversize", 0) > 0
+    # (their size limit is the transport's 1 MiB since G travels in them: the flood's oversize
+    # messages of 2-70 kB fit; tests/test_bridge_hardening.py checks the transport's bound)
+    assert p.get("planner_cmd_drop_malformed", 0) > 0
     assert d.get("callback_errors", 0) == 0 and p.get("callback_errors", 0) == 0
