@@ -55,11 +55,21 @@ def _walk_json(capsys, *extra):
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
 
-def test_the_ideal_plant_gives_todays_walk_bit_for_bit(capsys):
+REL = 1e-9
+"""Relative tolerance on the recorded floats [-]. Not bit for bit: the same code gives last-digit
+differences on another CPU (1.1e-10 relative on the tracking error on an AMD EPYC against the
+recording machine: BLAS/SIMD kernels dispatch per CPU), while any change to the ideal plant's
+code path moves these figures by far more (a changed gain or filter: > 1e-4)."""
+
+
+def test_the_ideal_plant_gives_todays_walk(capsys):
     out = _walk_json(capsys, "--plant", "ideal")
     assert out["plant"] == "ideal"
-    got = {k: out[k] for k in TODAY_NOMINAL_4S}
-    assert got == TODAY_NOMINAL_4S  # exact floats, not approximately
+    for k, want in TODAY_NOMINAL_4S.items():
+        if isinstance(want, float):
+            assert out[k] == pytest.approx(want, rel=REL, abs=0.0), k
+        else:
+            assert out[k] == want, k  # booleans and counts exactly
 
 
 def test_the_walk_json_says_the_realistic_plant_ran(capsys):
