@@ -51,8 +51,11 @@ def add_executor_arguments(p: argparse.ArgumentParser) -> None:
                    help="wait this long for the scheduler and its first worker [s]")
 
 
-DEFAULT_DURATION = {"push": 20.0, "payload": 10.0}
-"""Run lengths that differ from the paper's 11 s maximum [s]."""
+DEFAULT_DURATION = {"push": 45.0, "payload": 10.0}
+"""Run lengths that differ from the paper's 11 s maximum [s]. ``push``: the paper's growing
+push (5 N + 3 N every 3 s) goes on to 47 N; the paper's 20 s (23 N) never made the nominal
+gait fall; on the realistic plant tuning models 100-103 fell under that same push at 38, 41,
+53 and 56 N (``scripts/push_threshold.py``; docs/eval/README.md), so 47 N separates them."""
 
 
 def run(args: argparse.Namespace) -> int:

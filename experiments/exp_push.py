@@ -1,12 +1,17 @@
 """``ddpc eval push`` (paper Fig. 6d): success rate under the growing push, online DDPC.
 
 At 0.13 m/s (0.13 m steps, 1 s), every randomized model is pushed on the torso along -x with
-5 N growing 3 N every 3 s from t = 0. Nominal gait vs DDPC with the online update: the first
-5 s walked on the nominal gait while collecting, then G from the last T = 250 samples,
-rebuilt every 1.5 s in a background thread. Success: upright at the end of the run.
+5 N growing 3 N every 3 s from t = 0, the paper's push, kept growing for the run's duration
+(default 45 s, 47 N at the end: ``ddpc eval push``; the paper's 20 s, 23 N, never made the
+nominal gait fall; tuning models 100-103 fell at 38, 41, 53 and 56 N on the realistic
+plant). Nominal gait vs DDPC with the online update: the first 5 s walked on the nominal
+gait while collecting, then G from the last T = 250 samples, rebuilt every 1.5 s in a
+background thread. Success: upright at the end of the run.
 """
 
 from __future__ import annotations
+
+import math
 
 from experiments.common import EvalOptions, execute
 from experiments.plots import grouped_bars
@@ -14,6 +19,11 @@ from experiments.report import errors, group, mean_std, ok_runs, write_table
 from experiments.runs import RunSpec
 
 CONTROLLERS = ("nominal", "ddpc")
+
+
+def final_push(duration: float) -> float:
+    """The largest force the paper's push reaches in a run of ``duration`` [N]."""
+    return 5.0 + 3.0 * math.floor((duration - 1e-9) / 3.0)
 
 
 def plan(opts: EvalOptions) -> list[RunSpec]:
@@ -35,7 +45,7 @@ def summarize(opts: EvalOptions, raw: dict) -> dict:
                      "time_walked_mean": tw, "time_walked_std": tw_sd,
                      "cop_x_mm": 1e3 * mean_std(rs, "cop_x_mean")[0],
                      "cop_y_mm": 1e3 * mean_std(rs, "cop_y_mean")[0],
-                     "final_push_N": 5.0 + 3.0 * int(opts.duration // 3),
+                     "final_push_N": final_push(opts.duration),
                      "qp_failures": sum(r.get("qp_failures") or 0 for r in rs),
                      "g_rebuilds_mean": mean_std(rs, "g_rebuilds")[0],
                      "g_rebuild_ms_median": mean_std(rs, "g_rebuild_ms_median")[0],

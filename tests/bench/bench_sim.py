@@ -18,7 +18,8 @@ Tables:
        (:func:`sim.actuation_options.realistic_mechanics`: torque lag, torque-speed envelope,
        joint friction, hip flexibility, ground friction and softness) beside the ideal one,
        in the same run: ``Plant.step`` per call and the closed-loop real-time factor.
-    4. The ideal and the realistic plant (``--plant``; :mod:`sim.plant_presets`) side by side
+    4. The ideal and the realistic plant (``--plant``; :mod:`sim.plant_presets`: sensing,
+       actuation and contact) and the sensing alone (``realistic_sensing_only``) side by side
        in the same run: the closed-loop real-time factor of each (target >= 5x for the
        realistic one), and what the device's sensing path costs per tick on the realistic
        plant (sensor sampling, the delayed read, the state estimator).
@@ -230,12 +231,14 @@ def bench_actuation(quick: bool) -> tuple[list, dict]:
 
 def bench_plants(quick: bool) -> tuple[list, dict]:
     """The ideal and the realistic plant in one run: real-time factors and sensing costs."""
-    from sim.plant_presets import plant_options
+    from sim.plant_presets import plant_options, realistic_sensing_only
 
     seconds = 3.0 if quick else 11.0
     out: dict[str, dict] = {}
-    for name in ("ideal", "realistic"):
-        runs = [_timed_walk(seconds, plant_options(name)) for _ in range(1 if quick else RUNS)]
+    cases = {"ideal": plant_options("ideal"), "realistic": plant_options("realistic"),
+             "realistic-sensing": realistic_sensing_only()}
+    for name, opts in cases.items():
+        runs = [_timed_walk(seconds, opts) for _ in range(1 if quick else RUNS)]
         wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
         m = runs[0][0]
         out[name] = {"real_time_factor": m.time_walked / wall,
@@ -290,7 +293,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                  f"{v['real_time_factor_cpu']:.2f}x (target >= {TARGET_RTF:g}x), walked "
                  f"{v['time_walked_s']:.1f} s, fell={v['fell']}, step "
                  f"{v['step_length_mean']:.5f} m" for k, v in both_out.items()
-                 if k in ("ideal", "realistic")}
+                 if k in ("ideal", "realistic", "realistic-sensing")}
         notes["sensing path share of the realistic tick"] = f"{both_out['sensing_share']:.0%}"
         print_table("ideal vs realistic plant (same run)", both_rows, notes)
     return {"plant": [r.as_dict() for r in plant_rows], **plant_out,
