@@ -24,6 +24,11 @@ from sim.profile import load_profile, profile_from_dict
 from sim.walk_session import SessionConfig, walk_session
 
 CORNERS = [(1.50, 40.0), (1.50, 90.0), (1.90, 40.0), (1.90, 90.0)]
+REALISTIC_STEP_MEAN_TOL = 0.02
+"""Mean full step within 2 cm of the commanded one on the realistic plant [m] (the tuning
+models' means at 5 ms: 96.6-97.7 mm at 0.10 m, 145.2-149.7 mm at 0.15 m)."""
+REALISTIC_HEADING_TOL = np.radians(15.0)
+"""Heading after 11 s within 15 deg on the realistic plant [rad]."""
 
 
 def _model(height: float, mass: float, tmp_path):
@@ -107,3 +112,39 @@ def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
     assert np.allclose(full, length, atol=0.002)  # every full step, along the heading
     assert abs(heading) < 0.035  # it walks straight on (within 2 deg)
     assert m.tracking_error < 1e-4  # the default user's: 6e-6 (0.12 m steps)
+
+
+REALISTIC_GRID = [
+    pytest.param(*case, marks=pytest.mark.xfail(
+        strict=True, reason="measured: falls after 6 steps (session 5, h10)"))
+    if case == (1.90, 90.0, 0.15) else case for case in GRID]
+"""Measured in session 5 (h10) before the quiet window: (1.50, 40, 0.10) heading -8.3 deg,
+full steps 66-130 mm; (1.50, 90, 0.15) -1.9 deg, 140-154 mm; (1.90, 40, 0.10) -11.7 deg,
+52-140 mm; (1.90, 90, 0.15) fell. The other 15 cases were not run."""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("height", "mass", "length"), REALISTIC_GRID)
+def test_every_user_of_the_range_walks_11_s_on_the_realistic_plant(height, mass, length,
+                                                                    tmp_path):
+    """The default plant (sensing, actuation, contact) with its controller: judged on the
+    plant's truth. The bounds are the realistic plant's, looser than the ideal plant's:
+    with ground friction 0.7 on a soft contact the soles yaw a little at each step, so the
+    walk turns (a real turn: the estimator's yaw follows it), and the steps scatter."""
+    from sim.plant_presets import plant_options
+
+    exo = SimulatedExoskeleton(_model(height, mass, tmp_path),
+                               config=ExoConfig(step_length=length),
+                               plant_options=plant_options("realistic"))
+    m = walk_session(exo, SessionConfig(duration=11.0))
+    truth = exo.plant.ground_truth()
+    x, y, z, w = truth.q[3:7]
+    heading = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    full = [a for a, is_full in exo.touchdowns if is_full]  # the truth's step lengths
+    print(json.dumps({"height": height, "mass": mass, "step": length, **m.as_dict(),
+                      "full_step_min": min(full), "full_step_max": max(full),
+                      "heading_deg": np.degrees(heading)}))
+    assert not m.fell and m.time_walked == pytest.approx(11.0)
+    assert m.steps == 9
+    assert abs(m.step_length_mean - length) < REALISTIC_STEP_MEAN_TOL
+    assert abs(heading) < REALISTIC_HEADING_TOL
