@@ -129,8 +129,8 @@ class Hyperparameters:
     describe one point [-]."""
     move_block: int = 1
     """Hold each planned CoP for this many samples (1: no blocking) [samples]."""
-    ridge: float = 1e-8
-    """Relative ridge of the G fit (see core.model) [-]."""
+    ridge: float = 1e-4
+    """Relative ridge of the G fit (see core.model) [-] (1e-4: ``store.fitting.FitSpec``)."""
     solver: str = "osqp"
     """QP solver: "osqp" (default) or "daqp" (dense dual active set, optional extra) [-]."""
     osqp_scaling: int = 1

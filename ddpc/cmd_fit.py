@@ -21,7 +21,7 @@ def add_fit_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-ini", type=at.count(1), default=10, help="past window T_ini [samples]")
     p.add_argument("--horizon", type=at.count(1), default=20, help="prediction horizon N [samples]")
     p.add_argument("--dt", type=at.positive(), default=0.02, help="sample spacing [s]")
-    p.add_argument("--ridge", type=at.nonnegative, default=1e-8,
+    p.add_argument("--ridge", type=at.nonnegative, default=1e-4,
                    help="relative ridge of the fit [-]")
     p.add_argument("--predictor", choices=PREDICTORS, default="pinv",
                    help="how G is estimated: pinv (the paper), causal (block lower-"

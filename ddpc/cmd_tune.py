@@ -37,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--T", type=int_list, default=(400, 600), help="T values [samples]")
     p.add_argument("--t-ini", type=int_list, default=(5, 10), help="T_ini values [samples]")
     p.add_argument("--horizon", type=int_list, default=(10, 20), help="N values [samples]")
-    p.add_argument("--ridge", type=at.nonnegative, default=1e-8, help="relative ridge [-]")
+    p.add_argument("--ridge", type=at.nonnegative, default=1e-4, help="relative ridge [-]")
     p.add_argument("--predictor", type=name_list, default=("pinv",),
                    help="predictors to compare, e.g. pinv,causal,iv (default pinv; see "
                         "`ddpc fit --help`)")

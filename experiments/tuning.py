@@ -35,8 +35,8 @@ class TuneGrid:
     """Past windows [samples]."""
     N: tuple[int, ...]
     """Horizons [samples]."""
-    ridge: float = 1e-8
-    """Relative ridge of every fit [-]."""
+    ridge: float = 1e-4
+    """Relative ridge of every fit [-] (the fit's default, ``store.fitting.FitSpec``)."""
     predictors: tuple[str, ...] = ("pinv",)
     """Predictors compared (:data:`core.predictors.PREDICTORS`) [-]."""
 

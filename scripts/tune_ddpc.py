@@ -7,7 +7,8 @@ from them and walks DDPC at each speed (1 s steps, default plant). A walk record
 time walked, ``cop_x_mean``/``cop_y_mean`` and the per-step mean lateral CoM offset from the
 reference (the drift). The choice rule, fixed before the sweep: fewest falls, then the
 smallest mean ``|cop_x_mean|``, then the smallest mean of each walk's largest lateral offset;
-a candidate replaces the base only when it is better by that order.
+the best candidate by that order is the choice. Round one changes one thing at a time from
+the base; round two combines the best single change with the others.
 
 Run (nicely, one process)::
 
@@ -46,8 +47,12 @@ CANDIDATES = {
     "exc": {"excitation": 0.003, "spread": 0.02},
     "iv_exc": {"predictor": "iv", "excitation": 0.003, "spread": 0.02},
     "R_10": {"R": 10.0},
+    # second round: the first round's best single change (ridge 1e-4, the only one without a
+    # fall) combined with each of the others that lowered |cop_x_mean|
+    "ridge_1e-4+causal": {"ridge": 1e-4, "predictor": "causal"},
+    "ridge_1e-4+exc": {"ridge": 1e-4, "excitation": 0.003, "spread": 0.02},
 }
-"""One change from the base each (name -> changed fields)."""
+"""One change from the base each, then combinations (name -> changed fields)."""
 
 
 def _seeds(text: str) -> list[int]:
@@ -148,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cache", type=Path, default=Path("/tmp/tune_ddpc"))
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
+    from core.errors import DdpcError
+
     args.cache.mkdir(parents=True, exist_ok=True)
     speeds = [float(v) for v in args.speeds.split(",")]
     done = {}
@@ -161,8 +168,13 @@ def main(argv: list[str] | None = None) -> int:
             for v in speeds:
                 key = (name, seed, v)
                 if key not in done:
-                    row = {"candidate": name, **walk(seed, v, CANDIDATES[name], args.cache,
-                                                     args.duration)}
+                    try:
+                        row = {"candidate": name, **walk(seed, v, CANDIDATES[name], args.cache,
+                                                         args.duration)}
+                    except DdpcError as exc:  # no G for this candidate: it cannot be chosen
+                        row = {"candidate": name, "seed": seed, "speed": v, "error": exc.message,
+                               "fell": True, "cop_x_mm": float("nan"),
+                               "lateral_max_mm": float("nan"), "wall_s": 0.0}
                     with args.out.open("a") as f:
                         f.write(json.dumps(row) + "\n")
                     done[key] = row

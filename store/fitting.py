@@ -47,8 +47,11 @@ class FitSpec:
     """Prediction horizon [samples]."""
     dt: float = 0.02
     """Sample spacing [s]."""
-    ridge: float = 1e-8
-    """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]."""
+    ridge: float = 1e-4
+    """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]. 1e-4 (was 1e-8) chosen on
+    tuning models 100-102 by ``scripts/tune_ddpc.py`` (docs/eval/ddpc_tuning.md): with 1e-8
+    DDPC fell on model 102 at 0.16 and 0.19 m/s 1.5 s after planning started (pinv, causal
+    and the excitation alike); with 1e-4 it walked all 6 runs."""
     predictor: str = "pinv"
     """How G is estimated from the data, one of :data:`core.predictors.PREDICTORS` (the
     paper's pseudo-inverse by default) [-]."""

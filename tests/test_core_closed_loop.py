@@ -61,7 +61,7 @@ def _run(planner, steps=300, perturb=0.01):
 
 def test_ddpc_from_data_tracks_the_gait_and_open_loop_falls():
     mu, eta = lip_walk_data(HP.T, HP.dt, seed=0)
-    model = DataDrivenModel.fit(mu, eta, HP.t_ini, HP.N, ridge=HP.ridge)
+    model = DataDrivenModel.fit(mu, eta, HP.t_ini, HP.N, ridge=1e-8)  # exact LTI data
     err, cop_ok = _run(DDPCPlanner(model, HP))
     assert cop_ok  # every applied CoP inside the stance sole (with margin)
     assert err[-100:].max() < 1e-3  # the 1 cm offset is absorbed: under 1 mm from 4 s on

@@ -28,7 +28,7 @@ TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200000}
 def setup():
     hp = PAPER_DEFAULTS
     mu, eta = lip_walk_data(hp.T + 200, hp.dt, seed=3)
-    model = DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=hp.ridge)
+    model = DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=1e-8)
     return model, mu, eta
 
 
@@ -273,7 +273,7 @@ def test_hardware_set_plans_n100(solver):
 
     hp = HARDWARE_SET.replace(solver=solver)
     mu, eta = lip_walk_data(hp.T + 200, hp.dt, seed=5)
-    model = DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=hp.ridge)
+    model = DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=1e-8)
     planner = DDPCPlanner(model, hp)
     assert planner.size.n_var == 2 * 20 + 4 * 20  # 20 held CoP deviations + 80 soft CoM rows
     res = planner.step(*_problem(mu, eta, hp.T + 50, hp))

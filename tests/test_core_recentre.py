@@ -46,7 +46,7 @@ def test_estimate_is_a_first_order_low_pass_clipped_to_its_bound():
 def lti():
     hp = PAPER_DEFAULTS
     mu, eta = lip_walk_data(hp.T + 200, hp.dt, seed=3)
-    return DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=hp.ridge), mu, eta
+    return DataDrivenModel.fit(mu[: hp.T], eta[: hp.T], hp.t_ini, hp.N, ridge=1e-8), mu, eta
 
 
 def test_planner_offset_is_the_reference_moved_the_other_way(lti):

@@ -40,7 +40,7 @@ def in_process():
     not meant to walk the device); the comparison only needs one state stream seen twice."""
     hp = hyper_for(10, 20, 0.02, 400)
     mu, eta = lip_walk_data(hp.T, hp.dt, seed=0)  # a LIP G: plausible plans, cheap to fit
-    model = DataDrivenModel.fit(mu, eta, hp.t_ini, hp.N, ridge=hp.ridge)
+    model = DataDrivenModel.fit(mu, eta, hp.t_ini, hp.N, ridge=1e-8)
     exo = SimulatedExoskeleton("default")
     gait = exo.gait_reference
     hook = DdpcHook(gait, hp, model)
