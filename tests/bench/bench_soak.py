@@ -56,7 +56,7 @@ def _recover(page, mode: str, timeout_s: float = 180.0) -> None:
     """Stops a walking device, waits until it stands (or lies), and resets its faults."""
     if mode in ("walking", "stopping"):
         _click(page, "Stop walking")
-    deadline = time.monotonic() + timeout_s
+    deadline, faults = time.monotonic() + timeout_s, "?"
     while mode in ("walking", "stopping", "?") and time.monotonic() < deadline:
         time.sleep(1.0)
         mode, _ = _status(page)
@@ -100,14 +100,19 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
                 samples.append(sample_tree(run.proc.pid))
                 loads.append(os.getloadavg()[0])
                 sample_at = now + SAMPLE_S
+                rss = ", ".join(f"{k} {v:.0f}" for k, v in sorted(samples[-1].rss_mb.items()))
+                print(f"soak: sample {len(samples)} at {now - t_start:.0f} s: RSS MB {rss}; "
+                      f"load {loads[-1]:.1f}", flush=True)  # a crash keeps what was seen
             if now >= t_end:
                 break
             time.sleep(POLL_S)
             mode, faults = _status(page)
-            if not samples[1:]:
+            if len(samples) == 1:
                 print(f"soak: the page reads mode {mode}, faults {faults}", flush=True)
             if faults not in ("none", "?"):
-                latched.append(f"{faults} at {time.monotonic() - t_start:.0f} s ({mode})")
+                dev = device_time(page)
+                latched.append(f"{faults} at {time.monotonic() - t_start:.0f} s wall, device t "
+                               f"{dev if dev is None else round(dev, 1)} s ({mode})")  # fmt: skip
                 print(f"soak: latched by itself: {latched[-1]}", flush=True)
                 _recover(page, mode)  # as the page says: stop, wait for the stand, reset
                 restarts += 1
