@@ -16,6 +16,7 @@ Each figure is set against the naive or previous way in the same run:
    of the page's chromium, the sim's real-time factor, RSS.
 
 ``--quick``: fewer repetitions, a 1-minute session, 15 s windows.
+``$EXO_DDPC_BENCH_STACK_ONLY=1``: only part 4 (the stack's CPU).
 """
 
 from __future__ import annotations
@@ -203,6 +204,11 @@ def bench_view(repeats: int) -> list[Timing]:
 
 
 def main(quick: bool = False, quiet: bool = False) -> dict:
+    if os.environ.get("EXO_DDPC_BENCH_STACK_ONLY") == "1":  # only the stack's CPU (part 4)
+        extra = bench_stack(15.0 if quick else 60.0)
+        if not quiet:
+            print_table("console: the stack's CPU with the page open", [], extra)
+        return extra
     repeats = 20 if quick else 200
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
