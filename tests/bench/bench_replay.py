@@ -15,6 +15,7 @@ before this change), by that checkout's ``recompute_metrics``; every figure is s
 hour of session. The load average is printed beside the figures (a shared machine slows the
 wall times, not the memory).
 
+``$EXO_DDPC_REPLAY_OLD=0`` leaves out the format 1 file (its reading takes minutes per minute).
 ``$EXO_DDPC_REPLAY_FILE=A.rrd``: instead, a real recording (e.g. the one a ``ddpc bench soak``
 keeps) is read back the same way, its figures scaled by its own length (device time).
 """
@@ -133,6 +134,12 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
             f"distance {dist:.3f} m; {load()}")  # fmt: skip
         out["distance: summary - naive 1 kHz path"] = f"{dist - known['distance_m']:+.2e} m"
         out["steps: summary - generated"] = f"{steps - known['steps']:+.0f}"
+        if os.environ.get("EXO_DDPC_REPLAY_OLD") == "0":  # the lean file only
+            if not quiet:
+                print("\n## replay: a session of known length read back (summary / --metrics)")
+                for k, v in out.items():
+                    print(f"  {k}: {v}")
+            return out
         _v1_record(old, old_min * 60.0)
         per_h = 60.0 / old_min
         cases = [("this checkout", ROOT, _READ_NEW)]
