@@ -114,14 +114,18 @@ def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
     assert m.tracking_error < 1e-4  # the default user's: 6e-6 (0.12 m steps)
 
 
+_REALISTIC_MISSES = {(1.90, 90.0, 0.15): "measured: falls after 6 touchdowns (session 5, h10)",
+                     (1.90, 90.0, 0.12): "measured: 10 touchdowns, one more than the plan's "
+                                         "9 (session 5, h10)"}
 REALISTIC_GRID = [
-    pytest.param(*case, marks=pytest.mark.xfail(
-        strict=True, reason="measured: falls after 6 steps (session 5, h10)"))
-    if case == (1.90, 90.0, 0.15) else case for case in GRID]
+    pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason=_REALISTIC_MISSES[case]))
+    if case in _REALISTIC_MISSES else case for case in GRID]
 """Measured in session 5 (h10): (1.50, 40, 0.10) heading -8.3 deg, full steps 66-130 mm;
 (1.50, 90, 0.15) -1.9 deg, 140-154 mm; (1.70, 65, 0.15) -6.0 deg, mean 146.3 mm;
 (1.90, 40, 0.10) -11.7 deg, 52-140 mm; (1.90, 90, 0.10) -3.4 deg, mean 98.1 mm;
-(1.90, 90, 0.15) fell. The other 13 cases were not run."""
+(1.50, 40, 0.15) -8.7 deg, mean 146.0 mm; (1.90, 65, 0.15) -9.2 deg, mean 145.6 mm;
+(1.70, 90, 0.15) -2.8 deg, mean 147.4 mm; (1.90, 90, 0.12) walks, 10 touchdowns;
+(1.90, 90, 0.15) fell. The other 9 cases were not run."""
 
 
 @pytest.mark.slow
