@@ -41,8 +41,15 @@ _FAULTS = re.compile(r"faults \(latched\)\**\s+([^\n|]+)")
 _MODE = re.compile(r"mode\**\s+(\w+)\s*\|\s*\**stance")
 
 
-def _click(page, name: str) -> None:
+START_GRACE_S = 30.0
+"""Wall time a Start may take to show as walking before the soak presses it again [s] (a
+loaded machine runs the device at a fraction of real time)."""
+
+
+def _click(page, name: str) -> float:
+    """Presses the button; returns when (time.monotonic) [s]."""
     page.get_by_role("button", name=name).click()
+    return time.monotonic()
 
 
 def _status(page) -> tuple[str, str]:
@@ -88,8 +95,7 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
         assert run.proc is not None
         page.get_by_role("button", name="E-STOP").wait_for()
         lighten(page)
-        _click(page, "Start walking")
-        t_start = time.monotonic()
+        started = t_start = _click(page, "Start walking")
         time.sleep(WARMUP_S)
         samples, restarts, loads, stands = [], 0, [], 0
         d0, t_end = device_time(page), time.monotonic() + minutes * 60.0
@@ -117,14 +123,15 @@ def soak(minutes: float, port: int = 18975) -> dict[str, str]:
                 _recover(page, mode)  # as the page says: stop, wait for the stand, reset
                 restarts += 1
                 if walking:
-                    _click(page, "Start walking")
+                    started = _click(page, "Start walking")
                 continue
-            if walking and mode not in ("walking", "?"):
+            late = time.monotonic() - started > START_GRACE_S
+            if walking and late and mode not in ("walking", "?"):
                 restarts += 1  # stopped without a fault: walk on
-                _click(page, "Start walking")
+                started = _click(page, "Start walking")
             if phases and time.monotonic() >= switch_at:
                 walking = not walking
-                _click(page, "Start walking" if walking else "Stop walking")
+                started = _click(page, "Start walking" if walking else "Stop walking")
                 stands += 0 if walking else 1
                 switch_at = time.monotonic() + phases[0 if walking else 1]
         d1 = device_time(page)
