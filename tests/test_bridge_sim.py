@@ -42,6 +42,10 @@ class Pair:
             str(self.tls),
             *extra,
         ]
+        if node == "sim":
+            # the in-process references (SimulatedExoskeleton's default) run the ideal plant: the
+            # transport is under test here, not the realism (the CLI's default plant is realistic)
+            cmd += ["--plant", "ideal"]
         if report:
             cmd += ["--report", str(self.tmp / report)]
         env = {**os.environ, "PYTHONPATH": str(ROOT)}

@@ -95,7 +95,7 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     hold = np.minimum((np.arange(12000) + 19) // 20, 599)
     ds = _episode(store, u[hold], y[hold], 0.12, np.full(12000, 2.0))
     assert [d.id for d in store.datasets()] == [ds] == ["c1/00_L0.120"]
-    r = store.fit([ds], Hyperparameters())
+    r = store.fit([ds], Hyperparameters(ridge=1e-8))
     assert (r.id, r.rank, r.rank_required, r.T, r.N, r.dt) == ("G001", 120, 120, 400, 20, 0.02)
     assert r.exciting and r.heldout_rmse < 1e-6 * np.std(y)  # exact up to the 1e-8 ridge
     fresh = DataStore(tmp_path)  # read back from the files, as after a restart
@@ -103,7 +103,7 @@ def test_fit_from_the_data_folder_on_an_lti_system(tmp_path):
     G = fresh.load_model("G001").G
     assert G.shape == (6 * 20, 10 * 10 + 4 * 20)
     # The Model tab's predictor reaches the fit and comes back in the report and snapshot.
-    rc = store.fit([ds], Hyperparameters(), "causal")
+    rc = store.fit([ds], Hyperparameters(ridge=1e-8), "causal")
     assert rc.predictor == "causal" and rc.noncausality == 0.0 and r.noncausality > 0.0
     assert DataStore(tmp_path).models()[-1] == rc
     with pytest.raises(ConfigError, match="unknown dataset"):
