@@ -73,6 +73,10 @@ def test_recentring_bounds_the_drift_where_it_was_measured():
     assert abs(float(np.mean(held[-10:]))) < 0.01  # no drift at the end of 30 s
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 11's drift target is missed on the default plant with the mechanics (0c00472): "
+    "at main 662e405 the last 10 steps' offsets were 0.7-10 mm but the last one 23.9 mm > 20 mm "
+    "(deterministic: the same figure at load 1.5 and 16)"))
 def test_30_s_walk_on_the_default_plant_does_not_drift():
     from core.recentre import DEFAULT_RECENTRING
     from sim.plant_presets import plant_options

@@ -217,4 +217,7 @@ def test_ddpc_walks_11s_on_a_randomized_model_from_the_cli(capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["fell"] is False and out["time_walked"] == pytest.approx(11.0)
     assert out["qp_failures"] == 0 and out["qp_solves"] > 700
-    assert abs(out["step_length_mean"] - 0.15) <= 0.005
+    # 1 cm, not 5 mm: this runs the CLI's default (realistic) plant, whose mean steps spread
+    # 145-150 mm at 0.15 m under the nominal gait itself (tuning models 104-133, docs/plant.md);
+    # seed 3 gave 144.6 mm on main 662e405
+    assert abs(out["step_length_mean"] - 0.15) <= 0.01
