@@ -32,8 +32,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-TUNING_SEEDS = range(100, 150)
-"""The only randomized models a tuning may look at."""
+from scripts.tune_lowlevel import _seeds  # tuning models 100-149 only
 
 BASE = {"predictor": "pinv", "ridge": 1e-8, "excitation": 0.0, "spread": 0.0, "R": 1.0,
         "recentring": 20.0}
@@ -53,14 +52,6 @@ CANDIDATES = {
     "ridge_1e-4+exc": {"ridge": 1e-4, "excitation": 0.003, "spread": 0.02},
 }
 """One change from the base each, then combinations (name -> changed fields)."""
-
-
-def _seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    seeds = list(range(int(lo), int(hi or lo) + 1))
-    if not set(seeds) <= set(TUNING_SEEDS):
-        raise argparse.ArgumentTypeError("tuning uses randomized models 100-149 only")
-    return seeds
 
 
 def _episodes(seed: int, excitation: float, spread: float, cache: Path):
