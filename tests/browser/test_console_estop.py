@@ -102,7 +102,7 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
             assert "cancelled" in be.collect_progress().message
             _stays_still(be, 3.0)
             _reset(page, be)
-            assert s.start_collect([0.12]).ok  # data for the rebuilds
+            assert s.start_collect([0.12, 0.15]).ok  # rebuild data: one walk holds 378 < T=400
             wait_for(lambda: not be.collect_progress().running, "the collection", 600.0)
             assert not be.collect_progress().failed, be.collect_progress().message
             # 2. E-STOP while walking with a G rebuild under way.
