@@ -13,6 +13,7 @@ in-process plan of the same state, to the last bit of the wire's float64.
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -31,6 +32,11 @@ from sim.exoskeleton import SimulatedExoskeleton
 from sim.walk_session import SessionConfig, walk_session
 
 DEVICE = "observe1"
+RATE = 4000.0
+"""States published per second at most: under the node's state limit (``limits.STATE``, 5000/s
+with a 2000 burst), which drops the excess as it would a flood. Unpaced, this machine published
+the 4500 states at 7200/s (2000 + 0.62 s x 5000 tokens, a margin of 600), and a faster CPU lost
+the first state of a slot at t = 3.4 s [1/s]."""
 
 
 @pytest.fixture(scope="module")
@@ -77,18 +83,23 @@ def test_planner_node_plans_equal_in_process_plans_with_observe(in_process):
     sub = sess.declare_subscriber(keys.plan, on_plan)
     pub = sess.declare_publisher(keys.state, congestion_control=zenoh.CongestionControl.BLOCK)
     node.start()
+    next_put = time.perf_counter()
     try:
         for s in states:
+            next_put += 1.0 / RATE
+            time.sleep(max(0.0, next_put - time.perf_counter()))
             pub.put(codec.encode_state(s, DEVICE))
             if s.seq in plans:  # the first state of a replanning slot: wait for its plan
                 with arrived:
                     assert arrived.wait_for(lambda s=s: s.t in got, timeout=30.0), (
-                        f"no plan for the state at t={s.t:.3f} s")
+                        f"no plan for the state at t={s.t:.3f} s; node counters "
+                        f"{node.counters.snapshot()}")
     finally:
         node.stop()
         sub.undeclare()
         pub.undeclare()
         sess.close()
+    assert node.counters.snapshot().get("state_drop_rate", 0) == 0, "states lost to the limit"
     by_t = {s.t: s.seq for s in states}
     for t, seg in got.items():
         ref = plans.get(by_t[t])
