@@ -21,6 +21,7 @@ One JSON line per walk is appended to ``--out``; the summary table goes to stdou
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import pickle
@@ -50,12 +51,27 @@ CANDIDATES = {
     # fall) combined with each of the others that lowered |cop_x_mean|
     "ridge_1e-4+causal": {"ridge": 1e-4, "predictor": "causal"},
     "ridge_1e-4+exc": {"ridge": 1e-4, "excitation": 0.003, "spread": 0.02},
+    # the nominal gait on the same walk (no planner): what DDPC must beat
+    "nominal": {"planner": None},
+    # on the plant with the mechanics (0c00472): the ridge grid x the excitation that the
+    # collection walks survive (3 mm; 6 mm fell in 5 of 12 collection walks on models
+    # 100-103, 10 mm in all), and the closed-loop-consistent arx predictor
+    # (scripts/g_authority.py: the only one with the LIP's sign at T = 400)
+    "ridge_1e-6": {"ridge": 1e-6},
+    "ridge_1e-5": {"ridge": 1e-5},
+    "ridge_1e-6+exc": {"ridge": 1e-6, "excitation": 0.003, "spread": 0.02},
+    "ridge_1e-5+exc": {"ridge": 1e-5, "excitation": 0.003, "spread": 0.02},
+    "arx": {"predictor": "arx"},
+    "arx_1e-6": {"predictor": "arx", "ridge": 1e-6},
+    "arx_1e-4": {"predictor": "arx", "ridge": 1e-4},
+    "arx+exc": {"predictor": "arx", "excitation": 0.003, "spread": 0.02},
 }
 """One change from the base each, then combinations (name -> changed fields)."""
 
 
 def _episodes(seed: int, excitation: float, spread: float, cache: Path):
-    """The collection walks of one tuning model (cached per excitation)."""
+    """The collection walks of one tuning model that did not fall (cached per excitation)."""
+    from core.errors import CollectionFell
     from experiments.runs import (
         RunSpec,
         build_exo,
@@ -63,19 +79,30 @@ def _episodes(seed: int, excitation: float, spread: float, cache: Path):
         plant_profile,
         randomization_of,
     )
-    from sim.collect import CollectConfig
+    from sim.collect import CollectConfig, collect_episode
     from sim.excitation import Excitation
-    from store.pipeline import collect
 
-    path = cache / f"episodes_{seed}_{excitation:g}_{spread:g}.pkl"
-    if path.exists():
-        return pickle.loads(path.read_bytes())
     spec = RunSpec("g", controller="ddpc", model_seed=seed)
-    exo = build_exo(spec)
     cfg = CollectConfig(episode_duration=10.0,
                         excitation=Excitation(com_amplitude=excitation, step_spread=spread))
-    eps = collect(plant_profile(spec), cfg, randomization_of(spec), plant_options_of(spec),
-                  exo.controller_model)
+    options = plant_options_of(spec)
+    # the plant and the collection settings name the cache file: a changed default plant
+    # (e.g. the mechanics of 0c00472) never reuses walks collected on the old one
+    tag = hashlib.sha1(repr((options, cfg)).encode()).hexdigest()[:10]
+    path = cache / f"episodes_{seed}_{excitation:g}_{spread:g}_{tag}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    exo = build_exo(spec)
+    eps = []
+    for length in cfg.step_lengths:  # as experiments.gprep: a walk that falls is left out
+        try:
+            eps.append(collect_episode(plant_profile(spec), length, cfg, randomization_of(spec),
+                                       options, controller_model=exo.controller_model))
+        except CollectionFell as exc:
+            print(json.dumps({"seed": seed, "collection_fell": length,
+                              "time": exc.diagnostics.get("time")}), flush=True)
+    if not eps:
+        raise CollectionFell(f"every collection walk of model {seed} fell")
     path.write_bytes(pickle.dumps(eps))
     return eps
 
@@ -94,6 +121,8 @@ def walk(seed: int, speed: float, cand: dict, cache: Path, duration: float) -> d
     from store.pipeline import as_loaded, fit_loaded
 
     c = {**BASE, **cand}
+    if "planner" in cand:  # the nominal gait: G only for the reference of the offsets
+        c = {**BASE, **cand, "excitation": 0.0, "spread": 0.0}
     eps = _episodes(seed, c["excitation"], c["spread"], cache)
     model = fit_loaded(as_loaded(eps), FitSpec(ridge=c["ridge"],
                                                 predictor=c["predictor"])).model
@@ -107,15 +136,18 @@ def walk(seed: int, speed: float, cand: dict, cache: Path, duration: float) -> d
     hook = DdpcHook(gait, hp, model=model, recentring=rc)
     per: dict[int, list[float]] = {}
 
+    planner = None if "planner" in cand else hook
+
     def on_tick(s) -> None:
-        hook.observe(s)
+        if planner is not None:
+            hook.observe(s)
         if s.mode == "walking" and s.step_index >= 2 and s.seq % 10 == 0:
             e = hook._lateral_error(s)
             if np.isfinite(e):
                 per.setdefault(s.step_index, []).append(e)
 
     t0 = time.perf_counter()
-    m = walk_session(exo, SessionConfig(duration=duration), hook, on_tick)
+    m = walk_session(exo, SessionConfig(duration=duration), planner, on_tick)
     lateral = [1e3 * float(np.mean(per[k])) for k in sorted(per)]
     return {"seed": seed, "speed": speed, **c, "fell": m.fell, "time_walked": m.time_walked,
             "cop_x_mm": 1e3 * m.cop_x_mean, "cop_y_mm": 1e3 * m.cop_y_mean,
@@ -177,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, rows in results.items():
         f, cx, lat = score(rows)
         print(f"| {name} | {f}/{len(rows)} | {cx:.1f} | {lat:.1f} |")
-    best = min(results, key=lambda n: score(results[n]))
+    best = min((n for n in results if "planner" not in CANDIDATES[n]),
+               key=lambda n: score(results[n]))
     print(f"\nchosen: {best} {json.dumps({**BASE, **CANDIDATES[best]})}")
     return 0
 
