@@ -109,7 +109,7 @@ def _start(node: ExoNode) -> str:
 
 def _reset(node: ExoNode) -> str:
     mode = node.state.mode if node.state is not None else "idle"
-    if mode in ("walking", "stopping"):
+    if mode in ("walking", "stopping", "estop"):  # estop: the E-STOP's stop is still running
         raise FaultError(f"reset refused while {mode}: stop, wait for standing, reset")
     node.backend.command("reset")
     node.clear_node_faults()
@@ -125,6 +125,8 @@ def _push(node: ExoNode, cmd: s.CommandWire) -> str:
     if mode not in lim.modes:
         raise FaultError(f"push refused while {mode}: pushes are allowed while "
                          f"{' or '.join(lim.modes)}")  # fmt: skip
+    if node.faults & Fault.ESTOP:  # it stands after an E-STOP: no test disturbance on it
+        raise FaultError("push refused while the E-STOP is latched: reset first")
     if not 0.0 < cmd.value <= lim.max_force:
         raise ConfigError(f"push force {cmd.value:g} N outside (0, {lim.max_force:g}] N")
     if not 0.0 < cmd.duration <= lim.max_duration:

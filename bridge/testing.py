@@ -45,8 +45,8 @@ class FakeExoskeleton:
         """Advances one period."""
         self.seq += 1
         t = self.t
-        if self.mode == "stopping" and t >= self._stop_at:
-            self.mode = "standing"
+        if self.mode in ("stopping", "estop") and t >= self._stop_at:
+            self.mode = "standing"  # an E-STOP's latch stays in the faults
         phase = (t % 1.0) if self.mode == "walking" else 0.0
         self._q[:] = 0.1 * math.sin(2 * math.pi * t) if self.mode == "walking" else 0.0
         eta = np.array([0.0, 0.08, 0.83, 0.0, -0.08, 0.83]) + 0.01 * math.sin(t)
@@ -84,11 +84,15 @@ class FakeExoskeleton:
         elif kind == "stop":
             if self.mode == "walking":
                 self.mode, self._stop_at = "stopping", self.t + self.stop_time
-        elif kind == "estop":
-            self.mode, self.faults = "estop", self.faults | Fault.ESTOP
-        elif kind == "reset":
+        elif kind == "estop":  # as the simulated device: a controlled stop if it walks
+            self.faults |= Fault.ESTOP
             if self.mode == "walking":
-                raise FaultError("fake device: stop before reset")
+                self.mode, self._stop_at = "estop", self.t + self.stop_time
+            elif self.mode == "stopping":
+                self.mode = "estop"
+        elif kind == "reset":
+            if self.mode in ("walking", "stopping", "estop"):
+                raise FaultError("fake device: stop and wait for standing before reset")
             self.mode, self.faults = "idle", 0
         elif kind == "set_speed":
             if not 0.0 < kwargs["value"] <= 0.5:

@@ -55,7 +55,7 @@ def fault_advice(bits: int, mode: str) -> str:
     if not bits:
         return ""
     what = "; ".join(f"**{FAULT_NAMES[b]}** ({FAULT_MEANING[b]})" for b in FAULT_NAMES if bits & b)
-    if mode in ("walking", "stopping"):
+    if mode in ("walking", "stopping", "estop"):  # estop: the E-STOP's stop is running
         todo = "wait until the device stands (or press *E-STOP*), then press *Reset faults*"
     elif mode == "fallen":
         todo = "press *Reset faults* to stand the device up again"

@@ -7,7 +7,10 @@ Modes (``ExoState.mode``):
   CoM xy from a submitted :class:`core.types.PlanSegment` where one covers the current time;
 * ``stopping``: finishing the current step, a closing step, then double support;
 * ``standing``: the walk is over, holding the final posture;
-* ``estop``: like stopping (a controlled stop to stand) with :attr:`Fault.ESTOP` latched;
+* ``estop``: like stopping (a controlled stop to stand) with :attr:`Fault.ESTOP` latched; once
+  the device stands the mode is ``standing`` and the fault stays latched (an E-STOP while idle
+  or standing latches the fault and leaves the mode as it is), so ``idle``/``standing`` always
+  means "stands: a reset is accepted";
 * ``fallen``: the fall detector fired (CoM too low or trunk tilted too far), or the IK could
   not reach its targets (the paper counts IK infeasibility as a failure); torques are zero
   and :attr:`Fault.FALL` is latched until ``reset`` (which also puts the device back up).
@@ -167,12 +170,10 @@ class SimulatedExoskeleton:
             # In double support (before the first step): stand where the CoM is now.
             m = self._meas
             self.ctl.hold(m.q, m.t, self.ctl.stance)
-            self.mode = "estop" if estop else "standing"
+            self.mode = "standing"
         elif self.mode in WALKING_MODES:
             self._pending = "stop"
             self.mode = "estop" if estop else "stopping"
-        elif estop and self.mode != "fallen":
-            self.mode = "estop"
 
     def _set_speed(self, speed: float) -> None:
         """Walking speed [m/s]: the step length that covers it at this step duration."""
@@ -290,7 +291,7 @@ class SimulatedExoskeleton:
             if self._limited_ticks * self.dt >= self.config.limit_persistence:
                 self.faults |= Fault.LIMIT
             if self.mode in WALKING_MODES and self.ctl.finished:
-                self.mode = "estop" if self.faults & Fault.ESTOP else "standing"
+                self.mode = "standing"  # an E-STOP's latch stays in the faults
         self.plant.step(tau)
         self.seq += 1
         self._check_fall()

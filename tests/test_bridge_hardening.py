@@ -274,7 +274,7 @@ def test_estop_is_never_dropped_behind_a_command_flood(session, node, acks):
     assert node.faults & Fault.ESTOP  # latched on arrival, before any tick
     assert wait_until(lambda: 1 in acks.by_id) and acks.by_id[1].ok  # acknowledged as latched
     steps(node, 1)
-    assert node.backend.mode == "estop"  # the controlled stop began at the next tick
+    assert node.backend.faults & Fault.ESTOP  # the device latched it at the next tick
 
     def refused():  # over the sender's rate or the queue's size
         return [a.message for a in list(acks.by_id.values()) if not a.ok]

@@ -183,7 +183,8 @@ def test_estop_latches_until_reset(rig):
     _, dev, client = rig
     assert client.send("estop").ok
     assert dev.node.faults & Fault.ESTOP  # latched when acknowledged; the stop at the next tick
-    assert wait_until(lambda: dev.fake.mode == "estop")
+    assert wait_until(lambda: dev.fake.faults & Fault.ESTOP)  # at the device's next tick
+    assert dev.fake.mode == "idle"  # it stood: no stop to run
     assert wait_until(lambda: client.latest_state() and client.latest_state().faults & Fault.ESTOP)
     assert not client.send("start").ok
     assert client.send("reset").ok
@@ -216,8 +217,8 @@ def test_two_devices_on_one_network_do_not_mix():
         assert pa.counters.get("state_rx") > 0 and pb.counters.get("state_rx") > 0
         # a command to beta never reaches alpha
         assert cb.send("estop").ok
-        assert wait_until(lambda: db.fake.mode == "estop")
-        assert da.fake.mode == "idle"
+        assert wait_until(lambda: db.fake.faults & Fault.ESTOP)
+        assert da.fake.mode == "idle" and not da.fake.faults
         # a message addressed to beta but published on alpha's key is rejected as foreign
         bad = MsgpackCodec().dumps(s.CommandWire(v=1, device="beta", id=1, kind="estop"))
         sa.put(DeviceKeys("alpha").cmd, bad)

@@ -128,7 +128,8 @@ def test_stop_or_estop_cancel_a_start_under_way(rig):
     assert errors == ["stop or E-STOP pressed while starting: the device was stopped"]
     r.planner.current.fail = False
     time.sleep(0.3)
-    assert r.fake.mode == "estop" and r.client.latest_state().faults & Fault.ESTOP
+    # armed, never walked: it stands with the E-STOP latched
+    assert r.fake.mode == "idle" and r.client.latest_state().faults & Fault.ESTOP
 
 
 def test_configure_waits_for_the_planner_report(rig):

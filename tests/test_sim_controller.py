@@ -224,7 +224,7 @@ def test_estop_latches_and_start_is_refused_until_reset(model):
     exo = SimulatedExoskeleton(model)
     exo.command("estop")
     s = exo.tick()
-    assert s.mode == "estop" and s.faults & Fault.ESTOP
+    assert s.mode == "idle" and s.faults & Fault.ESTOP  # it stood: nothing to stop
     with pytest.raises(FaultError):
         exo.command("start")
     exo.command("reset")

@@ -106,6 +106,7 @@ def test_reset_is_refused_while_an_estop_stop_is_still_running(exo_factory):
     """Found by the soak: a reset sent while the e-stop's controlled stop was still stepping
     held the device on one foot and it fell."""
     from core.errors import FaultError
+    from core.types import Fault
     from sim.gait import SINGLE
 
     exo = exo_factory()
@@ -117,9 +118,15 @@ def test_reset_is_refused_while_an_estop_stop_is_still_running(exo_factory):
     exo.command("estop")
     with pytest.raises(FaultError, match="wait until the device stands"):
         exo.command("reset")
+    modes = []
     for _ in range(6000):
-        if exo.tick() and exo.ctl.finished:
+        modes.append(exo.tick().mode)
+        if exo.ctl.finished:
             break
+    # The mode says when a reset is accepted: estop while the stop runs, standing once done
+    # (the ESTOP fault still latched), as the console and the operator read it.
+    assert set(modes[:-1]) == {"estop"} and modes[-1] == "standing", sorted(set(modes))
+    assert exo.tick().faults & Fault.ESTOP
     exo.command("reset")
     for _ in range(500):
         st = exo.tick()

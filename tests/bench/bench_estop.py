@@ -69,8 +69,8 @@ class Bench:
         be, s = self.be, self.s
         if self._worker is not None:
             self._worker.join(600.0)
-        self.wait(lambda: be.latest_state().mode in ("standing", "estop", "idle", "fallen"),
-                  "a stand")  # fmt: skip
+        self.wait(lambda: be.latest_state().mode in ("standing", "idle", "fallen"),
+                  "a stand")  # fmt: skip (estop: its stop still runs, a reset is refused)
         if be.latest_state().mode == "fallen":
             self.falls += 1  # a starved sim can fall in the controlled stop: counted, reset
         self.wait(lambda: not s.busy and not be.collect_progress().running, "the action's end")

@@ -161,7 +161,7 @@ def _flow(
 
     page.get_by_role("button", name="E-STOP").click()
     wait_for(lambda: be.latest_state().faults & Fault.ESTOP, "e-stop latched")
-    stood = ("standing", "estop", "fallen") if allow_fall else ("standing", "estop")
+    stood = ("standing", "fallen") if allow_fall else ("standing",)  # estop: still stopping
     wait_for(lambda: be.latest_state().mode in stood, "stopped to a stand", timeout)
     page.get_by_text("Latched: ESTOP (the E-STOP was pressed)").wait_for(timeout=60000)
     page.get_by_role("button", name="Start walking").click()

@@ -39,7 +39,7 @@ def _stays_still(be, seconds: float) -> None:
 
 
 def _reset(page, be) -> None:
-    wait_for(lambda: be.latest_state().mode in ("standing", "estop", "idle"), "a stand", 300.0)
+    wait_for(lambda: be.latest_state().mode in ("standing", "idle"), "a stand", 300.0)
     page.get_by_role("button", name="Reset faults").click()
     wait_for(lambda: not be.latest_state().faults, "faults reset", 300.0)
 
