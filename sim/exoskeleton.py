@@ -228,6 +228,7 @@ class SimulatedExoskeleton:
         if self.mode == "fallen":
             self.plant.reset_standing(t=self.plant.time)  # device time runs on (monotonic)
         self.faults = 0
+        self._limited_ticks = 0  # the saturation before the fall must not re-latch LIMIT
         self.plan_segment = None
         self._pending = None
         if self.plant.pushes is not None:  # a reset ends the pushes (a staircase goes on)

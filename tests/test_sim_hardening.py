@@ -131,3 +131,24 @@ def test_reset_is_refused_while_an_estop_stop_is_still_running(exo_factory):
     for _ in range(500):
         st = exo.tick()
     assert st.mode == "idle" and st.faults == 0 and exo.plant.ground_truth().com[2] > 0.8
+
+
+def test_a_reset_after_a_fall_with_saturation_does_not_latch_limit_again(exo_factory):
+    """Found by the E-STOP bench: a fall with the torques saturated latched LIMIT with FALL,
+    and the saturation count of before the fall re-latched LIMIT at the first tick after the
+    reset (the device stood, faults 0x20, every start refused)."""
+    from core.types import Fault
+
+    exo = exo_factory()
+    exo.command("start")
+    for _ in range(2000):
+        exo.tick()
+    exo.command("push", force=400.0, duration=0.3)
+    for _ in range(4000):
+        st = exo.tick()
+        if st.mode == "fallen":
+            break
+    assert st.mode == "fallen" and st.faults & Fault.LIMIT, (st.mode, st.faults)
+    exo.command("reset")
+    faults = {exo.tick().faults for _ in range(2000)}
+    assert faults == {0} and exo.tick().mode == "idle", faults
