@@ -161,7 +161,7 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 if be.latest_state().faults:  # latched while booting (counted below)
                     out["faults latched at boot"] = str(be.latest_state().faults)
                     b.reset()
-                res = s.start_collect([0.12])  # data for the rebuilds
+                res = s.start_collect([0.12, 0.15])  # rebuild data: one walk holds 378 < T=400
                 assert res.ok, res.message
                 b.wait(lambda: not be.collect_progress().running, "the collection", 900.0)
                 for impl in ("ours", "naive (one lock)"):
