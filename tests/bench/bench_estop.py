@@ -54,7 +54,6 @@ class Bench:
 
     def __init__(self, page, be, s):
         self.page, self.be, self.s = page, be, s
-        self.places: dict[str, tuple[float, float]] = {}
         self.falls = 0
         self.notes: list[str] = []
         """Waits that timed out (and were recovered from)."""
@@ -69,6 +68,9 @@ class Bench:
         be, s = self.be, self.s
         if self._worker is not None:
             self._worker.join(600.0)
+        if be.latest_state().mode == "walking":  # the click had no effect: stop it here
+            self.notes.append("a click had no effect: E-STOP sent by the bench")
+            be.estop()
         self.wait(lambda: be.latest_state().mode in ("standing", "idle", "fallen"),
                   "a stand")  # fmt: skip (estop: its stop still runs, a reset is refused)
         if be.latest_state().mode == "fallen":
@@ -132,8 +134,7 @@ class Bench:
             return None
         effect = estopped if button == "E-STOP" else not_walking
         during = self.s.busy
-        latch = timed_click(self.page, self.be, self.places[button], effect, button, during,
-                            timeout)  # fmt: skip
+        latch = timed_click(self.page, self.be, None, effect, button, during, timeout)
         held = self.s.busy == during if case in ("G rebuild", "profile switch") else True
         self.reset()
         print(f"  {button} during {case}: {latch.latency_s * 1e3:.1f} ms (in the action: "
@@ -152,11 +153,10 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
         try:
             with browser_page(app.url, 1100, 760, timeout_s=300) as page:
                 page.get_by_role("button", name="E-STOP").wait_for()
-                from tests.browser.latch import install_stamp, locate
+                from tests.browser.latch import install_stamp
 
                 install_stamp(page)
                 b = Bench(page, be, s)
-                b.places = {name: locate(page, name) for name in ("E-STOP", "Stop walking")}
                 b.wait(lambda: be.latest_state() is not None, "the first state")
                 if be.latest_state().faults:  # latched while booting (counted below)
                     out["faults latched at boot"] = str(be.latest_state().faults)

@@ -82,10 +82,13 @@ def install_stamp(page) -> None:
     page.evaluate(STAMP_JS)
 
 
-def timed_click(page, be, at: tuple[float, float], effect: Callable[[ExoState], bool],
+def timed_click(page, be, at: tuple[float, float] | None, effect: Callable[[ExoState], bool],
                 name: str, during: str = "", timeout: float = 5.0) -> Latch:  # fmt: skip
-    """Clicks at ``at`` (a :func:`locate` result) and times it until ``effect`` shows in the
-    device's states (:func:`install_stamp` must have run on the page)."""
+    """Clicks at ``at`` (a :func:`locate` result; None: button ``name`` located now, before
+    the clock starts: a message shown above it moves it) and times it until ``effect`` shows
+    in the device's states (:func:`install_stamp` must have run on the page)."""
+    if at is None:
+        at = locate(page, name)
     watch = Watch(be.latest_state, effect)
     t0 = time.time()
     page.mouse.click(*at)

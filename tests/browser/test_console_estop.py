@@ -22,7 +22,7 @@ from console.latency import freeze_heap
 from console.session import ConsoleSession
 from core.types import Fault
 from tests.browser.harness import browser_page, shot, wait_for
-from tests.browser.latch import estopped, install_stamp, locate, not_walking, timed_click
+from tests.browser.latch import estopped, install_stamp, not_walking, timed_click
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -92,8 +92,8 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
     try:
         with browser_page(app.url, 1100, 760, timeout_s=600) as page:
             page.get_by_role("button", name="E-STOP").wait_for()
-            install_stamp(page)  # tab Walk stays open: both buttons stay where located
-            estop_at, stop_at = locate(page, "E-STOP"), locate(page, "Stop walking")
+            install_stamp(page)  # tab Walk stays open; buttons located before each click (a
+            estop_at = stop_at = None  # message shown above Stop walking moves it)
             # 1. E-STOP during a collection walk: latched at once, the collection cancelled.
             assert s.start_collect([0.12]).ok
             wait_for(lambda: be.latest_state().mode == "walking", "the collection walk", 300.0)
