@@ -58,6 +58,8 @@ class Bench:
         self.notes: list[str] = []
         """Waits that timed out (and were recovered from)."""
         self._worker: threading.Thread | None = None
+        self._again = threading.Event()
+        """Set while a repeated action (G rebuilds) must go on."""
 
     def wait(self, cond, what, timeout=300.0):
         from tests.browser.harness import wait_for
@@ -66,6 +68,7 @@ class Bench:
 
     def reset(self):
         be, s = self.be, self.s
+        self._again.clear()
         if self._worker is not None:
             self._worker.join(600.0)
         if be.latest_state().mode == "walking":  # the click had no effect: stop it here
@@ -79,9 +82,18 @@ class Bench:
         assert s.reset_faults().ok
         self.wait(lambda: not be.latest_state().faults, "faults reset")
 
-    def _repeat(self, fn) -> None:
-        """Runs ``fn`` in a thread, as a button's callback does (once)."""
-        self._worker = threading.Thread(target=fn, daemon=True)
+    def _repeat(self, fn, again: bool = False) -> None:
+        """Runs ``fn`` in a thread, as a button's callback does: once, or (``again``) one
+        after the other until :meth:`reset` (a G rebuild on a quiet machine takes well under a
+        second: only a run of them is sure to be under way at the click)."""
+        def run():
+            fn()
+            while self._again.is_set():
+                fn()
+
+        if again:
+            self._again.set()
+        self._worker = threading.Thread(target=run, daemon=True)
         self._worker.start()
 
     def _started(self, what: str) -> bool:
@@ -102,7 +114,7 @@ class Bench:
             self.wait(lambda: be.latest_state().mode == "walking", "the collection walk")
         elif case == "G rebuild":
             ids = [d.id for d in be.datasets()]
-            self._repeat(lambda: s.fit_model(ids))
+            self._repeat(lambda: s.fit_model(ids), again=True)
             self.wait(lambda: self._started("G rebuild"), "the rebuild")
         elif case == "profile switch":
             names = [p for p in be.profiles() if p != be.active_profile().name]
