@@ -117,10 +117,13 @@ class Bench:
             self._repeat(lambda: s.fit_model(ids), again=True)
             self.wait(lambda: self._started("G rebuild"), "the rebuild")
         elif case == "profile switch":
-            names = [p for p in be.profiles() if p != be.active_profile().name]
-            self._repeat(lambda: s.apply_profile(random.choice(names), 0.0))
+            def switch():
+                names = [p for p in be.profiles() if p != be.active_profile().name]
+                s.apply_profile(random.choice(names), 0.0)
+
+            self._repeat(switch, again=True)  # one switch may end before the click
             self.wait(lambda: self._started("profile change"), "the profile switch")
-            time.sleep(random.uniform(0.0, 2.0))
+            time.sleep(random.uniform(0.0, 0.5))
         return True
 
     def sample(self, case: str, button: str, timeout: float):
@@ -147,7 +150,10 @@ class Bench:
         effect = estopped if button == "E-STOP" else not_walking
         during = self.s.busy
         latch = timed_click(self.page, self.be, None, effect, button, during, timeout)
-        held = self.s.busy == during if case in ("G rebuild", "profile switch") else True
+        # in the action: it ran at the click and still runs (a click in between two rebuilds
+        # or switches counts as not in the action)
+        held = bool(during) and self.s.busy == during if case in ("G rebuild", "profile switch") \
+            else True
         self.reset()
         print(f"  {button} during {case}: {latch.latency_s * 1e3:.1f} ms (in the action: "
               f"{held}; load {load_average()})", flush=True)  # fmt: skip
