@@ -163,7 +163,8 @@ def _flow(
     wait_for(lambda: be.latest_state().faults & Fault.ESTOP, "e-stop latched")
     stood = ("standing", "fallen") if allow_fall else ("standing",)  # estop: still stopping
     wait_for(lambda: be.latest_state().mode in stood, "stopped to a stand", timeout)
-    page.get_by_text("Latched: ESTOP (the E-STOP was pressed)").wait_for(timeout=60000)
+    # "Latched: ESTOP (...)", or "Latched: FALL (...); ESTOP (...)" after an allowed fall
+    page.get_by_text("ESTOP (the E-STOP was pressed)").first.wait_for(timeout=60000)
     page.get_by_role("button", name="Start walking").click()
     page.get_by_text("ESTOP latched: press Reset faults first").first.wait_for(timeout=60000)
     assert be.latest_state().faults & Fault.ESTOP, "the e-stop did not stay latched"
