@@ -29,11 +29,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=at.positive(), default=14.0,
                    help="length of each walk [s]")
     p.add_argument("--excitation", type=Path, default=None, metavar="TOML",
-                   help="excitation settings ([excitation] table, see sim/excitation.py)")
+                   help="excitation settings ([excitation] table, see sim/excitation.py; "
+                   "default 2 mm CoM-target perturbation and 2 cm step spread)")
     p.add_argument("--com-excitation", type=at.nonnegative, default=None, metavar="M",
-                   help="RMS of the band-limited CoM-target perturbation per axis [m]")
+                   help="RMS of the band-limited CoM-target perturbation per axis [m] "
+                   "(default 0.002; 0: none)")
     p.add_argument("--step-spread", type=at.nonnegative, default=None, metavar="M",
-                   help="vary the step length within each walk by up to +-M [m]")
+                   help="vary the step length within each walk by up to +-M [m] "
+                   "(default 0.02; 0: none)")
     p.add_argument("--model-seed", type=at.count(0), default=None,
                    help="walk on the randomized model with this seed (default: nominal)")
     p.add_argument("--out", type=Path, default=None,
@@ -43,12 +46,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def excitation_of(args: argparse.Namespace):
-    """The excitation of the options: the TOML file's, then the flags on top of it."""
+    """The excitation of the options: the TOML file's (default
+    :data:`sim.excitation.DEFAULT_EXCITATION`), then the flags on top of it (0 switches a
+    part off)."""
     from dataclasses import replace
 
-    from sim.excitation import Excitation
+    from sim.excitation import DEFAULT_EXCITATION, Excitation
 
-    exc = Excitation.from_toml(args.excitation) if args.excitation else Excitation()
+    exc = Excitation.from_toml(args.excitation) if args.excitation else DEFAULT_EXCITATION
     if args.com_excitation is not None:
         exc = replace(exc, com_amplitude=args.com_excitation)
     if args.step_spread is not None:

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from experiments.parallel import Task
-from sim.excitation import Excitation
+from sim.excitation import DEFAULT_EXCITATION, Excitation
 from store.fitting import FitSpec
 
 
@@ -40,8 +40,9 @@ class GJob:
     """Length of each collection walk [s] (about 375 samples at 0.02 s after the start)."""
     fit: FitSpec = field(default_factory=FitSpec)
     """Hyperparameters of the fit."""
-    excitation: Excitation = field(default_factory=Excitation)
-    """Excitation of the collection walks (:mod:`sim.excitation`; default none) [-]."""
+    excitation: Excitation = DEFAULT_EXCITATION
+    """Excitation of the collection walks (:data:`sim.excitation.DEFAULT_EXCITATION`, as
+    every collection path; :data:`sim.excitation.NO_EXCITATION`: none) [-]."""
     controller_knows_payload: bool = False
     """The collection's controller model has the extra payloads, as the runs' that use this
     G (:attr:`experiments.runs.RunSpec.controller_knows_payload`) [-]."""

@@ -65,6 +65,11 @@ CANDIDATES = {
     "arx_1e-6": {"predictor": "arx", "ridge": 1e-6},
     "arx_1e-4": {"predictor": "arx", "ridge": 1e-4},
     "arx+exc": {"predictor": "arx", "excitation": 0.003, "spread": 0.02},
+    # round two (declared before it ran): round one's winner (ridge 1e-4 + 3 mm) cannot be
+    # the default: 3 mm made the nominal-model collection walk at 0.10 m fall on the ideal
+    # plant (5.9 s); 2 mm walked all six nominal-model collections on both plants
+    "ridge_1e-4+exc2": {"ridge": 1e-4, "excitation": 0.002, "spread": 0.02},
+    "ridge_1e-5+exc2": {"ridge": 1e-5, "excitation": 0.002, "spread": 0.02},
 }
 """One change from the base each, then combinations (name -> changed fields)."""
 

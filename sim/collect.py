@@ -14,13 +14,13 @@ step, ``skip_steps``) is dropped because it is not part of the periodic gait.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from core.errors import CollectionFell, ConfigError, DataError
 from sim.dataset import Dataset, DatasetMeta, TickRecorder
-from sim.excitation import Excitation
+from sim.excitation import DEFAULT_EXCITATION, Excitation
 from sim.exoskeleton import ExoConfig, SimulatedExoskeleton
 from sim.model import ExoModel, build_model
 from sim.plant import PlantOptions
@@ -56,9 +56,10 @@ class CollectConfig:
     """Step duration [s]."""
     episode_duration: float = 14.0
     """Device time of each episode from the start command [s]."""
-    excitation: Excitation = field(default_factory=Excitation)
+    excitation: Excitation = DEFAULT_EXCITATION
     """CoM-target perturbation and step-length variation added to the walks (default
-    none: the plain nominal gait) [-]."""
+    :data:`sim.excitation.DEFAULT_EXCITATION`; :data:`sim.excitation.NO_EXCITATION`: the
+    plain nominal gait) [-]."""
 
     def __post_init__(self) -> None:
         lengths = tuple(float(x) for x in self.step_lengths)

@@ -26,7 +26,7 @@ import numpy as np
 
 from core.errors import ConfigError
 
-__all__ = ["ComPerturbation", "Excitation", "StepSchedule"]
+__all__ = ["DEFAULT_EXCITATION", "NO_EXCITATION", "ComPerturbation", "Excitation", "StepSchedule"]
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,20 @@ class Excitation:
             return None
         return StepSchedule(step_length, self.step_spread, self.step_every,
                             np.random.default_rng([self.seed, episode, 2]))
+
+
+NO_EXCITATION = Excitation()
+"""Nothing added: the plain nominal gait (the class's own defaults)."""
+
+DEFAULT_EXCITATION = Excitation(com_amplitude=0.002, step_spread=0.02)
+"""The collection walks' default (every collection path: :class:`sim.collect.CollectConfig`,
+:class:`experiments.gprep.GJob`, ``ddpc collect``): a 2 mm RMS CoM-target multisine and step
+lengths varied by +-2 cm every 2 touchdowns. Chosen on tuning models 100-107 at 0.16 and
+0.19 m/s by ``scripts/tune_ddpc.py`` (docs/eval/ddpc_tuning.md, the plant with the
+mechanics): with the default ridge 1e-4, DDPC walked 16 of 16 with a mean |cop_x_mean| of
+25.2 mm (no excitation 26.2 mm, the nominal gait 28.3 mm; ridge 1e-5 without excitation tied
+at 25.2 mm). 3 mm (24.9 mm) was not taken: it made the nominal-model collection walk at
+0.10 m fall on the ideal plant; 6 mm made 5 of 12 collection walks on models 100-103 fall."""
 
 
 class ComPerturbation:

@@ -51,7 +51,10 @@ class FitSpec:
     """Relative ridge (lambda = ridge * trace(Phi Phi^T) / rows) [-]. 1e-4 (was 1e-8) chosen on
     tuning models 100-102 by ``scripts/tune_ddpc.py`` (docs/eval/ddpc_tuning.md): with 1e-8
     DDPC fell on model 102 at 0.16 and 0.19 m/s 1.5 s after planning started (pinv, causal
-    and the excitation alike); with 1e-4 it walked all 6 runs."""
+    and the excitation alike); with 1e-4 it walked all 6 runs. Re-checked on the plant with
+    the mechanics (models 100-107, 16 walks, docs/eval/ddpc_tuning.md): 1e-4 with the
+    collections' 2 mm excitation walked 16 of 16 (1e-8 and 1e-6 fell at the first planned
+    touchdown, 16 and 8 of 16), although 1e-4 gives G a small wrong-signed CoP authority."""
     predictor: str = "pinv"
     """How G is estimated from the data, one of :data:`core.predictors.PREDICTORS` (the
     paper's pseudo-inverse by default) [-]."""

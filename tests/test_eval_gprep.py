@@ -65,3 +65,23 @@ def test_collection_controller_is_the_runs_nominal_model(tmp_path, monkeypatch):
     for a, b in zip(ctl_model.links, run.controller_model.links, strict=True):
         ia, ib = a.inertial, b.inertial  # every mass, CoM and inertia
         assert ia.mass == ib.mass and (ia.com == ib.com).all() and (ia.inertia == ib.inertia).all()
+
+
+def test_collection_walks_carry_the_jobs_excitation(tmp_path, monkeypatch):
+    """prepare_g hands GJob.excitation (default: the collections' chosen excitation) to
+    every collection walk."""
+    from sim.excitation import DEFAULT_EXCITATION, NO_EXCITATION
+
+    seen = []
+
+    def collect_episode(profile, length, config, *args, **kwargs):
+        seen.append(config.excitation)
+        raise CollectionFell("stop here", step_length=length, time=0.0)
+
+    monkeypatch.setattr(sim.collect, "collect_episode", collect_episode)
+    for job in (GJob("a", str(tmp_path), step_lengths=(0.10, 0.12), episode_duration=8.0),
+                GJob("b", str(tmp_path), step_lengths=(0.10,), episode_duration=8.0,
+                     excitation=NO_EXCITATION)):
+        with pytest.raises(CollectionFell):
+            prepare_g(job)
+    assert seen == [DEFAULT_EXCITATION, DEFAULT_EXCITATION, NO_EXCITATION]

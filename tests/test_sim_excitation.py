@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core.errors import ConfigError
-from sim.excitation import Excitation
+from sim.excitation import NO_EXCITATION, Excitation
 
 
 def test_settings_round_trip_through_toml_and_reject_bad_values(tmp_path):
@@ -63,7 +63,7 @@ def walks():
 
     prof = load_profile("default")
     exc = Excitation(com_amplitude=0.003, step_spread=0.02, step_every=1, seed=2)
-    plain = collect_episode(prof, 0.14, CollectConfig((0.14,), 1.0, 6.0))
+    plain = collect_episode(prof, 0.14, CollectConfig((0.14,), 1.0, 6.0, NO_EXCITATION))
     excited = collect_episode(prof, 0.14, CollectConfig((0.14,), 1.0, 6.0, exc))
     return plain, excited, exc
 
@@ -91,3 +91,25 @@ def test_excited_walk_records_its_offset_moves_the_com_and_varies_steps(walks):
     assert s.w is not None and s.w.shape == (s.n, 4)
     np.testing.assert_allclose(s.w[:, 2:], s.u[:, 0:2] - s.u[:, 2:4], atol=1e-12)
     assert resample(Dataset(plain.meta, plain.arrays), ResampleSpec(dt=0.02)).w is None
+
+
+def test_every_collection_path_defaults_to_the_chosen_excitation():
+    """sim.collect, experiments.gprep and `ddpc collect` collect with DEFAULT_EXCITATION
+    (2 mm CoM target, 2 cm step spread; docs/eval/ddpc_tuning.md); 0 switches a part off."""
+    import argparse
+
+    from ddpc.cmd_collect import add_arguments, excitation_of
+    from experiments.gprep import GJob
+    from sim.collect import CollectConfig
+    from sim.excitation import DEFAULT_EXCITATION
+
+    assert (DEFAULT_EXCITATION.com_amplitude, DEFAULT_EXCITATION.step_spread) == (0.002, 0.02)
+    assert DEFAULT_EXCITATION.active and not NO_EXCITATION.active
+    assert CollectConfig().excitation == DEFAULT_EXCITATION
+    assert GJob("k", "/nonexistent").excitation == DEFAULT_EXCITATION
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    assert excitation_of(p.parse_args([])) == DEFAULT_EXCITATION
+    off = excitation_of(p.parse_args(["--com-excitation", "0", "--step-spread", "0"]))
+    assert not off.active
+    assert excitation_of(p.parse_args(["--com-excitation", "0.002"])).step_spread == 0.02
