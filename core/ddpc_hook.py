@@ -33,6 +33,7 @@ from core.recentre import DEFAULT_RECENTRING, LateralRecentring, RecentringSpec
 from core.reference import PERIODIC_FROM_STEP, GaitReference, ddpc_reference
 from core.segments import with_start
 from core.types import ExoState, PlanSegment
+from core.walk_steps import WALKING, WalkSteps
 
 WINDOW_FROM_STEP = 1
 """First step whose samples may enter the past window: collections drop step 0 (the initial
@@ -131,9 +132,12 @@ class DdpcHook:
         self._job: _Rebuild | None = None
         self._next_rebuild = online.collect_until if online else np.inf
         self._hb = hyper.cop_half_extent
+        self._recentring_spec = recentring
         self.recentring = None if recentring is None else LateralRecentring(
             recentring, hyper.dt, hyper.planner_period)
         """The lateral re-centring's state (None: off)."""
+        self._steps = WalkSteps()
+        """Step counts within the current walk (a device's step_index counts from its start)."""
         self.seq = 0
         self.stats = PlannerStats()
 
@@ -143,7 +147,19 @@ class DdpcHook:
         self._mu_sum += s.mu
         self._mu_n += 1
 
+    def _walk(self, s: ExoState) -> None:
+        """A new walk: its steps count from 0, and the window, the re-centring and the last
+        plan of the walk before are not this walk's."""
+        if not self._steps.update(s):
+            return
+        self.active_samples = 0
+        self._last_seg = None
+        if self._recentring_spec is not None:
+            self.recentring = LateralRecentring(self._recentring_spec, self.hyper.dt,
+                                                self.hyper.planner_period)  # fmt: skip
+
     def _sample(self, s: ExoState) -> bool:
+        self._walk(s)
         if s.t + 1e-9 < self._last_sample_t + self.hyper.dt:
             return False
         self._u[:-1], self._y[:-1] = self._u[1:], self._y[1:]
@@ -153,10 +169,11 @@ class DdpcHook:
         self._mu_n = 0
         self._last_sample_t = s.t
         self.n_samples += 1
-        if s.step_index >= self._window_from:
+        step = self._steps.of(s)
+        if step >= self._window_from:
             self.active_samples += 1
         self._since_solve += 1
-        if self.recentring is not None and s.step_index >= self.active_from_step:
+        if self.recentring is not None and step >= self.active_from_step:
             self.recentring.update(self._lateral_error(s))
         return True
 
@@ -195,8 +212,8 @@ class DdpcHook:
         if self.online is not None:
             self._online_step(s.t)
         hp = self.hyper
-        if (self.planner is None or self.active_samples < hp.t_ini
-                or s.step_index < self.active_from_step):
+        if (self.planner is None or self.active_samples < hp.t_ini or s.mode != WALKING
+                or self._steps.of(s) < self.active_from_step):
             return None
         t0 = self._last_sample_t + hp.dt
         tau0 = self._phase_at(s, t0)

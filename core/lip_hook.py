@@ -19,6 +19,7 @@ from core.polygon import SoleGeometry
 from core.reference import PERIODIC_FROM_STEP, GaitReference, ddpc_reference
 from core.segments import with_start
 from core.types import ExoState, PlanSegment
+from core.walk_steps import WALKING, WalkSteps
 
 
 class LipHook:
@@ -44,6 +45,8 @@ class LipHook:
         self._vel = np.zeros(2)
         self.seq = 0
         self.stats = PlannerStats()
+        self._steps = WalkSteps()
+        """Step counts within the current walk (a device's step_index counts from its start)."""
 
     def _velocity(self, s: ExoState) -> np.ndarray:
         if self._prev is not None and s.t > self._prev[0]:
@@ -60,7 +63,8 @@ class LipHook:
     def __call__(self, s: ExoState) -> PlanSegment | None:
         c0 = time.perf_counter()
         vel = self._velocity(s)
-        if s.step_index < self.active_from_step:
+        self._steps.update(s)
+        if s.mode != WALKING or self._steps.of(s) < self.active_from_step:
             return None
         cfg = self.cfg
         ref = ddpc_reference(self.gait, s.stance, s.phase, cfg.dt, cfg.N)
@@ -74,7 +78,9 @@ class LipHook:
         return with_start(res.to_segment(s.t + cfg.dt, self.seq, s.stance), s.eta, s.mu)
 
     def observe(self, s: ExoState) -> None:
-        """Every control tick: nothing to accumulate (the LIP state is read when planning)."""
+        """Every control tick: only the walk's start is noted (the LIP state is read when
+        planning)."""
+        self._steps.update(s)
 
     def close(self) -> None:
         """Nothing runs in the background."""

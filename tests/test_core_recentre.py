@@ -96,7 +96,7 @@ def _walk(recentring):
         t = 0.01 * k
         step = int(t + 1e-9)
         stance = LEFT if step % 2 == 0 else RIGHT
-        s = ExoState(t=t, stance=stance, phase=t - step, step_index=step,
+        s = ExoState(t=t, mode="walking", stance=stance, phase=t - step, step_index=step,
                      eta=np.array([0.0, y, 0.0, 0.0, y, 0.0]), mu=np.zeros(4))
         hook.observe(s)
         seg = hook(s)

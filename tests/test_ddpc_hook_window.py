@@ -36,7 +36,7 @@ def test_first_plan_waits_for_a_full_window_of_trained_steps():
     for k in range(200):  # 100 Hz calls; step 1 starts at t = 1.0 s
         t = 0.01 * k
         step = 0 if t < 1.0 - 1e-9 else 1
-        s = ExoState(t=t, stance=LEFT, phase=(t % 1.0), step_index=step,
+        s = ExoState(t=t, mode="walking", stance=LEFT, phase=(t % 1.0), step_index=step,
                      eta=np.full(6, float(step)), mu=np.zeros(4))
         hook.observe(s)
         if hook(s) is not None and first_plan_t is None:
@@ -63,7 +63,7 @@ def test_default_plans_from_the_periodic_gait_with_a_window_from_step_1():
     for k in range(300):  # step 0 until 1 s, step 1 until 2 s, then step 2
         t = 0.01 * k
         step = int(t + 1e-9)
-        s = ExoState(t=t, stance=step % 2, phase=(t % 1.0), step_index=step,
+        s = ExoState(t=t, mode="walking", stance=step % 2, phase=(t % 1.0), step_index=step,
                      eta=np.full(6, float(step)), mu=np.zeros(4))
         hook.observe(s)
         if hook(s) is not None:
@@ -89,8 +89,8 @@ class BoundsPlanner(RecordingPlanner):
 def _walk_hook(hook: DdpcHook, steps: int = 150) -> None:
     for k in range(steps):
         t = 0.01 * k
-        hook(ExoState(t=t, stance=LEFT, phase=t % 1.0, step_index=2, eta=np.zeros(6),
-                      mu=np.zeros(4)))
+        hook(ExoState(t=t, mode="walking", stance=LEFT, phase=t % 1.0, step_index=2,
+                      eta=np.zeros(6), mu=np.zeros(4)))
 
 
 def test_com_tube_bounds_xy_around_the_reference_and_leaves_z_free():

@@ -93,12 +93,14 @@ def test_a_running_ddpc_planner_keeps_planning_after_a_fall_and_reset(exo_factor
                         gate.accept(seg, "b")
         return reasons
 
+    exo.command("start")  # the hook plans only while the device walks
     before = run(1000)
     assert before.count("") >= 40, before
     _fall(exo)
     exo.command("reset")
     gate.forget()
-    after = run(400)
+    exo.command("start")  # a new walk: its window fills again (T_ini samples, 0.2 s)
+    after = run(600)
     assert len(after) >= 30 and after.count("") == len(after), (len(after), after)
 
 
