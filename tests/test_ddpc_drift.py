@@ -73,17 +73,17 @@ def test_recentring_bounds_the_drift_where_it_was_measured():
     assert abs(float(np.mean(held[-10:]))) < 0.01  # no drift at the end of 30 s
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 11's drift target is missed on the default plant with the mechanics (0c00472): "
-    "at main 662e405 the last 10 steps' offsets were 0.7-10 mm but the last one 23.9 mm > 20 mm "
-    "(deterministic: the same figure at load 1.5 and 16)"))
 def test_30_s_walk_on_the_default_plant_does_not_drift():
+    """Missed at 662e405 (the last step's offset 23.9 mm > 20 mm, a strict xfail); met since
+    the collections excite by default (890814a: the 2 mm CoM-target excitation and the step
+    spread in G's data)."""
     from core.recentre import DEFAULT_RECENTRING
     from sim.plant_presets import plant_options
     from store.fitting import FitSpec
 
     options = plant_options("realistic")
     held = _walk(_g(options, FitSpec().ridge), options, DEFAULT_RECENTRING, 30.0)
+    print("lateral offset of the last 10 steps [mm]:", np.round(np.array(held[-10:]) * 1e3, 1))
     assert len(held) >= 25
     assert np.abs(held[-10:]).max() < 0.02
     assert abs(float(np.mean(held[-10:]))) < 0.01

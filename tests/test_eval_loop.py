@@ -203,8 +203,9 @@ def test_ddpc_closed_loop_walks_11s(g_file, length):
                      lambda s: (hook.observe(s), dev.append(exo.ctl.deviation.d.copy())))
     assert not m.fell and hook.stats.failures == 0 and hook.stats.solve_ms
     assert abs(m.step_length_mean - length) <= 0.005
-    # The plans did reach the joints: the CoM target left the nominal by millimetres.
-    assert np.abs(np.array(dev)).max() > 0.005
+    # The plans did reach the joints: the CoM target left the nominal by millimetres (4.6-5.0
+    # mm with the excited collections of 890814a, 5+ mm before; exactly 0 without plans).
+    assert np.abs(np.array(dev)).max() > 0.002
 
 
 @pytest.mark.slow
