@@ -70,6 +70,19 @@ CANDIDATES = {
     # plant (5.9 s); 2 mm walked all six nominal-model collections on both plants
     "ridge_1e-4+exc2": {"ridge": 1e-4, "excitation": 0.002, "spread": 0.02},
     "ridge_1e-5+exc2": {"ridge": 1e-5, "excitation": 0.002, "spread": 0.02},
+    # round three (declared before it ran): the low ridges centre the CoP but fall at the
+    # first planned touchdown with the CoM target 2-3 cm off the nominal; a tighter bound on
+    # the plan's deviation (the controller's plan_deviation_limit, 5 cm) may keep them up
+    "ridge_1e-6+lim2": {"ridge": 1e-6, "limit": 0.02},
+    "ridge_1e-6+lim1": {"ridge": 1e-6, "limit": 0.01},
+    "ridge_1e-8+lim1": {"ridge": 1e-8, "limit": 0.01},
+    "ridge_1e-5+exc2+lim2": {"ridge": 1e-5, "excitation": 0.002, "spread": 0.02,
+                             "limit": 0.02},
+    # round four (declared before it ran): round three's winner bounds the low-level
+    # controller, which LIP-MPC shares; DDPC's own soft CoM tube around its reference
+    # (DdpcHook.com_tube) is the planner-side version of that bound
+    "ridge_1e-6+tube1": {"ridge": 1e-6, "tube": 0.01},
+    "ridge_1e-6+tube2": {"ridge": 1e-6, "tube": 0.02},
 }
 """One change from the base each, then combinations (name -> changed fields)."""
 
@@ -134,11 +147,13 @@ def walk(seed: int, speed: float, cand: dict, cache: Path, duration: float) -> d
     spec = RunSpec("t", controller="ddpc", model_seed=seed, step_length=speed,
                    duration=duration)
     exo = build_exo(spec)
+    if "limit" in c:  # the controller's bound on the plan's CoM deviation [m]
+        exo.ctl.deviation.limit = float(c["limit"])
     gait = nominal_gait(exo.controller_model, exo.gait.step_length, exo.gait.duration).reference
     hp = hyper_for(model.t_ini, model.horizon, 0.02, max(model.samples, 1)).replace(
         ridge=c["ridge"], R=(c["R"],) * 4)
     rc = None if c["recentring"] is None else RecentringSpec(rate=c["recentring"])
-    hook = DdpcHook(gait, hp, model=model, recentring=rc)
+    hook = DdpcHook(gait, hp, model=model, recentring=rc, com_tube=c.get("tube"))
     per: dict[int, list[float]] = {}
 
     planner = None if "planner" in cand else hook
