@@ -128,15 +128,35 @@ def plan_com(zmp_ref: np.ndarray, cfg: PreviewConfig, x0: np.ndarray | None = No
     p = np.asarray(zmp_ref, dtype=float).ravel()
     if p.size < 2 or not np.isfinite(p).all():
         raise DataError("ZMP reference must be a finite 1-D array of at least 2 samples")
+    p, x, origin = _local(p, x0)
     g = preview_gains(cfg)
     n_prev = g.Gd.size
     padded = np.concatenate([p, np.full(n_prev + 1, p[-1])])
     # ff[k] = sum_{j=1..n_prev} Gd[j-1] p[k+j], a correlation (FFT: ~100x the window sum).
     ff = scipy.signal.fftconvolve(padded[1:], g.Gd[::-1], mode="valid")[: p.size]
-    x = np.array([p[0], 0.0, 0.0]) if x0 is None else np.asarray(x0, dtype=float)
     states = _simulate(cfg, np.concatenate([[0.0], x]), p, ff)
-    pos, vel, acc = states[:, 1], states[:, 2], states[:, 3]
-    return CoMPlan(pos=pos, vel=vel, acc=acc, zmp=states[:, 1:] @ g.C)
+    pos, vel, acc = states[:, 1] + origin, states[:, 2], states[:, 3]
+    return CoMPlan(pos=pos, vel=vel, acc=acc, zmp=states[:, 1:] @ g.C + origin)
+
+
+def _local(p: np.ndarray, x0: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, float]:
+    """The reference and initial state relative to the reference's first sample.
+
+    The servo's error integral starts at 0, which is its steady state only near the origin:
+    its truncated preview gains do not sum to -Gx[0] (Gx[0] + sum(Gd) = 1.9e3 at 1.6 s), so at
+    rest on a ZMP 7 m from the origin the plan moved the CoM 21 mm. A walk re-plans every few
+    steps from where it is, and that transient grew with the distance walked (torques at
+    their limit from about 11 s at 0.12 m steps, a fall after a few minutes). Planning about
+    the first sample makes the plan the same wherever the walk is.
+
+    Returns:
+        (reference - origin, initial state with its position less origin, origin [m]).
+    """
+    origin = float(p[0])
+    x = np.array([0.0, 0.0, 0.0]) if x0 is None else np.array(x0, dtype=float)
+    if x0 is not None:
+        x[0] -= origin
+    return p - origin, x, origin
 
 
 def _closed_loop(g: PreviewGains) -> tuple[np.ndarray, np.ndarray]:
@@ -207,13 +227,12 @@ def plan_com_reference(
     zmp_ref: np.ndarray, cfg: PreviewConfig, x0: np.ndarray | None = None
 ) -> CoMPlan:
     """:func:`plan_com` by the plain per-sample loop (the reference the tests compare to)."""
-    p = np.asarray(zmp_ref, dtype=float).ravel()
+    p, x, origin = _local(np.asarray(zmp_ref, dtype=float).ravel(), x0)
     g = preview_gains(cfg)
     n_prev = g.Gd.size
     padded = np.concatenate([p, np.full(n_prev + 1, p[-1])])
     windows = np.lib.stride_tricks.sliding_window_view(padded[1:], n_prev)[: p.size]
     ff = windows @ g.Gd
-    x = np.array([p[0], 0.0, 0.0]) if x0 is None else np.asarray(x0, dtype=float).copy()
     out = np.empty((p.size, 3))
     zmp = np.empty(p.size)
     err_sum = 0.0
@@ -225,4 +244,4 @@ def plan_com_reference(
         err_sum += zk - p[k]
         u = -Gi * err_sum - Gx @ x - ff[k]
         x = A @ x + B * u
-    return CoMPlan(pos=out[:, 0], vel=out[:, 1], acc=out[:, 2], zmp=zmp)
+    return CoMPlan(pos=out[:, 0] + origin, vel=out[:, 1], acc=out[:, 2], zmp=zmp + origin)

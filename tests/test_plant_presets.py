@@ -16,11 +16,16 @@ from sim.plant_presets import (
     plant_options,
 )
 
-# `ddpc walk --duration 4 --json` at f68b4c1 (nominal gait, default profile, 0.12 m steps).
+# `ddpc walk --duration 4 --json --plant ideal` (nominal gait, default profile, 0.12 m steps),
+# recorded at f68b4c1 and re-recorded once, deliberately, when the ZMP preview plan became
+# translation invariant (sim.zmp_preview._local): the start plan's CoM no longer carries the
+# servo's transient from the standing ZMP's 0.11 m off the origin, which moved these by 1e-8 to
+# 5e-7 relative (step_length_mean 0.1198864298209566, cop_offset_mean 0.045971659138902825,
+# tracking_error 0.0005005099531171037, max_torque 327.70174480858947 at f68b4c1).
 TODAY_NOMINAL_4S = {
-    "fell": False, "time_walked": 4.0, "steps": 2, "step_length_mean": 0.1198864298209566,
-    "cop_offset_mean": 0.045971659138902825, "tracking_error": 0.0005005099531171037,
-    "duration": 4.0, "max_torque": 327.70174480858947,
+    "fell": False, "time_walked": 4.0, "steps": 2, "step_length_mean": 0.1198864869119865,
+    "cop_offset_mean": 0.04597226464049773, "tracking_error": 0.0005005102425804036,
+    "duration": 4.0, "max_torque": 327.7017426342674,
 }
 
 

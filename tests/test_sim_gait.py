@@ -47,6 +47,33 @@ def test_preview_tracks_a_zmp_step_and_settles_on_it():
     assert np.allclose(plan.zmp, plan.pos - 0.8 / 9.81 * plan.acc, atol=1e-12)
 
 
+@pytest.mark.parametrize("where", [0.0, 1.0, 7.0, -30.0])
+def test_preview_at_rest_stays_at_rest_wherever_it_stands(where):
+    # A cart-table at rest on a constant ZMP has nothing to do: the CoM stays put. The servo's
+    # error integral starts at 0, consistent only near the origin: before planning about the
+    # first sample, 7 m from the origin this plan moved the CoM 21 mm at up to 0.19 m/s.
+    cfg = PreviewConfig(com_height=0.82, preview_time=1.6)
+    plan = plan_com(np.full(3000, where), cfg, np.array([where, 0.0, 0.0]))
+    assert np.abs(plan.pos - where).max() < 1e-9
+    assert np.abs(plan.vel).max() < 1e-9
+
+
+@pytest.mark.parametrize("reference", ["fast", "per-sample loop"])
+def test_preview_plan_is_the_same_wherever_the_walk_is(reference):
+    from sim.zmp_preview import plan_com_reference
+
+    planner = plan_com if reference == "fast" else plan_com_reference
+    cfg = PreviewConfig(com_height=0.82, preview_time=1.6)
+    p = np.repeat(np.arange(8) * 0.12, 1000)  # a ZMP stepping forward 0.12 m each second
+    x0 = np.array([0.05, 0.12, 0.0])  # continuing a walk: moving forward
+    here = planner(p, cfg, x0)
+    shift = 9.4  # about 80 s of walking at 0.12 m/s
+    there = planner(p + shift, cfg, x0 + np.array([shift, 0.0, 0.0]))
+    assert np.abs(there.pos - shift - here.pos).max() < 1e-9
+    assert np.abs(there.vel - here.vel).max() < 1e-9
+    assert np.abs(there.zmp - shift - here.zmp).max() < 1e-9
+
+
 def test_preview_gains_are_cached_and_validated():
     assert preview_gains(PreviewConfig()) is preview_gains(PreviewConfig())
     with pytest.raises(ConfigError, match="com_height"):
