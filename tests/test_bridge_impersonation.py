@@ -43,6 +43,10 @@ class _Rig:
     """A device node (fake backend) ticking in a thread and a signing planner node."""
 
     def __init__(self, session, **cfg):
+        # A 0.5 s planner timeout (the console's stack uses 1 s): with 0.1-0.15 s a loaded
+        # machine (a test run beside the browser suite) let the live planner's beats lapse
+        # before the walk began (PLANNER_LOST latched, start refused).
+        cfg.setdefault("planner_timeout", 0.5)
         self.fake = FakeExoskeleton()
         self.node = ExoNode(session, self.fake, ExoNodeConfig("d1", **cfg))
         self.stop = threading.Event()
@@ -104,12 +108,12 @@ def test_a_forged_plan_under_the_live_planners_boot_is_refused(session):
 
 
 def test_forged_heartbeats_do_not_keep_a_dead_planner_alive(session):
-    rig = _Rig(session, planner_timeout=0.15)
+    rig = _Rig(session)
     keys = DeviceKeys("d1")
     try:
         assert wait_until(lambda: rig.node.planner.state(time.monotonic()).alive)
         assert rig.client.send("start").ok
-        assert wait_until(lambda: rig.fake.mode == "walking")
+        assert wait_until(lambda: rig.fake.mode == "walking"), f"faults {rig.node.faults:#x}"
         boot = rig.planner.boot
         rig.planner.stop()  # the live planner dies; a holder of its certificate beats on
         stop = threading.Event()
