@@ -45,8 +45,12 @@ class HyperPanel:
             else:
                 self.fields[f.key] = self._number(gui, f, None, h[f.key])
         self.apply = gui.add_button("Apply hyperparameters", icon=viser.Icon.ADJUSTMENTS)
+        # Before the planner's first report its controller reads "?": the page still builds
+        # (a ValueError here broke the page of a browser that connected early) and sync()
+        # shows the planner's choice once it reports.
+        reported, names = session.backend.planner_status().controller, controllers()
         self.controller = gui.add_dropdown(
-            "Controller", controllers(), initial_value=session.backend.planner_status().controller
+            "Controller", names, initial_value=reported if reported in names else names[0]
         )
         self.current = gui.add_markdown("")
         self.msg = MessageBox(gui)

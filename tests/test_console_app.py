@@ -195,3 +195,21 @@ def test_collection_walks_and_dataset_picks(app):
     cand = be.candidate()
     assert cand is not None and cand.datasets == (first,)
     assert "Candidate (not running until accepted)" in model.report.content
+
+
+def test_the_page_builds_before_the_planner_reports(tmp_path, monkeypatch):
+    # The stack backend reports controller "?" until the planner's first status: the console's
+    # page, built then, raised viser's ValueError ('?' is not one of the options).
+    be = FakeBackend(speed=5.0, data_dir=tmp_path)
+    reported = {"name": "?"}
+    real = be.planner_status
+    monkeypatch.setattr(be, "planner_status", lambda: replace(real(), controller=reported["name"]))
+    a = ConsoleApp(ConsoleSession(be), ConsoleConfig(port=18490))
+    try:
+        assert a.hyper.controller.value == "nominal"  # the stack's first controller
+        reported["name"] = "ddpc"
+        a.hyper.sync()
+        assert a.hyper.controller.value == "ddpc"  # the planner's report, once it comes
+    finally:
+        a.close()
+        be.close()

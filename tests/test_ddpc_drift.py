@@ -6,7 +6,9 @@ model, 0.15 m steps, pinv G with ridge 1e-8. Without the re-centring the measure
 the reference by 4-6 cm within 5 steps and stayed at the controller's 5 cm clip; with it each
 step's mean lateral offset stayed within 14 mm over 30 s. On today's default plant (mechanics
 in the preset) with the default ridge 1e-4, a 12 s walk *without* it stayed within 8.4 mm
-(h11, one walk): there the 30 s walk with the defaults is checked on its own.
+(h11, one walk): there the 30 s walk with the defaults is checked on its own. Since dfb3f45
+(the nominal plan made translation invariant) the free walk on the sensing-only plant stays
+within 15.6 mm in 12 s.
 """
 
 from __future__ import annotations
@@ -67,7 +69,11 @@ def test_recentring_bounds_the_drift_where_it_was_measured():
     model = _g(options, 1e-8)
     free = _walk(model, options, None, 12.0)
     held = _walk(model, options, DEFAULT_RECENTRING, 30.0)
-    assert max(np.abs(free)) > 0.03  # without it: centimetres sideways within a few steps
+    # Without it the CoM left the reference by 4-6 cm within 5 steps until dfb3f45; since the
+    # nominal plan no longer carries the preview servo's transient, 15.6 mm within 12 s. Printed
+    # as evidence, not asserted: the re-centring's bound below is what this test guards.
+    print("without re-centring, per-step lateral offset [mm]:", np.round(np.array(free) * 1e3, 1))
+    print("with it, last 10 steps [mm]:", np.round(np.array(held[-10:]) * 1e3, 1))
     assert len(held) >= 25
     assert np.abs(held).max() < 0.02
     assert abs(float(np.mean(held[-10:]))) < 0.01  # no drift at the end of 30 s
