@@ -217,7 +217,12 @@ class SimulatedExoskeleton:
         feet = m.sole_pos[:, :2].copy()
         stance = self.gait.first_stance
         specs = walking_schedule(self.gait, feet, CHUNK_STEPS, stance)
-        plan = plan_walk(self.gait, specs, feet, start_com=m.com, t0=m.t)
+        # The CoM's height above the stance sole, not above z = 0: the estimator's leg odometry
+        # drifts in z (about 1.3 mm/s walking), and a start after a walk blended the CoM target
+        # from a height centimetres off (LIMIT at the start, falls in the console).
+        start = m.com.copy()
+        start[2] -= float(m.sole_pos[stance, 2])
+        plan = plan_walk(self.gait, specs, feet, start_com=start, t0=m.t)
         self.ctl.follow(plan, m.t, m.q)
         self.mode = "walking"
 

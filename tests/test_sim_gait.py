@@ -202,3 +202,21 @@ def test_block_recursion_equals_the_per_sample_loop(x0):
     fast, ref = plan_com(p, cfg, x0), plan_com_reference(p, cfg, x0)
     for name in ("pos", "vel", "acc", "zmp"):
         assert np.abs(getattr(fast, name) - getattr(ref, name)).max() < 1e-11
+
+
+def test_a_start_blends_the_com_from_its_height_above_the_stance_sole(model):
+    # The realistic plant's leg odometry drifts in z (2.4-3.0 cm on the soles after two 10 s
+    # walks): the start plan blended the CoM target from its height above z = 0, a jump of that
+    # drift at the first tick of the walk. Shifted here by hand on the ideal plant.
+    from sim.exoskeleton import SimulatedExoskeleton
+
+    exo = SimulatedExoskeleton(model)
+    exo.tick()
+    m = exo._meas  # what the controller reads at the start
+    height = float(m.com[2] - m.sole_pos[exo.gait.first_stance, 2])
+    m.com[2] += 0.03
+    m.sole_pos[:, 2] += 0.03
+    exo.command("start")
+    first = exo.ctl.plan.segments[0]
+    assert first.stance == exo.gait.first_stance
+    assert first.com[0, 2] == pytest.approx(height, abs=1e-9)
