@@ -42,7 +42,12 @@ def test_console_flow_on_the_real_stack(tmp_path):
 
     be = StackBackend(StackConfig(data_dir=tmp_path, speed=1.0, episode_s=8.0, planner_timeout=2.0))
     rec = Recorder(RecorderConfig(tmp_path / "stack.rrd", "browser-stack"))
-    app = ConsoleApp(ConsoleSession(be, rec), ConsoleConfig(port=18620, view_hz=20.0, panel_hz=2.0))
+    try:  # a page that fails to build must not leave the stack's processes running
+        app = ConsoleApp(ConsoleSession(be, rec),
+                         ConsoleConfig(port=18620, view_hz=20.0, panel_hz=2.0))
+    except BaseException:
+        be.close()
+        raise
     freeze_heap()  # as `ddpc console` does: no 100 ms full collections under the stream
     try:
         with browser_page(app.url, 1100, 760) as page:  # less software rasterising

@@ -63,7 +63,11 @@ def test_ddpc_walks_a_minute_in_the_console(tmp_path):
     be = StackBackend(StackConfig(data_dir=tmp_path))  # the console's defaults
     rec = Recorder(RecorderConfig(tmp_path / "ddpc.rrd", "browser-ddpc"))
     s = ConsoleSession(be, rec)
-    app = ConsoleApp(s, ConsoleConfig(port=18680))
+    try:  # a page that fails to build must not leave the stack's processes running
+        app = ConsoleApp(s, ConsoleConfig(port=18680))
+    except BaseException:
+        be.close()
+        raise
     freeze_heap()
     timeout = 300.0
     seen: dict[str, int] = {}

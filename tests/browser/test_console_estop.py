@@ -86,7 +86,11 @@ def test_estop_and_stop_never_wait_for_a_long_action(tmp_path):
 
     be = StackBackend(StackConfig(data_dir=tmp_path, episode_s=10.0, planner_timeout=2.0))
     s = ConsoleSession(be)
-    app = ConsoleApp(s, ConsoleConfig(port=18640, view_hz=20.0, panel_hz=2.0))
+    try:  # a page that fails to build must not leave the stack's processes running
+        app = ConsoleApp(s, ConsoleConfig(port=18640, view_hz=20.0, panel_hz=2.0))
+    except BaseException:
+        be.close()
+        raise
     freeze_heap()
     latches = []
     try:
