@@ -147,6 +147,7 @@ class LowLevelController:
             com = pin.centerOfMass(self.model, self.data, q)
             com_rel = self.anchor.rotation.T @ (com - self.anchor.translation)
         self.plan, self.next_plan, self.seg_index = None, None, 0
+        self.law.moment_length = self.cfg.standing_moment_length
         self.segment = standing_segment(stance, com_rel)
         self.t_seg, self.phase = t, 0.0
         self.ik.reset(q)
@@ -158,6 +159,7 @@ class LowLevelController:
     def follow(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
         """Starts executing ``plan`` from its first segment now."""
         self.plan, self.next_plan, self.seg_index = plan, None, 0
+        self.law.moment_length = self.cfg.contact_moment_length
         self.segment = plan.segments[0]
         self._anchor_feet(q, self.segment.stance)
         self.t_seg, self.phase = t, 0.0

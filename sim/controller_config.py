@@ -41,6 +41,14 @@ class ControllerConfig:
     (the first law: each sole's CoP at the CoM's ground point); > 0 distributes it by
     weighted least norm, the soles' moments costing ``1 / length^2``
     (:func:`sim.passivity.distribute_wrench`) [m]."""
+    standing_moment_length: float = 0.05
+    """Standing (no walk plan): :attr:`contact_moment_length` while the device stands [m];
+    0: the static ratio. The ratio asks each sole for its share of the body's rolling moment
+    about the CoM's ground point, 11 cm outside either sole when standing; with the realistic
+    plant's soft gains (K_D 20) the soles rolled onto their edges over a long stand (default
+    profile idle 30 s: ankle roll 0.33 rad, pelvis 55 mm sideways, CoM 35 mm off its target;
+    user163_52kg idle 60 s then fell 1.5 s into the walk). 0.05 holds it within 1 mm, also
+    with 5 ms of added delay (session 7). Walks keep :attr:`contact_moment_length`."""
     torque_limit: float = 400.0
     """Joint torque clip applied last [N m] (the plant may limit further)."""
     switch_force: float = 0.05
@@ -115,9 +123,9 @@ class ControllerConfig:
         if not (np.isfinite(self.touchdown_search) and 0.0 <= self.touchdown_search <= 0.05):
             raise ConfigError("ControllerConfig.touchdown_search must lie in [0, 0.05] m",
                               field="touchdown_search")
-        if not (np.isfinite(self.contact_moment_length) and self.contact_moment_length >= 0):
-            raise ConfigError("ControllerConfig.contact_moment_length must be >= 0 m",
-                              field="contact_moment_length")
+        for name in ("contact_moment_length", "standing_moment_length"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ConfigError(f"ControllerConfig.{name} must be >= 0 m", field=name)
         if self.qdd_filter < 0:
             raise ConfigError("ControllerConfig.qdd_filter must be >= 0 s")
 
