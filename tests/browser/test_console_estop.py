@@ -19,7 +19,7 @@ import pytest
 
 from console.app import ConsoleApp, ConsoleConfig
 from console.latency import freeze_heap
-from console.session import ConsoleSession
+from console.session import ConsoleSession, fault_names
 from core.types import Fault
 from tests.browser.harness import browser_page, shot, wait_for
 from tests.browser.latch import estopped, install_stamp, not_walking, timed_click
@@ -39,7 +39,17 @@ def _stays_still(be, seconds: float) -> None:
 
 
 def _reset(page, be) -> None:
-    wait_for(lambda: be.latest_state().mode in ("standing", "idle"), "a stand", 300.0)
+    seen: set[str] = set()
+
+    def stood() -> bool:
+        st = be.latest_state()
+        seen.add(f"{st.mode} (faults {', '.join(fault_names(st.faults)) or '-'})")
+        return st.mode in ("standing", "idle")
+
+    try:
+        wait_for(stood, "a stand", 300.0)
+    except AssertionError as e:  # say what the device did instead
+        raise AssertionError(f"{e}; the device was: {sorted(seen)}") from None
     page.get_by_role("button", name="Reset faults").click()
     wait_for(lambda: not be.latest_state().faults, "faults reset", 300.0)
 
