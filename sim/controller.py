@@ -133,7 +133,8 @@ class LowLevelController:
         other = self.data.oMf[self.sole_ids[1 - self.stance]].translation
         self.swing_start = self.anchor.rotation.T @ (other - self.anchor.translation)
 
-    def hold(self, q: np.ndarray, t: float, stance: int = LEFT, com_rel=None) -> None:
+    def hold(self, q: np.ndarray, t: float, stance: int = LEFT, com_rel=None,
+             warm: bool = False) -> None:  # fmt: skip
         """Stands still: anchors at the measured feet and holds the CoM (default: where it is).
 
         Args:
@@ -141,8 +142,15 @@ class LowLevelController:
             t: Device time [s].
             stance: Reference foot of the standing frame.
             com_rel: (3,) CoM target relative to the stance sole [m]; default the measured CoM.
+            warm: The stance frame stays and the IK goes on from its last solution (the
+                end of a walk plan: the feet were anchored at the last touchdown) instead of
+                re-anchoring at the measured soles and starting from ``q``: on the realistic
+                plant's soft gains the measured posture can be far from the commanded one (a
+                sole on its edge: 0.3 rad), and a Newton step from there to flat soles
+                exceeded the IK's bound (a fall at the end of a stop).
         """
-        self._anchor_feet(q, stance)
+        if not warm or stance != self.stance:
+            self._anchor_feet(q, stance)
         if com_rel is None:
             com = pin.centerOfMass(self.model, self.data, q)
             com_rel = self.anchor.rotation.T @ (com - self.anchor.translation)
@@ -150,7 +158,8 @@ class LowLevelController:
         self.law.moment_length = self.cfg.standing_moment_length
         self.segment = standing_segment(stance, com_rel)
         self.t_seg, self.phase = t, 0.0
-        self.ik.reset(q)
+        if not warm:
+            self.ik.reset(q)
         self.deviation.reset()
         self.follower.stop()
         self._deviating = False
@@ -162,6 +171,15 @@ class LowLevelController:
         self.law.moment_length = self.cfg.contact_moment_length
         self.segment = plan.segments[0]
         self._anchor_feet(q, self.segment.stance)
+        self.t_seg, self.phase = t, 0.0
+        self._reset_filter()
+
+    def switch_plan(self, plan: WalkPlan, t: float, q: np.ndarray) -> None:
+        """Continues with ``plan`` now, in the current stance frame (a stop in double support:
+        the feet stay where they are anchored, the IK goes on from its last solution)."""
+        self.plan, self.next_plan, self.seg_index = plan, None, 0
+        self.segment = plan.segments[0]
+        self._swing_from(q)
         self.t_seg, self.phase = t, 0.0
         self._reset_filter()
 
@@ -213,7 +231,7 @@ class LowLevelController:
         if self.seg_index >= len(plan.segments):
             seg = self.segment
             # Plan done: stand with the CoM where the final double support put it.
-            self.hold(q, t, seg.stance, seg.com_at(1.0)[0])
+            self.hold(q, t, seg.stance, seg.com_at(1.0)[0], warm=True)
             return
         prev, self.segment = self.segment, plan.segments[self.seg_index]
         if self.touchdown or self.segment.stance != prev.stance:

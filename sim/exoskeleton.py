@@ -49,6 +49,7 @@ from sim.gait import (
     walking_schedule,
 )
 from sim.gait_library import gait_config_for, nominal_gait
+from sim.gait_return import return_to_stand
 from sim.model import ExoModel, build_model
 from sim.plant import Plant, PlantOptions
 from sim.plant_presets import controller_for
@@ -166,11 +167,17 @@ class SimulatedExoskeleton:
         """Finish the step, close, stand (``estop`` also latches :attr:`Fault.ESTOP`)."""
         if estop:
             self.faults |= Fault.ESTOP
-        if self.mode in WALKING_MODES and self.ctl.segment.kind == DOUBLE:
-            # In double support (before the first step): stand where the CoM is now.
+        ctl = self.ctl
+        if self.mode in WALKING_MODES and ctl.plan is not None and ctl.remaining_segments == 0:
+            self.mode = "estop" if estop else "stopping"  # the final double support: standing
+        elif self.mode in WALKING_MODES and ctl.segment.kind == DOUBLE and ctl.plan is not None:
+            # Before the first step: the ZMP goes back to the midpoint from where the weight
+            # shift took it (holding the CoM where it was cancelled its velocity in one tick:
+            # the IK failed, the device fell; sim.gait_return).
             m = self._meas
-            self.ctl.hold(m.q, m.t, self.ctl.stance)
-            self.mode = "standing"
+            ctl.switch_plan(return_to_stand(self.gait, ctl.plan, ctl.segment, m.t), m.t, m.q)
+            self._pending = None
+            self.mode = "estop" if estop else "stopping"
         elif self.mode in WALKING_MODES:
             self._pending = "stop"
             self.mode = "estop" if estop else "stopping"
