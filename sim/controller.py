@@ -102,7 +102,7 @@ class LowLevelController:
         self._frame: tuple = (None,)
         self.law = PassivityLaw(robot, config.Lambda, config.K_D, config.torque_limit,
                                 config.K_D_base, config.K_D_stance, config.K_D_swing,
-                                config.contact_moment_length)
+                                config.contact_moment_length, config.zmp_split)
         self.plan: WalkPlan | None = None
         self.next_plan: WalkPlan | None = None
         self.last_step: Segment | None = None
@@ -179,7 +179,6 @@ class LowLevelController:
         the feet stay where they are anchored, the IK goes on from its last solution)."""
         self.plan, self.next_plan, self.seg_index = plan, None, 0
         self.segment = plan.segments[0]
-        self._swing_from(q)
         self.t_seg, self.phase = t, 0.0
         self._reset_filter()
 

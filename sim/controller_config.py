@@ -41,6 +41,14 @@ class ControllerConfig:
     (the first law: each sole's CoP at the CoM's ground point); > 0 distributes it by
     weighted least norm, the soles' moments costing ``1 / length^2``
     (:func:`sim.passivity.distribute_wrench`) [m]."""
+    zmp_split: bool = False
+    """Double support with the static ratio (``contact_moment_length`` 0): split the base
+    wrench at its ZMP instead (:meth:`sim.passivity.PassivityLaw._project_zmp`: the soles
+    share the force by where the ZMP lies between them, each sole's CoP on the line through
+    the ZMP across the feet) [-]. The ratio puts both soles' CoP at the ZMP, between the
+    feet in a weight shift: the realistic plant's start asked the stance ankle roll for
+    110-155 N m (its peak is 82), the sole rolled 0.3 rad onto its edge and yawed 0.28 rad
+    (default profile, session 8)."""
     standing_moment_length: float = 0.05
     """Standing (no walk plan): :attr:`contact_moment_length` while the device stands [m];
     0: the static ratio. The ratio asks each sole for its share of the body's rolling moment

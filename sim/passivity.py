@@ -73,13 +73,20 @@ class PassivityLaw:
         K_D_stance: (6,) damping on a stance leg's hip yaw, roll, pitch, knee, ankle pitch,
             roll [N m s/rad]; None: ``K_D``.
         K_D_swing: (6,) the same on the swing leg; None: ``K_D``.
+        moment_length: Double support by :func:`distribute_wrench` with this length [m]
+            (0: the static ratio, or the ZMP split).
+        zmp_split: Double support split at the base wrench's ZMP (:meth:`_project_zmp`).
     """
 
     def __init__(self, robot: RobotDescription, Lambda: float, K_D: float, torque_limit: float,
                  K_D_base: float | None = None, K_D_stance=None, K_D_swing=None,
-                 moment_length: float = 0.0):
+                 moment_length: float = 0.0, zmp_split: bool = False):
         self.robot, self.Lambda = robot, float(Lambda)
         self.moment_length = float(moment_length)
+        self.zmp_split = bool(zmp_split)
+        """Double support with ``moment_length`` 0: split at the base wrench's ZMP
+        (:meth:`_project_zmp`) instead of the static ratio."""
+        self._weight = float(pin.computeTotalMass(robot.pin_model)) * 9.81
         """Double support: 0 shares the base wrench by the static ratio; > 0 distributes it
         by :func:`distribute_wrench` with this length [m]."""
         self.K_D: float | np.ndarray = float(K_D)
@@ -194,6 +201,8 @@ class PassivityLaw:
             return self._project_distributed(tau, F_b, st)
         if not double_support:
             weights: tuple[tuple[int, float], ...] = ((st, 1.0),)
+        elif self.zmp_split:
+            return self._project_zmp(tau, F_b, st)
         else:
             w_o = self._other_foot_share(st)
             weights = ((st, 1.0 - w_o), (1 - st, w_o))
@@ -205,6 +214,16 @@ class PassivityLaw:
             if info != 0:
                 raise SolverError("stance contact Jacobian is singular", info=info)
             tau -= J[:, 6:].T @ f
+        return tau
+
+    def _project_zmp(self, tau: np.ndarray, F_b: np.ndarray, st: int) -> np.ndarray:
+        """Double support split at the base wrench's ZMP (:func:`split_at_zmp`)."""
+        J = [pin.getFrameJacobian(self.model, self.data, i, LOCAL) for i in self.sole_ids]
+        f = split_at_zmp(J[0][:, :6], J[1][:, :6], self.sole_frames, F_b, 1e-3 * self._weight)
+        if f is None:
+            raise SolverError("stance contact Jacobian is singular")
+        for foot in (0, 1):
+            tau -= J[foot][:, 6:].T @ f[foot]
         return tau
 
     def _project_distributed(self, tau: np.ndarray, F_b: np.ndarray, st: int) -> np.ndarray:
@@ -274,4 +293,59 @@ def distribute_wrench(Jb_l: np.ndarray, Jb_r: np.ndarray, F_b: np.ndarray,
             f[foot] = 0.0
             f[1 - foot] = g
             break
+    return f
+
+
+def split_at_zmp(Jb_l: np.ndarray, Jb_r: np.ndarray, soles: tuple[pin.SE3, pin.SE3],
+                 F_b: np.ndarray, min_fz: float) -> np.ndarray | None:  # fmt: skip
+    """Sole wrenches (force, moment; LOCAL sole frames) that carry the base wrench, split at
+    its ZMP (Kajita et al., "Biped walking stabilization based on linear inverted pendulum
+    tracking", IROS 2010).
+
+    The soles share the contact force by where the ZMP ``p`` lies on the segment between
+    their centres (``s`` of the way from LEFT to RIGHT: LEFT carries ``1 - s``, RIGHT ``s``),
+    and each sole's CoP sits on the line through ``p`` across the feet, at the sole's own
+    centre laterally: the CoPs average to ``p``, so the body gets the same wrench. The static
+    ratio instead gives each sole its share of the whole wrench, i.e. both CoPs at ``p``:
+    between the feet during a weight shift, outside either sole (the stance ankle roll at
+    its peak, the sole rolled onto its edge). A ZMP at or beyond a sole centre (``s`` outside
+    (0, 1)) puts everything on that sole.
+
+    Args:
+        Jb_l, Jb_r: (6, 6) base columns of the LEFT and RIGHT sole Jacobians (LOCAL).
+        soles: LEFT and RIGHT sole placements (world).
+        F_b: (6,) base wrench to carry.
+        min_fz: Vertical contact force [N] below which the ZMP is not defined: split by the
+            soles' centres' midpoint instead (half each, CoPs at the ZMP).
+
+    Returns:
+        (2, 6) LEFT and RIGHT sole wrenches, or None when a Jacobian is singular.
+    """
+    f = np.empty((2, 6))
+    for foot, Jb in enumerate((Jb_l, Jb_r)):
+        _, _, x, info = _dgesv(Jb.T, F_b)  # this sole alone carries F_b
+        if info != 0:
+            return None
+        f[foot] = x
+    R0, c0, c1 = soles[0].rotation, soles[0].translation, soles[1].translation
+    F = R0 @ f[0, :3]  # the contact force (world)
+    M = np.cross(c0, F) + R0 @ f[0, 3:]  # its moment about the origin (world)
+    h = 0.5 * (c0[2] + c1[2])  # the ground plane of the ZMP
+    d = c1[:2] - c0[:2]
+    if F[2] < min_fz:
+        f *= 0.5
+        return f
+    p = np.array([(h * F[0] - M[1]) / F[2], (M[0] + h * F[1]) / F[2], h])
+    s = float((p[:2] - c0[:2]) @ d / max(float(d @ d), 1e-12))
+    if not 0.0 < s < 1.0:
+        a = min(max(s, 0.0), 1.0)
+        f[0] *= 1.0 - a
+        f[1] *= a
+        return f
+    u = np.array([-d[1], d[0]]) / math.sqrt(float(d @ d))  # across the feet: along them
+    for foot, a in ((0, 1.0 - s), (1, s)):
+        c = soles[foot].translation
+        cop = np.array([*(c[:2] + float((p[:2] - c[:2]) @ u) * u), h])
+        f[foot] *= a
+        f[foot, 3:] += soles[foot].rotation.T @ np.cross(cop - p, a * F)
     return f

@@ -38,14 +38,19 @@ IDEAL_CONTROLLER = ControllerConfig(
 ideal plant keeps giving the walks of before whatever the defaults become."""
 REALISTIC_CONTROLLER = ControllerConfig(
     Lambda=25.0, K_D=20.0, K_D_base=(300.0, 300.0, 300.0, 300.0, 300.0, 100.0),
-    K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0), touchdown_search=0.02,
+    K_D_swing=(15.0, 60.0, 60.0, 40.0, 8.0, 5.0), touchdown_search=0.02, zmp_split=True,
     estimator=EstimatorConfig())
 """The low-level controller tuned for the realistic plant (on randomized models 100-149 and
 the default profile only; see docs/plant.md). The base yaw damping is 100 N m s/rad, the
 other base axes 300: at 300 on the yaw, the stance hip yaw sat on its 200 N m clip in a
 25 Hz yaw oscillation with 5 ms of added delay (tuning model 102 fell at 1.5 s even without
 the mechanics; with them models 100-102 fell within 4 s), at 100 models 100-149 walk 11 s at
-0.10 and 0.15 m with the mechanics and 5 ms (docs/plant.md)."""
+0.10 and 0.15 m with the mechanics and 5 ms (docs/plant.md). The double support splits the
+base wrench at its ZMP (session 8): with the static ratio every start rolled the stance sole
+0.3 rad onto its edge (tuning models 100-107 at 0.12 m: 0.314-0.321 rad; with the split
+0.002-0.041) and turned the device by 1.6-4.9 deg in 7 s (with it 0.5-0.9); falls with 5 ms
+on models 100-149 at 0.10/0.15 m: 9 of 100 walks either way, none without the delay
+(models 100-119)."""
 
 
 def realistic_options(**changes) -> PlantOptions:
