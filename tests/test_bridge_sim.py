@@ -143,6 +143,18 @@ def _observer(pair: Pair):
     return sess, BridgeClient(sess, pair.device_id)
 
 
+def _first_start(client, timeout: float = 30.0):
+    """The first start: the observer can hear the planner before the device does (the device
+    refuses with "no planner heartbeat" until then, a race seen under load), so the start is
+    retried on that refusal only; any other answer is returned as it is."""
+    end = time.monotonic() + timeout
+    while True:
+        res = client.send("start", timeout=5)
+        if res.ok or "no planner heartbeat" not in res.message or time.monotonic() > end:
+            return res
+        time.sleep(0.1)
+
+
 def _wait(pred, timeout):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -257,7 +269,7 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
     sess, client = _observer(pair)
     try:
         assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 30)
-        assert client.send("start", timeout=5).ok
+        assert _first_start(client).ok
         assert _wait(lambda: client.latest_state().step_index >= 4, 40)
         assert client.latest_state().faults == 0, client.status("device").info
         pl.kill()  # no goodbye: its heartbeats just stop
@@ -305,7 +317,7 @@ def test_ddpc_planner_walks_again_after_a_fall_and_reset(pair):
     sess, client = _observer(pair)
     try:
         assert _wait(lambda: client.peer("planner").alive and client.latest_state(), 60)
-        assert client.send("start", timeout=5).ok
+        assert _first_start(client).ok
         # the online G: 5 s of nominal walking collected, then DDPC plans
         assert _wait(lambda: (p := client.latest_plan()) is not None and p.source == "ddpc", 120)
         push = client.send("push", value=300.0, duration=1.5, direction=(0.0, 1.0, 0.0))
