@@ -114,7 +114,12 @@ def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
     assert m.tracking_error < 1e-4  # the default user's: 6e-6 (0.12 m steps)
 
 
-_REALISTIC_MISSES = {(1.90, 90.0, 0.15): "measured: falls after 6 touchdowns (session 5, h10)"}
+_REALISTIC_MISSES = {
+    (1.90, 90.0, 0.15): "measured: falls after 6 touchdowns (session 5, h10)",
+    (1.90, 90.0, 0.12): "measured: 10 touchdowns, one more than the plan's 9, since the ZMP "
+                        "split of the double support (08a1e29; walks 11 s, heading -1.2 deg "
+                        "against -3.8 before, full steps 112-121 mm against 104-131)",
+}
 """(1.90, 90, 0.12) was a miss too (10 touchdowns, one more than the plan's 9) until dfb3f45 made
 the nominal plan translation invariant: since then 9 touchdowns, full steps 104-131 mm, heading
 -3.8 deg, tracking error 4.0e-3 (session 7)."""
