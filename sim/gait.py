@@ -159,11 +159,15 @@ class WalkPlan:
     com_acc: np.ndarray = field(repr=False)
     """(K, 2) world CoM acceleration [m/s^2]."""
 
+    def index(self, t: float) -> int:
+        """The sample nearest plan time ``t`` [s], clamped to the plan."""
+        dt = self.t[1] - self.t[0]
+        return int(min(max(round((t - self.t[0]) / dt), 0), self.t.size - 1))
+
     def com_state(self, t: float) -> np.ndarray:
         """(2, 3) CoM position, velocity, acceleration per axis at plan time ``t`` (nearest
         sample, clamped) [m, m/s, m/s^2]: the initial state of a continuation plan."""
-        dt = self.t[1] - self.t[0]
-        k = int(min(max(round((t - self.t[0]) / dt), 0), self.t.size - 1))
+        k = self.index(t)
         return np.stack([self.com[k], self.com_vel[k], self.com_acc[k]], axis=1)
 
     @property
@@ -214,6 +218,13 @@ def stopping_schedule(cfg: GaitConfig, feet: np.ndarray, stance: int) -> list[Se
     ]
 
 
+def shift_weight(n: int) -> np.ndarray:
+    """(n,) weight 0 -> 1 of a double support's ZMP shift over its n samples: a half cosine
+    over 5-65 % of the segment [-]."""
+    s = np.linspace(0.0, 1.0, n, endpoint=False)
+    return 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.05) / 0.6, 0.0, 1.0))
+
+
 def _zmp_reference(
     specs, feet, dt: float, offset: float, start: np.ndarray | None
 ) -> tuple[np.ndarray, list[tuple]]:
@@ -231,8 +242,7 @@ def _zmp_reference(
             parts.append(np.tile(zmp_st, (n, 1)))
         else:
             # Smooth shift from the midpoint (start) onto the stance sole, or back (end).
-            s = np.linspace(0.0, 1.0, n, endpoint=False)
-            w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.05) / 0.6, 0.0, 1.0))
+            w = shift_weight(n)
             mid = 0.5 * (st + other) + np.array([offset, 0.0])
             if i0 == 0:  # initial: from under the standing CoM onto the first stance sole
                 a, b = (start if start is not None else mid), zmp_st

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.errors import DataError
-from sim.gait import DOUBLE, GaitConfig, Segment, WalkPlan
+from sim.gait import DOUBLE, GaitConfig, Segment, WalkPlan, shift_weight
 from sim.zmp_preview import PreviewConfig, plan_com
 
 
@@ -40,10 +40,8 @@ def return_to_stand(cfg: GaitConfig, plan: WalkPlan, seg: Segment, t: float,
     if seg.kind != DOUBLE:
         raise DataError(f"return_to_stand needs a double-support segment, got {seg.kind}")
     n = round(cfg.final_double_support / dt)
-    k0 = _index(plan, seg.t0, dt)
-    a, b = plan.zmp_ref[_index(plan, t, dt)], plan.zmp_ref[k0]  # back to where the shift began
-    s = np.linspace(0.0, 1.0, n, endpoint=False)
-    w = 0.5 - 0.5 * np.cos(np.pi * np.clip((s - 0.05) / 0.6, 0.0, 1.0))
+    a, b = plan.zmp_ref[plan.index(t)], plan.zmp_ref[plan.index(seg.t0)]  # back to the start
+    w = shift_weight(n)
     zref = a + w[:, None] * (b - a)
     com0 = _segment_state(seg, t, dt)
     pcfg = PreviewConfig(dt=dt, com_height=cfg.com_height, preview_time=cfg.preview_time)
@@ -77,10 +75,6 @@ def _segment_state(seg: Segment, t: float, dt: float) -> np.ndarray:
     p, v = seg.com_at(tau)
     _, v_next = seg.com_at(tau + dt / seg.duration)
     return np.stack([p[:2] + seg.stance_foot, v[:2], (v_next[:2] - v[:2]) / dt], axis=1)
-
-
-def _index(plan: WalkPlan, t: float, dt: float) -> int:
-    return min(max(round((t - plan.t[0]) / dt), 0), plan.t.size - 1)
 
 
 def _quintic(z0: float, v0: float, z1: float, T: float, n: int) -> tuple[np.ndarray, np.ndarray]:
