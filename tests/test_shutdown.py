@@ -18,6 +18,7 @@ import psutil
 import pytest
 
 from bridge.session import free_port
+from tests.waiting import wait_exited
 
 ROOT = Path(__file__).resolve().parents[1]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -52,7 +53,7 @@ def _signal_and_wait(p: subprocess.Popen, sig: int) -> list[psutil.Process]:
     kids = psutil.Process(p.pid).children(recursive=True)
     p.send_signal(sig)
     assert p.wait(HANG) == 0
-    _, alive = psutil.wait_procs(kids, timeout=HANG)
+    alive = wait_exited(kids, timeout=HANG)
     for q in alive:
         q.kill()
     return alive

@@ -3,8 +3,12 @@ the command's own exit and the moment its whole process tree is gone, and whethe
 console's session recording is closed and valid (``rerun rrd stats`` reads it).
 
 Each command is started for real (the console on the simulated stack: its two nodes and the
-planner's gait worker are its children), given a few seconds up, then signalled. The target
-is 2 s for the whole tree. Takes minutes (the console's start dominates).
+planner's gait worker are its children), given a few seconds up, then signalled; the console
+once more with its page open in chromium and the device walking (where chromium is
+installed). The target is 2 s for the whole tree. "Gone" means exited: a zombie counts, since
+an orphan waits for PID 1 to reap it (up to ~2 s in this machine's container init, measured:
+the nodes' helpers exited 36 ms after the signal and were reaped at 1.2 s). Takes minutes
+(the console's start dominates).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import psutil
 
 from bridge.session import free_port
 from tests.bench.common import load_average, print_table, summarize
+from tests.browser.harness import CHROMIUM
+from tests.waiting import wait_exited
 
 ROOT = Path(__file__).resolve().parents[2]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -48,7 +54,7 @@ def _stop(p: subprocess.Popen, sig: int) -> tuple[float, float, int]:
     p.send_signal(sig)
     p.wait(60)
     own = time.perf_counter() - t0
-    _, alive = psutil.wait_procs(kids, timeout=30)
+    alive = wait_exited(kids, timeout=30)  # a zombie has exited: its reaping is PID 1's time
     tree = time.perf_counter() - t0
     for q in alive:
         q.kill()
@@ -61,6 +67,29 @@ def _valid_rrd(lines: list[str]) -> bool:
         return False
     res = subprocess.run([str(RERUN), "rrd", "stats", m.group(1)], capture_output=True, timeout=120)
     return res.returncode == 0
+
+
+def _busy_console(sig: int, d: str) -> tuple[tuple[float, float, int], str, bool]:
+    """The console as an operator leaves it: its page open in chromium and the device
+    walking for 10 s, then ``sig``. Returns ``_stop``'s figures, the mode the page showed
+    just before the signal and the recording's validity."""
+    from tests.bench.bench_soak import _status
+    from tests.bench.stack_load import ConsoleRun, lighten
+    from tests.browser.harness import browser_page
+
+    run = ConsoleRun(Path(d), port=free_port(), start_s=300.0)
+    with run, browser_page(run.url, 1100, 760, timeout_s=300) as page:
+        page.get_by_role("button", name="E-STOP").wait_for()
+        lighten(page)
+        time.sleep(5.0)  # the page's first updates
+        page.get_by_role("button", name="Start walking").click()
+        end = time.monotonic() + 120.0
+        while _status(page)[0] != "walking" and time.monotonic() < end:
+            time.sleep(0.5)
+        time.sleep(10.0)
+        mode = _status(page)[0]
+        got = _stop(run.proc, sig)
+    return got, mode, _valid_rrd([f"recording: {run.rrd}"])
 
 
 def main(quick: bool = False, quiet: bool = False) -> dict:
@@ -94,6 +123,19 @@ def main(quick: bool = False, quiet: bool = False) -> dict:
                 rows.append(summarize(f"{cmd} {name}", "own exit", f"{len(got)} runs", own))
                 rows.append(summarize(f"{cmd} {name}", "tree gone", f"{left} left alive", tree))
             out[f"console recording valid after {name}"] = f"{sum(valid)}/{len(valid)}"
+            if Path(CHROMIUM).exists():
+                got, mode, ok = _busy_console(sig, f"{d}/busy-{name}")
+                rows.append(summarize(f"ddpc console {name}, walking, page open", "own exit",
+                                      "1 run", np.array([got[0] * 1e3])))  # fmt: skip
+                rows.append(
+                    summarize(
+                        f"ddpc console {name}, walking, page open",
+                        "tree gone",
+                        f"{got[2]} left alive",
+                        np.array([got[1] * 1e3]),
+                    )
+                )
+                out[f"busy console: mode at {name} / recording valid"] = f"{mode} / {ok}"
     out["load average at end"] = load_average()
     if not quiet:
         print_table("Shutdown after a signal [ms]", rows, {k: str(v) for k, v in out.items()})
