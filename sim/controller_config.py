@@ -85,8 +85,9 @@ class ControllerConfig:
     the DDPC planner as it is (docs/coupling.md, nominal model, 0.15 m steps, 25 s): direct
     coupling fell at 4.7-6.6 s with plans chained from the previous plan (the hook's
     default), and walked 25 s only with plans starting at the measured CoM
-    (the hook's ``start_from = "measured"`` of then, since removed), then with a CoP 4.7 mm further back (cop_x_mean
-    -20.5 vs -15.8 mm) and lateral plan deviations up to 21.5 mm per step (16.0 filtered)."""
+    (the hook's ``start_from = "measured"`` of then, since removed), then with a CoP 4.7 mm
+    further back (cop_x_mean -20.5 vs -15.8 mm) and lateral plan deviations up to 21.5 mm
+    per step (16.0 filtered)."""
     plan_blend: float = 0.03
     """With ``plan_filter`` 0: time constant of the blend from one plan into the next (and
     from the nominal into the first plan), :class:`sim.plan_coupling.PlanFollower` [s]."""
