@@ -97,6 +97,9 @@ def test_forged_plans_from_another_boot_or_far_away_are_rejected(session, node):
     """Why: "forged plans from any boot id (a plan with the CoM 2 m away was accepted and the
     device fell)"; CLI list: "a plan with dt = 1e9 accepted"."""
     session.put(KEYS.heartbeat("planner"), heartbeat("live"))
+    # the node follows the live boot once its heartbeat arrived (a fresh-clone CI run sent
+    # the plans before: all three rejected for their boot, (3, 0) counted)
+    assert wait_until(lambda: node.planner.boot == "live")
     steps(node, 5)
     st = node.state
     session.put(KEYS.plan, plan_near(st, 1, "forger"))  # plausible, but not the live planner's
@@ -119,6 +122,7 @@ def test_forged_heartbeat_from_another_boot_does_not_latch_planner_lost(session)
     node = ExoNode(session, FakeExoskeleton(), cfg)
     try:
         session.put(KEYS.heartbeat("planner"), heartbeat("live"))
+        assert wait_until(lambda: node.planner.boot == "live")  # heard before the forger
         steps(node, 3)
         session.put(KEYS.heartbeat("planner"), heartbeat("forger", faults=Fault.QP_FAILURE))
         assert wait_until(lambda: node.counters.get("planner_hb_rx") == 2)
