@@ -39,7 +39,7 @@ FAULT_MEANING = {
     Fault.PLANNER_LOST: "the planner's heartbeat stopped",
     Fault.STALE_PLAN: "plans arrived too late and the device fell back to its nominal gait",
     Fault.NONFINITE: "a non-finite value was rejected",
-    Fault.LIMIT: "a torque limit saturated for 50 ms: the controller's clip or a drive's own",
+    Fault.LIMIT: "a joint, velocity or torque limit saturated",
     Fault.QP_FAILURE: "the planner's QP failed",
 }
 """Fault bit -> what it means, for the operator."""

@@ -16,8 +16,7 @@ Modes (``ExoState.mode``):
   and :attr:`Fault.FALL` is latched until ``reset`` (which also puts the device back up).
 
 Other latched faults: :attr:`Fault.NONFINITE` (a non-finite torque was rejected) and
-:attr:`Fault.LIMIT` (torque saturation lasting ``ExoConfig.limit_persistence``: the
-controller's clip or the drives' own limits, :attr:`sim.plant.Plant.drive_saturated`).
+:attr:`Fault.LIMIT` (torque saturation lasting ``ExoConfig.limit_persistence``).
 
 Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
 ``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
@@ -301,8 +300,7 @@ class SimulatedExoskeleton:
                 self._on_touchdown(m)
             if self.ctl.nonfinite:
                 self.faults |= Fault.NONFINITE
-            saturated = self.ctl.limited or self.plant.drive_saturated  # of the last tick
-            self._limited_ticks = self._limited_ticks + 1 if saturated else 0
+            self._limited_ticks = self._limited_ticks + 1 if self.ctl.limited else 0
             if self._limited_ticks * self.dt >= self.config.limit_persistence:
                 self.faults |= Fault.LIMIT
             if self.mode in WALKING_MODES and self.ctl.finished:

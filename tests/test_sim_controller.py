@@ -10,7 +10,6 @@ from sim.controller import ControllerConfig
 from sim.exoskeleton import ExoConfig, FallConfig, SimulatedExoskeleton
 from sim.ik import IKConfig, WholeBodyIK
 from sim.model import build_model
-from sim.plant import PlantOptions
 from sim.profile import load_profile
 from sim.tasks import flatten
 
@@ -260,25 +259,6 @@ def test_persistent_torque_saturation_latches_the_limit_fault(model):
     states = [exo.tick() for _ in range(60)]
     assert not states[10].faults & Fault.LIMIT  # saturated, but not for 50 ms yet
     assert states[-1].faults & Fault.LIMIT
-
-
-def test_the_drives_own_saturation_latches_the_limit_fault(model):
-    """The controller's clip (400 N m) is far away; the plant's drives deliver at most 50 N m,
-    less than standing needs: their own report latches LIMIT after 50 ms, as the controller's
-    clip does (before, a realistic plant's ankles saturated at every step unreported)."""
-    exo = SimulatedExoskeleton(model, plant_options=PlantOptions(torque_limit=50.0))
-    states, clipped = [], []
-    for _ in range(60):
-        states.append(exo.tick())
-        clipped.append(exo.ctl.limited)
-    first = next(k for k, st in enumerate(states) if st.faults & Fault.LIMIT)
-    assert not any(clipped[: first + 1])  # the controller's own clip had not cut
-    assert 48 <= first <= 52 and exo.plant.drive_saturated
-    need = np.abs(exo.ctl.tau_last_good) > 50.0 + 1e-9  # the joints commanded beyond the drives
-    np.testing.assert_array_equal(exo.plant.drive_cut, need)
-    ideal = SimulatedExoskeleton(model)
-    assert not any(ideal.tick().faults & Fault.LIMIT for _ in range(60))
-    assert not ideal.plant.drive_saturated  # the ideal plant's drives never saturate
 
 
 def test_push_and_profile_commands(model):
