@@ -49,7 +49,7 @@ class SimBackend:
         cop = mu[0:2] if st.stance == LEFT else mu[2:4]
         rec.tick(
             st.mode in WALKING, ctl.segment.kind == SINGLE, cop, ctl.y_act, ctl.targets.y, st.tau,
-            st.stance,
+            st.stance, self.exo.plant.drive_cut_view,
         )
         while self._n_touch < len(self.exo.touchdowns):
             rec.touchdown(*self.exo.touchdowns[self._n_touch])

@@ -39,7 +39,8 @@ FAULT_MEANING = {
     Fault.PLANNER_LOST: "the planner's heartbeat stopped",
     Fault.STALE_PLAN: "plans arrived too late and the device fell back to its nominal gait",
     Fault.NONFINITE: "a non-finite value was rejected",
-    Fault.LIMIT: "a joint, velocity or torque limit saturated",
+    Fault.LIMIT: ("a torque limit saturated: the controller's clip for 50 ms or a drive's own "
+                  "limit for 0.2 s (the walk asks more torque than the device delivers)"),
     Fault.QP_FAILURE: "the planner's QP failed",
 }
 """Fault bit -> what it means, for the operator."""

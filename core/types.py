@@ -155,6 +155,6 @@ class Fault:
     NONFINITE = 1 << 4
     """A non-finite command or measurement was rejected."""
     LIMIT = 1 << 5
-    """A joint, velocity or torque limit saturated persistently."""
+    """A torque limit (the controller's clip or a drive's own) saturated persistently."""
     QP_FAILURE = 1 << 6
     """The planner reported failed solves."""

@@ -69,6 +69,11 @@ class TorquePath:
         """(12,) peak torques [N m], or None (no envelope)."""
         self.state = np.zeros(12)
         """(12,) delivered torque [N m] (the lag's state)."""
+        self.cut = np.zeros(12, dtype=bool)
+        """(12,) joints whose torque the envelope cut in the last tick (a drive reports its
+        current limiting: the device's LIMIT fault counts it) [-]."""
+        self.saturated = False
+        """Some joint's torque was cut in the last tick (``cut.any()``) [-]."""
         if self.peak is not None:
             rated = per_joint(options.rated_speed, "rated_speed")
             top = per_joint(options.no_load_speed, "no_load_speed")
@@ -84,6 +89,8 @@ class TorquePath:
     def reset(self) -> None:
         """No torque delivered (the lag starts from zero)."""
         self.state[:] = 0.0
+        self.cut[:] = False
+        self.saturated = False
 
     def envelope(self, qd: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
         """Largest and smallest deliverable torque at joint speeds ``qd`` (12,) into hi, lo."""
@@ -117,6 +124,10 @@ class TorquePath:
             np.copyto(s, command)
         if self.peak is not None:
             self.envelope(qd, self._hi, self._lo)
+            np.greater(s, self._hi, out=self.cut)
+            np.less(s, self._lo, out=self._mask)
+            self.cut |= self._mask
+            self.saturated = bool(self.cut.any())
             np.clip(s, self._lo, self._hi, out=s)
         np.copyto(out, s)
 

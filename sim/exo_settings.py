@@ -36,4 +36,12 @@ class ExoConfig:
     fall: FallConfig = field(default_factory=FallConfig)
     """Fall detection."""
     limit_persistence: float = 0.05
-    """Torque saturation lasting this long latches :attr:`Fault.LIMIT` [s]."""
+    """The controller's torque clip cutting this long latches :attr:`Fault.LIMIT` [s]."""
+    drive_limit_persistence: float = 0.2
+    """A drive cutting its joint's command (static torque limit or torque-speed envelope)
+    this long without a break latches :attr:`Fault.LIMIT` [s]. Longer than the controller's
+    rule: a drive at its peak through a touchdown transient still delivers its peak, the
+    default user's nominal walks on the realistic plant cut the ankle drives at touchdown for
+    up to 33 / 62 / 71 ms (0.10 / 0.12 / 0.15 m steps, 11 s), while drives that cannot carry
+    the gait's load cut for much longer (1.90 m / 90 kg: knees and ankle rolls 264-443 ms at
+    0.12 m, 600-645 ms at 0.15 m, where it falls). A fifth of a 1 s step separates the two."""

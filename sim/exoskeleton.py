@@ -16,7 +16,9 @@ Modes (``ExoState.mode``):
   and :attr:`Fault.FALL` is latched until ``reset`` (which also puts the device back up).
 
 Other latched faults: :attr:`Fault.NONFINITE` (a non-finite torque was rejected) and
-:attr:`Fault.LIMIT` (torque saturation lasting ``ExoConfig.limit_persistence``).
+:attr:`Fault.LIMIT` (torque saturation: the controller's clip lasting
+``ExoConfig.limit_persistence``, or one drive's own limit, :attr:`sim.plant.Plant.drive_cut`,
+lasting ``ExoConfig.drive_limit_persistence``).
 
 Commands (:meth:`SimulatedExoskeleton.command`): ``start``, ``stop``, ``estop``, ``reset``,
 ``set_step_length`` (value [m]), ``set_speed`` (value [m/s], step length = speed x duration),
@@ -132,6 +134,9 @@ class SimulatedExoskeleton:
         self.touchdowns: list[tuple[float, bool]] = []
         """(achieved step length [m], full step) of every touchdown since construction."""
         self._limited_ticks = 0
+        self._drive_run = np.zeros(12, dtype=np.int64)
+        """(12,) ticks each joint's drive has cut its command without a break [-]."""
+        self._drive_cutting = False
         self._meas = m = self._measure(restart=True)
         self.ctl.hold(m.q, m.t)
 
@@ -241,6 +246,8 @@ class SimulatedExoskeleton:
             self.plant.reset_standing(t=self.plant.time)  # device time runs on (monotonic)
         self.faults = 0
         self._limited_ticks = 0  # the saturation before the fall must not re-latch LIMIT
+        self._drive_run[:] = 0
+        self._drive_cutting = False
         self.plan_segment = None
         self._pending = None
         if self.plant.pushes is not None:  # a reset ends the pushes (a staircase goes on)
@@ -303,6 +310,8 @@ class SimulatedExoskeleton:
             self._limited_ticks = self._limited_ticks + 1 if self.ctl.limited else 0
             if self._limited_ticks * self.dt >= self.config.limit_persistence:
                 self.faults |= Fault.LIMIT
+            if self.plant.drive_saturated or self._drive_cutting:  # of the last tick
+                self._count_drive_cuts()
             if self.mode in WALKING_MODES and self.ctl.finished:
                 self.mode = "standing"  # an E-STOP's latch stays in the faults
         self.plant.step(tau)
@@ -310,6 +319,15 @@ class SimulatedExoskeleton:
         self._check_fall()
         self._meas = self._measure()
         return self._state(self._meas, tau)
+
+    def _count_drive_cuts(self) -> None:
+        """Per joint, the drive's unbroken run of cut commands; a long one latches LIMIT."""
+        cut, run = self.plant.drive_cut_view, self._drive_run
+        np.add(run, cut, out=run)
+        np.multiply(run, cut, out=run)  # a tick without a cut ends the run
+        self._drive_cutting = bool(cut.any())
+        if run.max() * self.dt >= self.config.drive_limit_persistence:
+            self.faults |= Fault.LIMIT
 
     def _measure(self, restart: bool = False):
         """What the controller sees now: the plant's state (ideal plant) or the estimate from

@@ -14,6 +14,10 @@
 * ``tracking_error``: the paper's V-B error, the integral of ``||y_act - y_des||^2`` over the
   non-CoM, non-yaw task outputs (pelvis roll/pitch, swing sole xyz, swing roll/pitch) [m^2 s].
 * ``real_time_factor``: simulated time over wall-clock time.
+* ``drive_cut_longest``, ``drive_cut_joint``: the longest unbroken run, while walking, of one
+  joint's drive cutting its command (its static torque limit or torque-speed envelope; the
+  ideal plant's drives never cut) [s], and that joint's name ("" when none cut);
+  ``drive_cut_fraction``: the share of the walking ticks in which some drive cut [-].
 
 On the realistic plant (the controller reads estimates) the step lengths and the CoP offset
 come from the plant's true state (:attr:`sim.exoskeleton.SimulatedExoskeleton.judged`); the
@@ -27,6 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sim.device import joint_names
 from sim.tasks import TRACKED
 
 
@@ -56,6 +61,12 @@ class WalkMetrics:
     """Simulated time of the whole run [s]."""
     max_torque: float
     """Largest commanded joint torque magnitude [N m]."""
+    drive_cut_longest: float = 0.0
+    """Longest unbroken run of one drive cutting its command while walking [s]."""
+    drive_cut_joint: str = ""
+    """The joint of that run ("" when no drive cut) [-]."""
+    drive_cut_fraction: float = 0.0
+    """Share of the walking ticks in which some drive cut its command [-]."""
 
     def as_dict(self) -> dict:
         """Plain JSON-ready dict (NaN becomes None)."""
@@ -87,6 +98,10 @@ class MetricsRecorder:
         self._e = np.zeros(12)
         self._mask = np.zeros(12)
         self._mask[TRACKED] = 1.0
+        self._drive_run = np.zeros(12, dtype=np.int64)
+        self._drive_longest = np.zeros(12, dtype=np.int64)
+        self._drive_ticks = 0
+        self._walk_ticks = 0
 
     def tick(
         self,
@@ -97,6 +112,7 @@ class MetricsRecorder:
         y_des: np.ndarray,
         tau: np.ndarray,
         stance: int = 0,
+        drive_cut: np.ndarray | None = None,
     ) -> None:
         """Adds one tick.
 
@@ -108,6 +124,7 @@ class MetricsRecorder:
             y_des: (12,) desired task outputs.
             tau: (12,) commanded torques [N m].
             stance: Stance foot, LEFT (0, the +y side) or RIGHT (1): the outward sign of y.
+            drive_cut: (12,) joints whose drive cut the command [-] (None: none cut).
         """
         self.duration += self.dt
         t = tau.tolist()
@@ -115,6 +132,9 @@ class MetricsRecorder:
         if not walking or self.fell:
             return
         self.time_walked += self.dt
+        self._walk_ticks += 1
+        if drive_cut is not None:
+            self._count_drive_cuts(drive_cut)
         if single_support:
             x, y = cop_rel_stance.tolist()
             self._cop_sum += math.sqrt(x * x + y * y)
@@ -124,6 +144,16 @@ class MetricsRecorder:
             e = np.subtract(y_act, y_des, out=self._e)
             np.multiply(e, e, out=e)
             self._err += float(e @ self._mask) * self.dt
+
+    def _count_drive_cuts(self, cut: np.ndarray) -> None:
+        run = self._drive_run
+        if cut.any():
+            self._drive_ticks += 1
+        elif not run.any():
+            return
+        np.add(run, cut, out=run)
+        np.multiply(run, cut, out=run)  # a tick without a cut ends the run
+        np.maximum(self._drive_longest, run, out=self._drive_longest)
 
     def touchdown(self, step_length: float, full_step: bool) -> None:
         """Records a touchdown.
@@ -157,4 +187,8 @@ class MetricsRecorder:
             real_time_factor=self.duration / wall_time if wall_time > 0 else float("inf"),
             duration=round(self.duration, 6),
             max_torque=self._max_tau,
+            drive_cut_longest=round(float(self._drive_longest.max()) * self.dt, 6),
+            drive_cut_joint=(joint_names()[int(self._drive_longest.argmax())]
+                             if self._drive_longest.any() else ""),
+            drive_cut_fraction=self._drive_ticks / self._walk_ticks if self._walk_ticks else 0.0,
         )

@@ -104,6 +104,10 @@ class Plant:
                                       sole_sites=tuple(model.sole_sites))
         self._ctrl, self._site_xpos, self._site_xmat = d.ctrl, d.site_xpos, d.site_xmat
         self._tau = np.zeros(12)
+        self._abs_cmd = np.zeros(12)
+        self._over = np.zeros(12, dtype=bool)  # joints the static torque limit cut last
+        self._clipped = False  # the static torque limit cut the last command
+        self._cut_all = np.zeros(12, dtype=bool)
         self._push = np.zeros(3)
         self._limit = (None if self.options.torque_limit is None
                        else np.broadcast_to(np.asarray(self.options.torque_limit, float), (12,)))
@@ -160,6 +164,8 @@ class Plant:
             if v is not None:
                 d.qvel[self._v_idx] = pin_to_mj_v(q, np.asarray(v, float))
         self._tau[:] = 0.0
+        self._clipped = False
+        self._over[:] = False
         self._torque.reset()
         self._push[:] = 0.0
         self._pushing = False
@@ -190,12 +196,14 @@ class Plant:
         if self._lagged:
             np.copyto(self._cmd, tau_in)
             if self._limit is not None:
+                self._clipped = self._cut(self._cmd)
                 np.clip(self._cmd, -self._limit, self._limit, out=self._cmd)
             self._qvel.take(self._joint_dofs, out=self._qd)
             self._torque.apply(self._cmd, self._qd, self._tau)
         else:
             np.copyto(self._tau, tau_in)
             if self._limit is not None:
+                self._clipped = self._cut(self._tau)
                 np.clip(self._tau, -self._limit, self._limit, out=self._tau)
         m, d = self.mj_model, self.data
         self._ctrl[:] = self._tau
@@ -240,6 +248,30 @@ class Plant:
             return np.zeros(2)
         return np.array([self.data.qpos[m.jnt_qposadr[m.joint(f"{s}_hip_roll_flex").id]]
                          for s in ("l", "r")])
+
+    def _cut(self, tau: np.ndarray) -> bool:
+        """Whether the static torque limit cuts ``tau`` (12,) at some joint."""
+        np.abs(tau, out=self._abs_cmd)
+        return bool(np.greater(self._abs_cmd, self._limit, out=self._over).any())
+
+    @property
+    def drive_saturated(self) -> bool:
+        """The actuators could not deliver the last command at some joint: the static torque
+        limit or the torque-speed envelope cut it (a drive reports its current limiting; the
+        ideal plant's drives never saturate) [-]."""
+        return self._clipped or self._torque.saturated
+
+    @property
+    def drive_cut(self) -> np.ndarray:
+        """(12,) joints whose last command the drives could not deliver (see
+        :attr:`drive_saturated`), joint order; a fresh copy [-]."""
+        return self.drive_cut_view.copy()
+
+    @property
+    def drive_cut_view(self) -> np.ndarray:
+        """:attr:`drive_cut` in a buffer the next call overwrites (no allocation) [-]."""
+        np.logical_or(self._over, self._torque.cut, out=self._cut_all)
+        return self._cut_all
 
     @property
     def delivered_torque(self) -> np.ndarray:

@@ -85,6 +85,7 @@ def walk_session(
             ctl.targets.y,
             state.tau,
             state.stance,
+            exo.plant.drive_cut_view,
         )
         while n_touch < len(exo.touchdowns):
             rec.touchdown(*exo.touchdowns[n_touch])

@@ -87,7 +87,12 @@ def test_torque_speed_envelope_clips_at_the_stated_curve(model):
         qd = rng.uniform(-6.0, 6.0, 12)
         tau = rng.uniform(-500.0, 500.0, 12)
         path.apply(tau, qd, out)
-        np.testing.assert_allclose(out, _curve(qd, tau, peak, 2.0, 5.0), atol=1e-12)
+        ref = _curve(qd, tau, peak, 2.0, 5.0)
+        np.testing.assert_allclose(out, ref, atol=1e-12)
+        np.testing.assert_array_equal(path.cut, np.abs(ref - tau) > 1e-9)  # the drives' report
+        assert path.saturated == path.cut.any()
+    path.apply(np.zeros(12), np.zeros(12), out)
+    assert not path.saturated  # inside the envelope: nothing reported
     # in the plant: the joint speeds at the start of the tick set the limit
     plant = Plant(model, PlantOptions(actuation=opts))
     qd = np.array([0.0, 1.0, 3.0, 4.0, -4.5, 6.0, -1.0, -3.5, 2.0, 3.5, 0.5, -5.5])

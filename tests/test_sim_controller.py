@@ -10,6 +10,7 @@ from sim.controller import ControllerConfig
 from sim.exoskeleton import ExoConfig, FallConfig, SimulatedExoskeleton
 from sim.ik import IKConfig, WholeBodyIK
 from sim.model import build_model
+from sim.plant import PlantOptions
 from sim.profile import load_profile
 from sim.tasks import flatten
 
@@ -259,6 +260,59 @@ def test_persistent_torque_saturation_latches_the_limit_fault(model):
     states = [exo.tick() for _ in range(60)]
     assert not states[10].faults & Fault.LIMIT  # saturated, but not for 50 ms yet
     assert states[-1].faults & Fault.LIMIT
+
+
+def test_the_drives_own_saturation_latches_the_limit_fault(model):
+    """The controller's clip (400 N m) is far away; the plant's drives deliver at most 56 N m,
+    a little less than standing needs (57 N m at one joint): their own report latches LIMIT
+    after 0.2 s (``drive_limit_persistence``; before, a realistic plant's drives saturated
+    unreported)."""
+    exo = SimulatedExoskeleton(model, plant_options=PlantOptions(torque_limit=56.0))
+    states, clipped = [], []
+    for _ in range(260):
+        states.append(exo.tick())
+        clipped.append(exo.ctl.limited)
+        if len(states) == 30:
+            need = np.abs(exo.ctl.tau_last_good) > 56.0 + 1e-9  # commanded beyond the drives
+            np.testing.assert_array_equal(exo.plant.drive_cut, need)
+            assert need.any() and exo.plant.drive_saturated
+    first = next(k for k, st in enumerate(states) if st.faults & Fault.LIMIT)
+    assert not any(clipped[: first + 1])  # the controller's own clip had not cut
+    assert 198 <= first <= 202, first
+    ideal = SimulatedExoskeleton(model)
+    assert not any(ideal.tick().faults & Fault.LIMIT for _ in range(260))
+    assert not ideal.plant.drive_saturated  # the ideal plant's drives never saturate
+
+
+def test_a_drive_cut_broken_by_one_tick_starts_over(model):
+    """LIMIT counts one joint's *unbroken* run: 150 ticks cut, one delivered, 150 cut again
+    (300 cut ticks in 301) latch nothing; the second run's 200th tick latches it."""
+    exo = SimulatedExoskeleton(model)
+    cut = np.zeros(12, dtype=bool)
+    exo.plant = _ForgedDrives(exo.plant, cut)  # only the drives' report is forged
+    for k in range(301):
+        cut[3] = k != 150
+        assert not exo.tick().faults & Fault.LIMIT, k
+    for k in range(50):  # the second run's ticks 151-200
+        assert bool(exo.tick().faults & Fault.LIMIT) == (k == 49), k
+
+
+class _ForgedDrives:
+    """A plant whose drives report the cut the test sets (everything else delegated)."""
+
+    def __init__(self, plant, cut):
+        self._plant, self._cut = plant, cut
+
+    @property
+    def drive_saturated(self):
+        return bool(self._cut.any())
+
+    @property
+    def drive_cut_view(self):
+        return self._cut
+
+    def __getattr__(self, name):
+        return getattr(self._plant, name)
 
 
 def test_push_and_profile_commands(model):

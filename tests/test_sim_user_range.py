@@ -115,10 +115,13 @@ def test_every_user_of_the_range_walks_11_s(height, mass, length, tmp_path):
 
 
 _REALISTIC_MISSES = {
-    (1.90, 90.0, 0.15): "measured: falls after 6 touchdowns (session 5, h10)",
+    (1.90, 90.0, 0.15): "measured: falls after 6 touchdowns (session 5, h10); before it, its "
+                        "knee and ankle-roll drives cut 600-645 ms (LIMIT latches): the drives "
+                        "cannot carry this user at this step (session 10)",
     (1.90, 90.0, 0.12): "measured: 10 touchdowns, one more than the plan's 9, since the ZMP "
                         "split of the double support (08a1e29; walks 11 s, heading -1.2 deg "
-                        "against -3.8 before, full steps 112-121 mm against 104-131)",
+                        "against -3.8 before, full steps 112-121 mm against 104-131); its knee "
+                        "and ankle-roll drives cut 264-443 ms (LIMIT latches, session 10)",
 }
 """(1.90, 90, 0.12) was a miss too (10 touchdowns, one more than the plan's 9) until dfb3f45 made
 the nominal plan translation invariant: since then 9 touchdowns, full steps 104-131 mm, heading

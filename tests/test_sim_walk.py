@@ -179,3 +179,58 @@ def test_metrics_recorder_exact_values():
     assert m.max_torque == 450.0 and m.real_time_factor == pytest.approx(2.004)
     rec.fall()
     assert rec.result(1.0).fell
+
+
+def test_metrics_count_each_drives_longest_unbroken_cut():
+    """Knee (joint 3) cut 40 ticks, a break, 25; right ankle roll (11) 60 ticks in one run,
+    overlapping the knee's; ticks while standing do not count."""
+    from sim.metrics import MetricsRecorder
+
+    rec = MetricsRecorder(0.001)
+    z, tau = np.zeros(12), np.zeros(12)
+    assert rec.result(1.0).drive_cut_joint == "" and rec.result(1.0).drive_cut_longest == 0.0
+    cut = np.zeros(12, dtype=bool)
+    for k in range(200):
+        cut[:] = False
+        cut[3] = k < 40 or 41 <= k < 66
+        cut[11] = 100 <= k < 160
+        rec.tick(True, True, np.zeros(2), z, z, tau, 0, cut)
+    cut[:] = True
+    for _ in range(500):  # standing: the drives' cuts are not the walk's
+        rec.tick(False, False, np.zeros(2), z, z, tau, 0, cut)
+    m = rec.result(1.0)
+    assert m.drive_cut_longest == pytest.approx(0.060) and m.drive_cut_joint == "r_ankle_roll"
+    assert m.drive_cut_fraction == pytest.approx((65 + 60) / 200)
+    rec = MetricsRecorder(0.001)
+    for k in range(50):
+        cut[:] = False
+        cut[3] = k < 45
+        rec.tick(True, True, np.zeros(2), z, z, tau, 0, cut)
+    assert rec.result(1.0).drive_cut_longest == pytest.approx(0.045)
+    assert rec.result(1.0).drive_cut_joint == "l_knee"
+
+
+def test_realistic_drives_cut_the_ankle_roll_at_touchdown_and_the_walk_reports_it():
+    """The default user's 0.12 m walk on the realistic plant: at the touchdowns the ankle-roll
+    drives deliver their peak and no more (read from the delivered torque, not the drives'
+    report); the walk's metrics count the same runs, shorter than LIMIT's 0.2 s."""
+    from bridge.sim_adapter import make_sim_backend
+    from core.types import Fault
+    from sim.actuation_options import PEAK_TORQUE
+
+    b = make_sim_backend(step_length=0.12, plant="realistic")
+    exo, peak = b.exo, float(PEAK_TORQUE[5])  # ankle roll
+    run, longest = 0, 0
+
+    def on_tick(state):
+        nonlocal run, longest
+        at_peak = abs(abs(exo.plant.delivered_torque[11]) - peak) < 1e-9
+        run = run + 1 if at_peak and state.mode == "walking" else 0
+        longest = max(longest, run)
+
+    m = walk_session(exo, SessionConfig(duration=4.0), on_tick=on_tick)
+    assert not m.fell and not exo.faults & Fault.LIMIT
+    assert longest >= 20  # the right ankle roll sat at its peak for 20 ms or more
+    assert m.drive_cut_longest >= longest * exo.dt - 1e-9
+    assert m.drive_cut_longest < ExoConfig().drive_limit_persistence
+    assert m.drive_cut_joint.endswith("ankle_roll") and 0.0 < m.drive_cut_fraction < 0.1
