@@ -4,19 +4,23 @@ A stop or E-STOP that arrives during the initial double support (the weight shif
 first stance sole) used to freeze the CoM where it was: its velocity (up to about 0.1 m/s
 sideways) was cancelled in one tick. On the realistic plant the IK then failed from the
 measured posture (a fall at the first tick after an E-STOP 0.5 s into the shift); on the ideal
-plant the torques saturated (LIMIT). Instead the ZMP reference goes smoothly back from where
-the shift had taken it to where it began (under the standing CoM), with the final double
-support's duration and shape, and the ZMP preview servo plans the CoM from its planned
-position, velocity and acceleration now; the CoM height goes back to the standing height.
+plant the torques saturated (LIMIT). A ZMP preview plan from the state then went back to where
+the shift began, but from a moving CoM the servo's plan reversed it within 20 ms, which the
+device could not follow (the soles slid, repeated E-STOPs narrowed the stance until it fell).
+Now the return is planned on the LIP's capture point (:func:`_dcm_return`): the weight goes
+on to where the moving CoM can come to rest, stays a moment, and goes back to where the shift
+began, with the final double support's duration and shape; the CoM height goes back to the
+standing height.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.signal
 
 from core.errors import DataError
 from sim.gait import DOUBLE, GaitConfig, Segment, WalkPlan, shift_weight
-from sim.zmp_preview import PreviewConfig, plan_com
+from sim.zmp_preview import GRAVITY
 
 
 def return_to_stand(cfg: GaitConfig, plan: WalkPlan, seg: Segment, t: float,
@@ -39,15 +43,10 @@ def return_to_stand(cfg: GaitConfig, plan: WalkPlan, seg: Segment, t: float,
     """
     if seg.kind != DOUBLE:
         raise DataError(f"return_to_stand needs a double-support segment, got {seg.kind}")
-    n = round(cfg.final_double_support / dt)
-    a, b = plan.zmp_ref[plan.index(t)], plan.zmp_ref[plan.index(seg.t0)]  # back to the start
-    w = shift_weight(n)
-    zref = a + w[:, None] * (b - a)
     com0 = _segment_state(seg, t, dt)
-    pcfg = PreviewConfig(dt=dt, com_height=cfg.com_height, preview_time=cfg.preview_time)
-    axes = [plan_com(zref[:, i], pcfg, com0[i]) for i in range(2)]
-    com = np.stack([ax.pos for ax in axes], axis=1)
-    vel = np.stack([ax.vel for ax in axes], axis=1)
+    home = plan.zmp_ref[plan.index(seg.t0)]  # where the shift began: back there at the end
+    com, vel, acc, zmp = _dcm_return(com0, home, cfg, dt)
+    n = com.shape[0]
     idx = np.minimum(np.arange(n + 1), n - 1)
     rel = np.empty((n + 1, 3))
     rel[:, :2] = com[idx] - seg.stance_foot
@@ -59,12 +58,63 @@ def return_to_stand(cfg: GaitConfig, plan: WalkPlan, seg: Segment, t: float,
     K = seg.com.shape[0] - 1
     j = min(max(round((t - seg.t0) / seg.duration * K), 0), K)
     rel[:, 2], v[:, 2] = _quintic(seg.com[j, 2], seg.com_vel[j, 2], seg.com[0, 2], n * dt, n + 1)
-    ret = Segment(DOUBLE, seg.stance, cfg.final_double_support, t, seg.stance_foot.copy(),
+    ret = Segment(DOUBLE, seg.stance, n * dt, t, seg.stance_foot.copy(),
                   seg.swing_start.copy(), seg.swing_start.copy(), rel, v)  # fmt: skip
     times = t + dt * np.arange(n)
-    zmp = np.stack([ax.zmp for ax in axes], axis=1)
-    acc = np.stack([ax.acc for ax in axes], axis=1)
-    return WalkPlan(cfg, (ret,), times, com, zmp, zref, vel, acc)
+    return WalkPlan(cfg, (ret,), times, com, zmp, zmp.copy(), vel, acc)
+
+
+SHIFT_TIME = 0.15
+"""Time the ZMP takes from where it is to where the CoM comes to rest [s]."""
+HOLD_TIME = 0.4
+"""Time the ZMP stays there before it goes home [s]."""
+SETTLE_TIME = 0.3
+"""Time the plan goes on with the ZMP at home, while the CoM settles there [s]."""
+
+
+def _dcm_return(com0: np.ndarray, home: np.ndarray, cfg: GaitConfig,
+                dt: float) -> tuple[np.ndarray, ...]:
+    """(n, 2) CoM position, velocity, acceleration and ZMP of the return on the LIP.
+
+    The ZMP goes from where it is now (``x - a / omega^2``) to a point ``p`` in
+    :data:`SHIFT_TIME`, stays there :data:`HOLD_TIME`, then goes ``home`` with the final
+    double support's duration and shape (and stays, :data:`SETTLE_TIME`). The capture
+    point ``xi = x + v / omega`` is the ZMP's future,
+    ``xi(t) = omega int_t^inf exp(-omega (s - t)) zmp(s) ds``, and ``p`` is the one point
+    that makes it equal the CoM's capture point now: position, velocity,
+    acceleration and ZMP are continuous at the stop, and the CoM (``x' = omega (xi - x)``)
+    comes to rest at home.
+
+    Why not the ZMP preview servo from the state now (as before): 0.4 s into the shift the
+    CoM moves at up to 0.17 m/s sideways; from such a state the servo's plan reversed it
+    within 20 ms (39 m/s^2 at 5 ms, a cart-table ZMP metres away), which the device cannot
+    follow: on the realistic plant a sole unloaded at once and the feet slid 10-40 mm per
+    E-STOP, so repeated E-STOPs during starts narrowed the stance until it fell. Stopping
+    such a CoM needs its weight on the sole it moves to: ``p`` lies near that sole's centre.
+    """
+    omega = np.sqrt(GRAVITY / cfg.com_height)
+    x0, v0, a0 = com0[:, 0], com0[:, 1], com0[:, 2]
+    z0, xi0 = x0 - a0 / omega**2, x0 + v0 / omega
+    n1, nh, n2 = (round(T / dt) for T in (SHIFT_TIME, HOLD_TIME, cfg.final_double_support))
+    r1 = 0.5 - 0.5 * np.cos(np.pi * np.linspace(0.0, 1.0, n1))
+    # zmp = base + p * shape (per axis), so xi(0), a weighted sum of the zmp, is affine in p.
+    back = np.concatenate([shift_weight(n2), np.ones(round(SETTLE_TIME / dt))])
+    shape = np.concatenate([r1, np.ones(nh), 1.0 - back])[:, None]
+    base = np.concatenate([(1.0 - r1)[:, None] * z0, np.zeros((nh, 2)), back[:, None] * home])
+    n, d = shape.shape[0], np.exp(-omega * dt)
+    w = (1.0 - d) * d ** np.arange(n)  # zmp held over each sample
+    p = (xi0 - w @ base - d**n * home) / (w @ shape)
+    zmp = base + shape * p
+    # xi_k = (1 - d) zmp_k + d xi_{k+1} backwards from xi_n = home; x forwards likewise.
+    xi = scipy.signal.lfilter([1.0 - d], [1.0, -d], zmp[::-1], axis=0,
+                              zi=(d * home)[None, :])[0][::-1]
+    com = np.empty((n, 2))
+    com[0] = x0
+    com[1:] = scipy.signal.lfilter([1.0 - d], [1.0, -d], xi[:-1], axis=0,
+                                   zi=(d * x0)[None, :])[0]
+    vel = omega * (xi - com)
+    acc = omega * (omega * (xi - zmp) - vel)
+    return com, vel, acc, zmp
 
 
 def _segment_state(seg: Segment, t: float, dt: float) -> np.ndarray:

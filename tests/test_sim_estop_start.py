@@ -72,3 +72,57 @@ def test_the_return_starts_where_the_shift_is_and_ends_at_rest_where_it_began():
     assert r.kind == DOUBLE and r.t0 == t
     np.testing.assert_array_equal(r.stance_foot, seg.stance_foot)  # the feet stay
     np.testing.assert_array_equal(r.swing_target, seg.swing_start)
+
+
+def test_the_return_is_a_lip_motion_continuous_at_the_stop():
+    """0.42 s into the shift (the CoM at 0.17 m/s sideways): the return's ZMP is the
+    cart-table ZMP of its own CoM (``x - a / omega^2``, by finite differences of the planned
+    positions), it starts at the ZMP the CoM had and never leaves the soles' span. The old
+    preview plan reversed the CoM within 20 ms (39 m/s^2)."""
+    from sim.zmp_preview import GRAVITY
+
+    exo = _started("realistic")
+    for _ in range(420):
+        exo.tick()
+    ctl, t = exo.ctl, exo._meas.t
+    seg = ctl.segment
+    ret = return_to_stand(exo.gait, ctl.plan, seg, t)
+    dt, omega2 = 1e-3, GRAVITY / exo.gait.com_height
+    acc_fd = np.diff(ret.com, n=2, axis=0) / dt**2
+    zmp_fd = ret.com[1:-1] - acc_fd / omega2
+    np.testing.assert_allclose(zmp_fd, ret.zmp[1:-1], atol=2e-3)  # [m]
+    assert np.abs(acc_fd).max() < 1.0  # [m/s^2]
+    p, v = seg.com_at((t - seg.t0) / seg.duration)
+    _, v_next = seg.com_at((t + dt - seg.t0) / seg.duration)
+    a = (v_next[:2] - v[:2]) / dt
+    np.testing.assert_allclose(ret.zmp[0], p[:2] + seg.stance_foot - a / omega2, atol=1e-9)
+    feet = np.stack([seg.stance_foot[:2], seg.swing_start[:2]])
+    assert (ret.zmp[:, 1] <= feet[:, 1].max() + 0.01).all()  # at most 1 cm past a sole centre
+    assert (ret.zmp[:, 1] >= feet[:, 1].min() - 0.01).all()
+
+
+def test_repeated_estops_during_starts_leave_the_feet_where_they_stood():
+    """Four E-STOPs 0.42-0.70 s into a start, each followed by a reset and a new start, on the
+    realistic plant (the plant's truth judged). Before the capture-point return the first
+    stop slid a sole 17-24 mm inward, each next one 4-37 mm more, and the 7th start fell; the
+    returns saturated the controller's torque clip for 39-485 ms (LIMIT latched)."""
+    exo = _started("realistic")
+    for k, at in enumerate((420, 600, 520, 700)):
+        if k:
+            exo.command("start")
+        before = exo.plant.ground_truth().sole_pos.copy()
+        for _ in range(at):
+            exo.tick()
+        exo.command("estop")
+        clipped = 0
+        for _ in range(3000):
+            s = exo.tick()
+            clipped += exo.ctl.limited
+            if s.mode == "standing":
+                break
+        assert s.mode == "standing" and not s.faults & (Fault.FALL | Fault.LIMIT), (k, s.mode)
+        assert clipped == 0, (k, clipped)  # [ticks]
+        moved = np.abs(exo.plant.ground_truth().sole_pos - before).max()
+        assert moved < 3e-3, (k, moved)  # [m]
+        exo.command("reset")
+        exo.tick()

@@ -119,7 +119,7 @@ def test_stop_in_the_initial_double_support_stands_at_once():
     exo.command("start")
     _run_until(exo, 0.8)
     exo.command("stop")
-    s = _run_until(exo, 2.5)
+    s = _run_until(exo, 3.2)  # the return: 0.15 + 0.4 + 1.5 + 0.3 s (sim.gait_return)
     assert s.mode == "standing" and s.step_index == 0
     assert min(s.force_l, s.force_r) > 0.05 * exo.model.weight
 
