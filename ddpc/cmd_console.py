@@ -40,6 +40,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="port of the clinician's page (default: --port + 1)")  # fmt: skip
 
 
+def _new_session(folder: Path) -> tuple[str, Path]:
+    """A session id named by the start time, and its recording: ``-2``, ``-3``, ... added
+    when a session of the same second exists (a console restarted at once after a kill
+    would otherwise skip the killed session's recovery and overwrite its recording)."""
+    stem = time.strftime("session-%Y%m%d-%H%M%S")
+    session, k = stem, 1
+    while (folder / f"{session}.rrd").exists() or (folder / f"{session}.open").exists():
+        k += 1
+        session = f"{stem}-{k}"
+    return session, folder / f"{session}.rrd"
+
+
 def _backend(args: argparse.Namespace):
     if args.fake:
         from console.fake_backend import FakeBackend
@@ -66,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from store.folder import default_root
 
     args.data = Path(args.data) if args.data is not None else default_root()
-    session_id = time.strftime("session-%Y%m%d-%H%M%S")
-    rrd = args.data / "sessions" / f"{session_id}.rrd"
+    session_id, rrd = _new_session(args.data / "sessions")
     from console.clinician import ClinicianApp, ClinicianConfig
     from console.session_log import SessionLog
     from store.names import check_name

@@ -127,3 +127,18 @@ def test_console_starts_with_a_users_preset(tmp_path, capsys):
     assert main(["console", "--fake", "--data", str(tmp_path), "--port", "18705", "--duration",
                  "1.0", "--slow-exit", "--preset", "nobody"]) == 2  # fmt: skip
     assert "no preset 'nobody'" in capsys.readouterr().err
+
+
+def test_a_session_started_in_the_same_second_gets_its_own_recording(tmp_path, monkeypatch):
+    """Found by the killed-console test under load: the restarted console's id (whole
+    seconds) equalled the killed one's, so it skipped that session's recovery and would have
+    written over its recording."""
+    import ddpc.cmd_console as cc
+
+    monkeypatch.setattr(cc.time, "strftime", lambda fmt: "session-20261225-120000")
+    assert cc._new_session(tmp_path) == ("session-20261225-120000",
+                                         tmp_path / "session-20261225-120000.rrd")
+    (tmp_path / "session-20261225-120000.open").write_text("{}")  # killed: marker only
+    assert cc._new_session(tmp_path)[0] == "session-20261225-120000-2"
+    (tmp_path / "session-20261225-120000-2.rrd").write_bytes(b"")
+    assert cc._new_session(tmp_path)[0] == "session-20261225-120000-3"
