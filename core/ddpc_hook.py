@@ -125,6 +125,11 @@ class DdpcHook:
         only these (G never saw the initial double support and half step; a window reaching
         into them gave one-step prediction errors of 5-15 cm and a 5 cm plan jump at the first
         plan)."""
+        self.online_samples = 0
+        """Samples of the current unbroken run of walking: the online fit takes its T samples
+        from these only (the first walk's step 0 included, as the paper's first 5 s). Before, it took the last T samples whatever the
+        mode: after a fall and reset its window held the push, the fall, lying and standing,
+        and the G fitted on it made the next DDPC walk fall again 1.5 s into planning."""
         self._mu_sum = np.zeros(4)
         self._mu_n = 0
         self._last_sample_t = -np.inf
@@ -172,6 +177,7 @@ class DdpcHook:
         step = self._steps.of(s)
         if step >= self._window_from:
             self.active_samples += 1
+        self.online_samples = self.online_samples + 1 if s.mode == WALKING else 0
         self._since_solve += 1
         if self.recentring is not None and step >= self.active_from_step:
             self.recentring.update(self._lateral_error(s))
@@ -199,9 +205,10 @@ class DdpcHook:
         if on is None or self._job is not None or t < self._next_rebuild:
             return
         self._next_rebuild = t + on.rebuild_every
-        n = min(self.n_samples, on.T)
+        n = min(self.online_samples, on.T)
         if n < on.T:
-            self.stats.rebuild_errors.append(f"t={t:.2f}s: only {n} of T={on.T} samples")
+            self.stats.rebuild_errors.append(
+                f"t={t:.2f}s: only {n} of T={on.T} samples of unbroken walking")
             return
         self._job = _Rebuild(self._u[-n:].copy(), self._y[-n:].copy(), self.hyper, on.ridge)
         self._job.start()

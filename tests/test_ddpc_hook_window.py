@@ -115,3 +115,48 @@ def test_com_tube_must_be_positive():
 
     with pytest.raises(ConfigError, match="com_tube"):
         DdpcHook(_gait(), Hyperparameters(), online=OnlineSpec(collect_until=1e9), com_tube=0.0)
+
+
+def test_online_fit_takes_only_an_unbroken_run_of_walking(monkeypatch):
+    """A walk, a fall, lying, a reset and standing, a new walk: the online rebuilds fit on
+    walking samples only, and after the fall not before T new ones (before, the window held
+    the fall and the stand, and the G fitted on it made the next DDPC walk fall again)."""
+    import core.ddpc_hook as dh
+
+    fits: list[np.ndarray] = []
+    fit_t: list[float] = []
+    now = [0.0]
+
+    class FakeRebuild:
+        def __init__(self, u, y, hyper, ridge):
+            fits.append(y.copy())
+            fit_t.append(now[0])
+            self.planner, self.error, self.ms = RecordingPlanner(), "", 1.0
+
+        def start(self):
+            pass
+
+        def is_alive(self):
+            return False
+
+    monkeypatch.setattr(dh, "_Rebuild", FakeRebuild)
+    spec = OnlineSpec(collect_until=1.0, T=100, rebuild_every=0.5)
+    hook = DdpcHook(_gait(), Hyperparameters(), online=spec)
+    t = 0.0
+    phases = [("walking", 1.0, 4.0), ("walking", 66.0, 0.3), ("fallen", 99.0, 2.0),
+              ("idle", 77.0, 1.0), ("walking", 2.0, 2.5)]  # (mode, eta marker, seconds)
+    for mode, marker, seconds in phases:
+        for _ in range(round(seconds / 0.01)):
+            t += 0.01
+            now[0] = t
+            s = ExoState(t=t, mode=mode, stance=LEFT, phase=(t % 1.0), step_index=int(t),
+                         eta=np.full(6, marker), mu=np.zeros(4))
+            hook.observe(s)
+            hook(s)
+    assert fits and all(set(np.unique(y)) <= {1.0, 66.0, 2.0} for y in fits)  # walking only
+    after = [k for k, y in enumerate(fits) if (y == 2.0).any()]
+    assert after and all((fits[k] == 2.0).all() for k in after)  # T new samples, none before
+    # the new walk starts at 7.3 s: T = 100 samples of 0.02 s take it to 9.3 s
+    assert fit_t[after[0]] > 9.28 and all(fit_t[k] < 7.3 for k in range(after[0]))
+    errs = [e for e in hook.stats.rebuild_errors if "unbroken walking" in e]
+    assert errs  # the rebuilds skipped while lying and standing say why
