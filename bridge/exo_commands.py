@@ -81,7 +81,7 @@ def dispatch(node: ExoNode, cmd: s.CommandWire) -> str:
         node.armed = False
         if kind == "estop":
             node.latch(Fault.ESTOP)
-            node.gate.forget()
+            node.gate.forget(node.t_now)
         node.backend.command(kind)
         return kind
     if kind == "reset":
@@ -114,7 +114,7 @@ def _reset(node: ExoNode) -> str:
     node.backend.command("reset")
     node.clear_node_faults()
     node.planner.clear()
-    node.gate.forget()
+    node.gate.forget(node.t_now)
     node.armed = False
     return "faults cleared"
 

@@ -75,6 +75,9 @@ class PlanGate:
         self.config = config or GateConfig()
         self.last: PlanSegment | None = None
         self._last_boot = ""
+        self.not_before = -math.inf
+        """Plans computed from states before this device time are refused (``before``): the
+        time of the last reset or E-STOP [s]."""
 
     def reason_to_reject(
         self,
@@ -91,7 +94,8 @@ class PlanGate:
         planner ``live``), ``source`` (a planner other than the live one says it runs),
         ``dt`` (point spacing or horizon outside the limits), ``stale`` (its whole horizon is
         already in the past), ``future`` (t0 too far ahead), ``out_of_order`` (same planner
-        process, sequence not newer than the last accepted one), ``implausible`` (a CoM or CoP
+        process, sequence not newer than the last accepted one), ``before`` (computed from a
+        state older than the last reset or E-STOP, :meth:`forget`), ``implausible`` (a CoM or CoP
         out of physical bounds, or the CoM at ``t_now`` too far from ``measured_eta`` (6,)).
         ``live`` None (standalone device) and ``measured_eta`` None skip their checks.
         """
@@ -111,6 +115,8 @@ class PlanGate:
         last = self.last
         if last is not None and boot == self._last_boot and plan.seq <= last.seq:
             return "out_of_order"
+        if plan.stamp < self.not_before:
+            return "before"
         if not self._plausible(plan, t_now, measured_eta):
             return "implausible"
         return ""
@@ -131,10 +137,16 @@ class PlanGate:
         self.last = plan
         self._last_boot = boot
 
-    def forget(self) -> None:
-        """Drops the last accepted segment (after a stop, e-stop or reset)."""
+    def forget(self, t_now: float | None = None) -> None:
+        """Drops the last accepted segment (after a stop, e-stop or reset); with ``t_now``
+        (device time [s]) also refuses every plan computed from a state before it. Why: the
+        gate forgot the last sequence, so a plan computed just before a fall and delayed (a
+        starved planner, the network) was accepted after the reset: it could arm the next
+        walk with the falling walk's CoM."""
         self.last = None
         self._last_boot = ""
+        if t_now is not None:
+            self.not_before = max(self.not_before, t_now)
 
     def rung(self, t_now: float, planner_lost: bool) -> str:
         """The ladder rung at device time ``t_now`` [s]: plan, last, nominal or stand."""

@@ -127,9 +127,10 @@ class DdpcHook:
         plan)."""
         self.online_samples = 0
         """Samples of the current unbroken run of walking: the online fit takes its T samples
-        from these only (the first walk's step 0 included, as the paper's first 5 s). Before, it took the last T samples whatever the
-        mode: after a fall and reset its window held the push, the fall, lying and standing,
-        and the G fitted on it made the next DDPC walk fall again 1.5 s into planning."""
+        from these only (the first walk's step 0 included, as the paper's first 5 s). Before,
+        it took the last T samples whatever the mode: after a fall and reset its window held
+        the push, the fall, lying and standing, and the G fitted on it made the next DDPC walk
+        fall again 1.5 s into planning."""
         self._mu_sum = np.zeros(4)
         self._mu_n = 0
         self._last_sample_t = -np.inf
@@ -148,7 +149,12 @@ class DdpcHook:
 
     def observe(self, s: ExoState) -> None:
         """Every control tick (``walk_session``'s ``on_tick``): accumulates the CoP so that a
-        sample holds its mean over the last dt, as the collection data does."""
+        sample holds its mean over the last dt, as the collection data does, and sees every
+        mode change: a planner node starved for a moment plans only on the newest of the
+        states it drains, and a fall, reset and start inside that moment went unseen (the
+        old walk's window and steps went on into the new walk: its first plans were
+        rejected as implausible, the device fell in the new walk's first step)."""
+        self._walk(s)
         self._mu_sum += s.mu
         self._mu_n += 1
 
@@ -158,6 +164,7 @@ class DdpcHook:
         if not self._steps.update(s):
             return
         self.active_samples = 0
+        self.online_samples = 0
         self._last_seg = None
         if self._recentring_spec is not None:
             self.recentring = LateralRecentring(self._recentring_spec, self.hyper.dt,

@@ -307,6 +307,16 @@ def test_planner_killed_mid_walk_stands_and_restart_needs_reset(pair):
     assert t_stand - t_nominal < PLANNER_TIMEOUT, _gaps(rep)
 
 
+def _why_no_plan(client, t_fall: float) -> str:
+    """What the device and the planner report when no plan came (a failing case's message)."""
+    p, st = client.latest_plan(), client.latest_state()
+    ps, ds = client.status("planner"), client.status("device")
+    return (f"fell at {t_fall:.2f} s; now t={st.t:.2f} mode={st.mode} step={st.step_index} "
+            f"faults={st.faults:#x}; latest plan {p.source} t0={p.t0:.2f}; planner "
+            f"{ps.info if ps else None} {ps.counters if ps else None}; device "
+            f"{ds.counters if ds else None}")
+
+
 def test_ddpc_planner_walks_again_after_a_fall_and_reset(pair):
     """Why (issue 12): "Reset after a fall restarts device time at 0 while seq continues: the
     running DDPC planner's plans are all rejected as future ..., the device says armed and
@@ -328,7 +338,16 @@ def test_ddpc_planner_walks_again_after_a_fall_and_reset(pair):
         assert client.send("start", timeout=5).ok
         assert _wait(lambda: client.latest_state().mode == "walking", 30), client.status("device")
         after = client.status("device").counters.get("plan_accepted", 0)
-        assert _wait(lambda: (p := client.latest_plan()).source == "ddpc" and p.t0 > t_fall, 120)
+        seen: list[tuple[float, str, int, str]] = []  # (t, mode, step, plan source) changes
+
+        def replanned() -> bool:
+            p, st = client.latest_plan(), client.latest_state()
+            now = (st.mode, st.step_index, p.source)
+            if not seen or seen[-1][1:] != now:
+                seen.append((round(st.t, 3), *now))
+            return p.source == "ddpc" and p.t0 > t_fall
+
+        assert _wait(replanned, 120), (_why_no_plan(client, t_fall), seen[:40])
         assert _wait(lambda: client.status("device").counters["plan_accepted"] > after + 100, 120)
         st = client.latest_state()
         assert st.t > t_fall and st.mode == "walking" and not st.faults & Fault.FALL

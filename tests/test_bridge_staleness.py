@@ -95,3 +95,19 @@ def test_counters():
     c.inc("a")
     c.inc("a", 4)
     assert c.get("a") == 5 and c.get("b") == 0 and c.snapshot() == {"a": 5}
+
+
+def test_after_a_reset_plans_from_before_it_are_refused():
+    """A plan computed just before a fall and delayed must not serve after the reset: the
+    gate forgets the last sequence there, so before this rule a late plan of the falling walk
+    was accepted and could arm the next walk with the falling walk's CoM."""
+    g = PlanGate(GateConfig(max_lead=0.5))
+    g.accept(_seg(7.0, 10), "a")
+    g.forget(7.44)  # reset at device time 7.44 s
+    late = _seg(7.40, 11)  # newer sequence, its horizon covers now, stamped before the reset
+    assert g.reason_to_reject(late, "a", 7.45, 0) == "before"
+    assert g.reason_to_reject(_seg(7.44, 12), "a", 7.45, 0) == ""  # from the reset's state on
+    g.forget()  # a stop forgets the sequence but keeps the reset's time
+    assert g.reason_to_reject(late, "a", 7.45, 0) == "before"
+    g.forget(7.0)  # an earlier time never moves it back
+    assert g.not_before == 7.44

@@ -160,3 +160,32 @@ def test_online_fit_takes_only_an_unbroken_run_of_walking(monkeypatch):
     assert fit_t[after[0]] > 9.28 and all(fit_t[k] < 7.3 for k in range(after[0]))
     errs = [e for e in hook.stats.rebuild_errors if "unbroken walking" in e]
     assert errs  # the rebuilds skipped while lying and standing say why
+
+
+def test_a_new_walk_is_seen_even_when_its_start_falls_between_two_plans():
+    """The planner node drains every state through ``observe`` but plans on the newest only:
+    starved for 0.1 s, it never planned on the fall, the reset or the start. The new walk
+    must still count its steps from 0 and fill a new window (before, the old walk's window
+    and step count went on and DDPC planned in the new walk's initial double support)."""
+    hp = Hyperparameters()
+    hook = DdpcHook(_gait(), hp, online=OnlineSpec(collect_until=1e9), active_from_step=1)
+    hook.planner = RecordingPlanner()
+    planned = []
+    t, step = 0.0, 0
+    timeline = [("walking", 4.0), ("fallen", 0.06), ("idle", 0.03), ("walking", 1.5)]
+    for mode, seconds in timeline:
+        for _ in range(round(seconds / 0.001)):
+            t += 0.001
+            if mode == "walking" and t % 1.0 < 0.001:
+                step += 1  # one touchdown per second, counted by the device since it started
+            s = ExoState(t=t, mode=mode, stance=LEFT, phase=(t % 1.0), step_index=step,
+                         eta=np.zeros(6), mu=np.zeros(4))
+            hook.observe(s)
+            starved = 4.0 < t < 4.1
+            if round(t * 1000) % 10 == 0 and not starved and hook(s) is not None:
+                planned.append(t)
+    assert any(t < 4.0 for t in planned)  # the first walk planned
+    # the new walk starts at 4.09 s: its step 1 begins at its first touchdown (5.0 s) and its
+    # window needs T_ini samples of it, so no plan before 5.18 s
+    after = [t for t in planned if t > 4.0]
+    assert after and min(after) > 5.0 + (hp.t_ini - 1) * hp.dt - 1e-6, min(after)
