@@ -32,6 +32,15 @@ def _started(plant: str) -> SimulatedExoskeleton:
     return exo
 
 
+def _return_after(plant: str, ticks: int):
+    """(exo, segment, plan time, return plan) ``ticks`` ms into a start on ``plant``."""
+    exo = _started(plant)
+    for _ in range(ticks):
+        exo.tick()
+    ctl, t = exo.ctl, exo._meas.t
+    return exo, ctl.segment, t, return_to_stand(exo.gait, ctl.plan, ctl.segment, t)
+
+
 @pytest.mark.parametrize("command", ["estop", "stop"])
 def test_a_stop_half_way_through_the_start_stands_on_the_realistic_plant(command):
     exo = _started("realistic")
@@ -53,12 +62,7 @@ def test_a_stop_half_way_through_the_start_stands_on_the_realistic_plant(command
 
 
 def test_the_return_starts_where_the_shift_is_and_ends_at_rest_where_it_began():
-    exo = _started("ideal")
-    for _ in range(400):
-        exo.tick()
-    ctl, t = exo.ctl, exo._meas.t
-    seg = ctl.segment
-    ret = return_to_stand(exo.gait, ctl.plan, seg, t)
+    _, seg, t, ret = _return_after("ideal", 400)
     (r,) = ret.segments
     p0, v0 = seg.com_at((t - seg.t0) / seg.duration)
     p1, v1 = r.com_at(0.0)
@@ -81,12 +85,7 @@ def test_the_return_is_a_lip_motion_continuous_at_the_stop():
     preview plan reversed the CoM within 20 ms (39 m/s^2)."""
     from sim.zmp_preview import GRAVITY
 
-    exo = _started("realistic")
-    for _ in range(420):
-        exo.tick()
-    ctl, t = exo.ctl, exo._meas.t
-    seg = ctl.segment
-    ret = return_to_stand(exo.gait, ctl.plan, seg, t)
+    exo, seg, t, ret = _return_after("realistic", 420)
     dt, omega2 = 1e-3, GRAVITY / exo.gait.com_height
     acc_fd = np.diff(ret.com, n=2, axis=0) / dt**2
     zmp_fd = ret.com[1:-1] - acc_fd / omega2
